@@ -1,0 +1,562 @@
+//! Robot description files (TOML): a DH table or a URDF chain, joint limits, the tool,
+//! the joint-sign convention, and the collision points with their radii.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{IsometryMatrix3, Vector3};
+use serde::Deserialize;
+
+use super::chain::{
+    dh_modified_post, dh_modified_pre, dh_standard, transform_xyz_rpy, Anchor, Chain, ChainJoint,
+    JointKind, JointLimits, PointPlacement,
+};
+use super::error::{KinematicsError, Result};
+use super::units::Units;
+
+/// A sphere on the arm used for self-collision labels and features.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CollisionPoint {
+    pub name: String,
+    pub placement: PointPlacement,
+    /// Sphere radius in m.
+    pub radius: f64,
+}
+
+/// How this file's joint angles relate to the ROS URDF / controller convention.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SignConvention {
+    pub name: String,
+    /// `q_here[i] = signs[i] * q_urdf[i]`.
+    pub ros_urdf_signs: Vec<f64>,
+}
+
+/// Where the chain came from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ChainSource {
+    Dh { convention: DhConvention },
+    Urdf {
+        file: PathBuf,
+        base_link: String,
+        tip_link: String,
+    },
+}
+
+/// A robot arm: a kinematic chain plus its collision points.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Robot {
+    pub name: String,
+    pub description: String,
+    pub source: ChainSource,
+    pub convention: SignConvention,
+    chain: Chain,
+    points: Vec<CollisionPoint>,
+    frame_names: Vec<String>,
+}
+
+impl Robot {
+    /// Assembles a robot from parts (used by the DH and URDF loaders and by tests).
+    pub fn from_parts(
+        name: String,
+        description: String,
+        source: ChainSource,
+        convention: SignConvention,
+        chain: Chain,
+        points: Vec<CollisionPoint>,
+        frame_names: Vec<String>,
+    ) -> Self {
+        Robot {
+            name,
+            description,
+            source,
+            convention,
+            chain,
+            points,
+            frame_names,
+        }
+    }
+
+    pub fn chain(&self) -> &Chain {
+        &self.chain
+    }
+
+    pub fn dof(&self) -> usize {
+        self.chain.dof()
+    }
+
+    pub fn joints(&self) -> &[ChainJoint] {
+        self.chain.joints()
+    }
+
+    pub fn points(&self) -> &[CollisionPoint] {
+        &self.points
+    }
+
+    /// Names of frames 0..=dof (DH: "0".."n"; URDF: link names).
+    pub fn frame_names(&self) -> &[String] {
+        &self.frame_names
+    }
+
+    /// Checks a joint vector's length and values.
+    pub fn check_q(&self, q: &[f64]) -> Result<()> {
+        if q.len() != self.dof() {
+            return Err(KinematicsError::JointCount {
+                robot: self.name.clone(),
+                expected: self.dof(),
+                got: q.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Reads a robot description from a TOML file.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| KinematicsError::io(path, e))?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses a robot description; `path` names the file in errors and resolves a URDF.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
+        let file: RobotFile =
+            toml::from_str(text).map_err(|e| KinematicsError::toml(path, text, e))?;
+        file.build(path)
+    }
+}
+
+/// The DH variant of a table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DhConvention {
+    /// Distal: `Rz(theta) Tz(d) Tx(a) Rx(alpha)`, joint i turns about z of frame i-1.
+    Standard,
+    /// Proximal (Craig): `Rx(alpha) Tx(a) Rz(theta) Tz(d)`, joint i turns about z of frame i.
+    Modified,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotFile {
+    name: String,
+    #[serde(default)]
+    description: String,
+    #[serde(default)]
+    source: Option<String>,
+    units: Units,
+    #[serde(default)]
+    convention: Option<ConventionSpec>,
+    #[serde(default)]
+    dh: Option<DhSpec>,
+    #[serde(default, rename = "joint")]
+    joints: Vec<DhJointSpec>,
+    #[serde(default)]
+    urdf: Option<UrdfSpec>,
+    #[serde(default)]
+    tool: Option<ToolSpec>,
+    #[serde(default, rename = "point")]
+    points: Vec<PointSpec>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConventionSpec {
+    name: String,
+    ros_urdf_signs: Vec<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DhSpec {
+    convention: DhConvention,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DhJointSpec {
+    name: String,
+    #[serde(default = "revolute")]
+    kind: JointKind,
+    a: f64,
+    d: f64,
+    alpha: f64,
+    #[serde(default)]
+    theta0: f64,
+    limit: [f64; 2],
+    velocity: f64,
+}
+
+fn revolute() -> JointKind {
+    JointKind::Revolute
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct UrdfSpec {
+    file: PathBuf,
+    base_link: String,
+    tip_link: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ToolSpec {
+    /// Extra length along z of the last frame (a longer d_n).
+    #[serde(default)]
+    d: Option<f64>,
+    /// A full tool transform (length unit, angle unit of the file).
+    #[serde(default)]
+    xyz: Option<[f64; 3]>,
+    #[serde(default)]
+    rpy: Option<[f64; 3]>,
+}
+
+/// A frame named by index (DH) or link name (URDF).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+enum FrameRef {
+    Index(usize),
+    Name(String),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+enum PointAt {
+    Frame(FrameRef),
+    Link(String),
+    Midpoint([FrameRef; 2]),
+    EndEffector,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PointSpec {
+    name: String,
+    at: PointAt,
+    radius: f64,
+}
+
+fn check_finite(path: &Path, field: &str, values: &[f64]) -> Result<()> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(KinematicsError::invalid(path, field, "expected finite numbers"))
+    }
+}
+
+/// Checks joint limits shared by DH and URDF chains (values already in SI units).
+pub(crate) fn check_limits(path: &Path, field: &str, l: &JointLimits) -> Result<()> {
+    check_finite(path, field, &[l.lower, l.upper, l.velocity])?;
+    if l.lower >= l.upper {
+        return Err(KinematicsError::invalid(
+            path,
+            format!("{field}.limit"),
+            format!("expected lower < upper, got [{}, {}]", l.lower, l.upper),
+        ));
+    }
+    if l.velocity <= 0.0 {
+        return Err(KinematicsError::invalid(
+            path,
+            format!("{field}.velocity"),
+            format!("expected a positive velocity limit, got {}", l.velocity),
+        ));
+    }
+    Ok(())
+}
+
+impl RobotFile {
+    fn build(self, path: &Path) -> Result<Robot> {
+        let units = self.units;
+        let (chain_joints, source, frames, tip) = match (&self.dh, &self.urdf) {
+            (Some(dh), None) => {
+                if self.joints.is_empty() {
+                    return Err(KinematicsError::invalid(
+                        path,
+                        "joint",
+                        "a DH robot needs at least one [[joint]] table",
+                    ));
+                }
+                let joints = build_dh_joints(path, dh.convention, &self.joints, units)?;
+                let frames: Vec<_> = (0..=joints.len()).map(|i| i.to_string()).collect();
+                let frame_map = FrameMap::dh(joints.len());
+                (
+                    joints,
+                    ChainSource::Dh {
+                        convention: dh.convention,
+                    },
+                    (frames, frame_map),
+                    IsometryMatrix3::identity(),
+                )
+            }
+            (None, Some(urdf)) => {
+                if !self.joints.is_empty() {
+                    return Err(KinematicsError::invalid(
+                        path,
+                        "joint",
+                        "a URDF robot takes its joints from the URDF; remove the [[joint]] tables",
+                    ));
+                }
+                let file = path
+                    .parent()
+                    .map(|p| p.join(&urdf.file))
+                    .unwrap_or_else(|| urdf.file.clone());
+                let loaded = super::urdf::load_chain(&file, &urdf.base_link, &urdf.tip_link)?;
+                let names = loaded.frame_names();
+                (
+                    loaded.joints,
+                    ChainSource::Urdf {
+                        file,
+                        base_link: urdf.base_link.clone(),
+                        tip_link: urdf.tip_link.clone(),
+                    },
+                    (names, loaded.links),
+                    loaded.tip,
+                )
+            }
+            (Some(_), Some(_)) => {
+                return Err(KinematicsError::invalid(
+                    path,
+                    "urdf",
+                    "give either [dh] with [[joint]] tables or [urdf], not both",
+                ))
+            }
+            (None, None) => {
+                return Err(KinematicsError::invalid(
+                    path,
+                    "dh",
+                    "missing chain: expected a [dh] table with [[joint]] tables, or [urdf]",
+                ))
+            }
+        };
+        let (frame_names, frame_map) = frames;
+        let dof = chain_joints.len();
+
+        // A URDF tip link after fixed joints is part of the tool.
+        let tool = match &self.tool {
+            None => tip,
+            Some(t) => tip * build_tool(path, t, units)?,
+        };
+        let chain = Chain::new(chain_joints, tool);
+
+        let convention = match (self.convention, &source) {
+            (Some(c), _) => {
+                if c.ros_urdf_signs.len() != dof {
+                    return Err(KinematicsError::invalid(
+                        path,
+                        "convention.ros_urdf_signs",
+                        format!(
+                            "expected {dof} values (one per joint), got {}",
+                            c.ros_urdf_signs.len()
+                        ),
+                    ));
+                }
+                if c.ros_urdf_signs.iter().any(|s| *s != 1.0 && *s != -1.0) {
+                    return Err(KinematicsError::invalid(
+                        path,
+                        "convention.ros_urdf_signs",
+                        "expected each value to be 1 or -1",
+                    ));
+                }
+                SignConvention {
+                    name: c.name,
+                    ros_urdf_signs: c.ros_urdf_signs,
+                }
+            }
+            (None, ChainSource::Urdf { .. }) => SignConvention {
+                name: "urdf".into(),
+                ros_urdf_signs: vec![1.0; dof],
+            },
+            (None, ChainSource::Dh { .. }) => {
+                return Err(KinematicsError::invalid(
+                    path,
+                    "convention",
+                    "a DH robot must say how its joint signs relate to the ROS URDF: \
+                     add [convention] with name and ros_urdf_signs",
+                ))
+            }
+        };
+
+        if self.points.is_empty() {
+            return Err(KinematicsError::invalid(
+                path,
+                "point",
+                "expected at least one [[point]] (collision sphere)",
+            ));
+        }
+        let mut points = Vec::with_capacity(self.points.len());
+        let mut seen = HashMap::new();
+        for (i, p) in self.points.iter().enumerate() {
+            let field = format!("point[{i}]");
+            if seen.insert(p.name.clone(), i).is_some() {
+                return Err(KinematicsError::invalid(
+                    path,
+                    format!("{field}.name"),
+                    format!("duplicate point name `{}`", p.name),
+                ));
+            }
+            let radius = units.length.to_m(p.radius);
+            if !(radius.is_finite() && radius > 0.0) {
+                return Err(KinematicsError::invalid(
+                    path,
+                    format!("{field}.radius"),
+                    format!("expected a positive radius, got {}", p.radius),
+                ));
+            }
+            let placement = match &p.at {
+                PointAt::EndEffector => PointPlacement::At(chain.end_effector_anchor()),
+                PointAt::Frame(f) => {
+                    PointPlacement::At(frame_map.resolve(path, &format!("{field}.at.frame"), f)?)
+                }
+                PointAt::Link(name) => PointPlacement::At(frame_map.resolve(
+                    path,
+                    &format!("{field}.at.link"),
+                    &FrameRef::Name(name.clone()),
+                )?),
+                PointAt::Midpoint([a, b]) => PointPlacement::Midpoint(
+                    frame_map.resolve(path, &format!("{field}.at.midpoint"), a)?,
+                    frame_map.resolve(path, &format!("{field}.at.midpoint"), b)?,
+                ),
+            };
+            points.push(CollisionPoint {
+                name: p.name.clone(),
+                placement,
+                radius,
+            });
+        }
+
+        let mut description = self.description;
+        if let Some(src) = self.source {
+            if !description.is_empty() {
+                description.push(' ');
+            }
+            description.push_str(&format!("(source: {src})"));
+        }
+        Ok(Robot::from_parts(
+            self.name,
+            description,
+            source,
+            convention,
+            chain,
+            points,
+            frame_names,
+        ))
+    }
+}
+
+fn build_dh_joints(
+    path: &Path,
+    convention: DhConvention,
+    specs: &[DhJointSpec],
+    units: Units,
+) -> Result<Vec<ChainJoint>> {
+    let mut names = HashMap::new();
+    let mut joints = Vec::with_capacity(specs.len());
+    for (i, j) in specs.iter().enumerate() {
+        let field = format!("joint[{i}]");
+        if names.insert(j.name.clone(), i).is_some() {
+            return Err(KinematicsError::invalid(
+                path,
+                format!("{field}.name"),
+                format!("duplicate joint name `{}`", j.name),
+            ));
+        }
+        check_finite(path, &field, &[j.a, j.d, j.alpha, j.theta0])?;
+        let a = units.length.to_m(j.a);
+        let d = units.length.to_m(j.d);
+        let alpha = units.angle.to_rad(j.alpha);
+        let theta0 = units.angle.to_rad(j.theta0);
+        let (limit_unit, velocity_unit) = match j.kind {
+            JointKind::Revolute => (units.angle.to_rad(1.0), units.angle.to_rad(1.0)),
+            JointKind::Prismatic => (units.length.to_m(1.0), units.length.to_m(1.0)),
+        };
+        let limits = JointLimits {
+            lower: j.limit[0] * limit_unit,
+            upper: j.limit[1] * limit_unit,
+            velocity: j.velocity * velocity_unit,
+        };
+        check_limits(path, &field, &limits)?;
+        // Rz and Tz commute, so the joint variable (theta or d) can act before the
+        // constant part of the link in both conventions.
+        let (pre, post) = match convention {
+            DhConvention::Standard => (IsometryMatrix3::identity(), dh_standard(a, d, alpha, theta0)),
+            DhConvention::Modified => (dh_modified_pre(a, alpha), dh_modified_post(d, theta0)),
+        };
+        joints.push(ChainJoint::new(
+            j.name.clone(),
+            j.kind,
+            limits,
+            pre,
+            Vector3::z_axis(),
+            post,
+        ));
+    }
+    Ok(joints)
+}
+
+fn build_tool(path: &Path, t: &ToolSpec, units: Units) -> Result<IsometryMatrix3<f64>> {
+    match (t.d, t.xyz, t.rpy) {
+        (Some(d), None, None) => {
+            check_finite(path, "tool.d", &[d])?;
+            Ok(transform_xyz_rpy([0.0, 0.0, units.length.to_m(d)], [0.0; 3]))
+        }
+        (None, xyz, rpy) => {
+            let xyz = xyz.unwrap_or([0.0; 3]);
+            let rpy = rpy.unwrap_or([0.0; 3]);
+            check_finite(path, "tool.xyz", &xyz)?;
+            check_finite(path, "tool.rpy", &rpy)?;
+            Ok(transform_xyz_rpy(
+                xyz.map(|v| units.length.to_m(v)),
+                rpy.map(|v| units.angle.to_rad(v)),
+            ))
+        }
+        (Some(_), _, _) => Err(KinematicsError::invalid(
+            path,
+            "tool",
+            "give either d (extra length along the last z axis) or xyz/rpy, not both",
+        )),
+    }
+}
+
+/// Resolves frame references of collision points to anchors.
+#[derive(Debug, Clone)]
+pub(crate) struct FrameMap {
+    /// Named frames (URDF links) with their anchor on a chain frame.
+    pub(crate) named: Vec<(String, Anchor)>,
+    /// Number of chain frames (dof + 1) addressable by index.
+    pub(crate) count: usize,
+}
+
+impl FrameMap {
+    fn dh(dof: usize) -> Self {
+        FrameMap {
+            named: Vec::new(),
+            count: dof + 1,
+        }
+    }
+
+    fn resolve(&self, path: &Path, field: &str, f: &FrameRef) -> Result<Anchor> {
+        match f {
+            FrameRef::Index(i) if *i < self.count => Ok(Anchor::origin(*i)),
+            FrameRef::Index(i) => Err(KinematicsError::invalid(
+                path,
+                field,
+                format!("frame {i} does not exist (frames are 0..={})", self.count - 1),
+            )),
+            FrameRef::Name(n) => self
+                .named
+                .iter()
+                .find(|(name, _)| name == n)
+                .map(|(_, a)| *a)
+                .ok_or_else(|| {
+                    let known: Vec<_> = self.named.iter().map(|(n, _)| n.as_str()).collect();
+                    KinematicsError::invalid(
+                        path,
+                        field,
+                        if known.is_empty() {
+                            format!("frame `{n}` does not exist: this robot's frames are numbered 0..={}", self.count - 1)
+                        } else {
+                            format!("link `{n}` is not on the chain (links: {})", known.join(", "))
+                        },
+                    )
+                }),
+        }
+    }
+}

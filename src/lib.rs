@@ -1,0 +1,2 @@
+//! tandem: learns the models a coordinated multi-arm robot controller needs.
+pub mod kinematics;
