@@ -1,1 +1,6 @@
-fn main() {}
+//! The `tandem` command: a thin layer over the library (see `src/cli/`).
+mod cli;
+
+fn main() -> std::process::ExitCode {
+    cli::main()
+}

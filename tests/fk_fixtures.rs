@@ -27,7 +27,12 @@ fn iiwa7_zero_pose_end_effector() {
     let a = arm("kinematics/iiwa7.toml");
     let mut s = a.new_state();
     a.forward(&[0.0; 7], &mut s);
-    assert_close(s.end_effector().coords.into(), [0.0, 0.0, 1.266], 1e-12, "ee");
+    assert_close(
+        s.end_effector().coords.into(),
+        [0.0, 0.0, 1.266],
+        1e-12,
+        "ee",
+    );
 }
 
 #[test]
@@ -35,7 +40,12 @@ fn iiwa14_zero_pose_end_effector() {
     let a = arm("kinematics/iiwa14.toml");
     let mut s = a.new_state();
     a.forward(&[0.0; 7], &mut s);
-    assert_close(s.end_effector().coords.into(), [0.0, 0.0, 1.306], 1e-12, "ee");
+    assert_close(
+        s.end_effector().coords.into(),
+        [0.0, 0.0, 1.306],
+        1e-12,
+        "ee",
+    );
 }
 
 #[test]
@@ -43,7 +53,12 @@ fn iiwa7_reference_configuration() {
     let a = arm("kinematics/iiwa7.toml");
     let mut s = a.new_state();
     a.forward(&Q, &mut s);
-    assert_close(s.end_effector().coords.into(), [0.617098, 0.300144, 0.798402], 1e-6, "ee");
+    assert_close(
+        s.end_effector().coords.into(),
+        [0.617098, 0.300144, 0.798402],
+        1e-6,
+        "ee",
+    );
     // REFERENCE.md gives the six points to 4 decimals.
     let want = [
         [0.0, 0.0, 0.17],
@@ -64,5 +79,10 @@ fn iiwa14_reference_configuration() {
     let a = arm("kinematics/iiwa14.toml");
     let mut s = a.new_state();
     a.forward(&Q, &mut s);
-    assert_close(s.end_effector().coords.into(), [0.626258, 0.302978, 0.835954], 1e-6, "ee");
+    assert_close(
+        s.end_effector().coords.into(),
+        [0.626258, 0.302978, 0.835954],
+        1e-6,
+        "ee",
+    );
 }

@@ -55,7 +55,9 @@ impl PointJacobians {
     /// The stacked `(3 m) x dof` matrix.
     pub fn to_matrix(&self) -> DMatrix<f64> {
         let m = self.point_count();
-        DMatrix::from_fn(3 * m, self.dof, |r, c| self.columns[(r / 3) * self.dof + c][r % 3])
+        DMatrix::from_fn(3 * m, self.dof, |r, c| {
+            self.columns[(r / 3) * self.dof + c][r % 3]
+        })
     }
 }
 
@@ -98,6 +100,13 @@ impl Arm {
     #[inline]
     pub fn forward(&self, q: &[f64], state: &mut ArmState) {
         self.robot.chain().forward(&self.base, q, &mut state.chain);
+        self.update_points(state);
+    }
+
+    /// Recomputes the collision points from the frames in `state` (after the chain's
+    /// `forward*` methods).
+    #[inline]
+    pub fn update_points(&self, state: &mut ArmState) {
         for (out, p) in state.points.iter_mut().zip(self.robot.points()) {
             *out = state.chain.point_position(&p.placement);
         }

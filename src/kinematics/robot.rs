@@ -4,12 +4,11 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use nalgebra::{IsometryMatrix3, Vector3};
+use nalgebra::IsometryMatrix3;
 use serde::Deserialize;
 
 use super::chain::{
-    dh_modified_post, dh_modified_pre, dh_standard, transform_xyz_rpy, Anchor, Chain, ChainJoint,
-    JointKind, JointLimits, PointPlacement,
+    transform_xyz_rpy, Anchor, Chain, ChainJoint, JointKind, JointLimits, PointPlacement,
 };
 use super::error::{KinematicsError, Result};
 use super::units::Units;
@@ -34,7 +33,9 @@ pub struct SignConvention {
 /// Where the chain came from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ChainSource {
-    Dh { convention: DhConvention },
+    Dh {
+        convention: DhConvention,
+    },
     Urdf {
         file: PathBuf,
         base_link: String,
@@ -238,7 +239,11 @@ fn check_finite(path: &Path, field: &str, values: &[f64]) -> Result<()> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
-        Err(KinematicsError::invalid(path, field, "expected finite numbers"))
+        Err(KinematicsError::invalid(
+            path,
+            field,
+            "expected finite numbers",
+        ))
     }
 }
 
@@ -473,20 +478,15 @@ fn build_dh_joints(
             velocity: j.velocity * velocity_unit,
         };
         check_limits(path, &field, &limits)?;
-        // Rz and Tz commute, so the joint variable (theta or d) can act before the
-        // constant part of the link in both conventions.
-        let (pre, post) = match convention {
-            DhConvention::Standard => (IsometryMatrix3::identity(), dh_standard(a, d, alpha, theta0)),
-            DhConvention::Modified => (dh_modified_pre(a, alpha), dh_modified_post(d, theta0)),
-        };
-        joints.push(ChainJoint::new(
-            j.name.clone(),
-            j.kind,
-            limits,
-            pre,
-            Vector3::z_axis(),
-            post,
-        ));
+        let params = [a, d, alpha, theta0];
+        joints.push(match convention {
+            DhConvention::Standard => {
+                ChainJoint::dh_standard(j.name.clone(), j.kind, limits, params)
+            }
+            DhConvention::Modified => {
+                ChainJoint::dh_modified(j.name.clone(), j.kind, limits, params)
+            }
+        });
     }
     Ok(joints)
 }
@@ -495,7 +495,10 @@ fn build_tool(path: &Path, t: &ToolSpec, units: Units) -> Result<IsometryMatrix3
     match (t.d, t.xyz, t.rpy) {
         (Some(d), None, None) => {
             check_finite(path, "tool.d", &[d])?;
-            Ok(transform_xyz_rpy([0.0, 0.0, units.length.to_m(d)], [0.0; 3]))
+            Ok(transform_xyz_rpy(
+                [0.0, 0.0, units.length.to_m(d)],
+                [0.0; 3],
+            ))
         }
         (None, xyz, rpy) => {
             let xyz = xyz.unwrap_or([0.0; 3]);

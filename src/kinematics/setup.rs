@@ -247,7 +247,11 @@ impl SetupFile {
         let units = self.units;
         let len = |v: f64| units.length.to_m(v);
         if self.arms.is_empty() {
-            return Err(KinematicsError::invalid(path, "arm", "expected at least one [[arm]]"));
+            return Err(KinematicsError::invalid(
+                path,
+                "arm",
+                "expected at least one [[arm]]",
+            ));
         }
         let mut arms: Vec<SetupArm> = Vec::with_capacity(self.arms.len());
         for (k, a) in self.arms.iter().enumerate() {
@@ -401,10 +405,18 @@ impl HalfSpaceFile {
         let min = self.min.map(|v| units.length.to_m(v));
         let max = self.max.map(|v| units.length.to_m(v));
         if min.is_none() && max.is_none() {
-            return Err(KinematicsError::invalid(path, field, "give min, max or both"));
+            return Err(KinematicsError::invalid(
+                path,
+                field,
+                "give min, max or both",
+            ));
         }
         if min.iter().chain(&max).any(|v| !v.is_finite()) {
-            return Err(KinematicsError::invalid(path, field, "expected finite min/max"));
+            return Err(KinematicsError::invalid(
+                path,
+                field,
+                "expected finite min/max",
+            ));
         }
         if let (Some(lo), Some(hi)) = (min, max) {
             if lo > hi {
@@ -439,7 +451,11 @@ fn build_grid(
     for joint in robot.joints() {
         let f = format!("{field}.{}", joint.name);
         let g = spec.get(&joint.name).ok_or_else(|| {
-            KinematicsError::invalid(path, &f, "missing: every joint needs a grid entry (range, values or fixed)")
+            KinematicsError::invalid(
+                path,
+                &f,
+                "missing: every joint needs a grid entry (range, values or fixed)",
+            )
         })?;
         let conv = |v: f64| match joint.kind {
             super::chain::JointKind::Revolute => units.angle.to_rad(v),
@@ -449,59 +465,66 @@ fn build_grid(
         // Grid values may sit on the limits; allow for rounding of degree conversions.
         let tol = 1e-9;
         let in_limits = |v: f64| v >= lim.lower - tol && v <= lim.upper + tol;
-        let axis = match (g.from, g.to, g.step, &g.values, g.fixed) {
-            (from, to, Some(step), None, None) => {
-                let step = conv(step);
-                let from = from.map(conv).unwrap_or(lim.lower);
-                let to = to.map(conv).unwrap_or(lim.upper);
-                if !(step.is_finite() && step > 0.0) {
-                    return Err(KinematicsError::invalid(path, format!("{f}.step"), "expected a positive step"));
+        let axis =
+            match (g.from, g.to, g.step, &g.values, g.fixed) {
+                (from, to, Some(step), None, None) => {
+                    let step = conv(step);
+                    let from = from.map(conv).unwrap_or(lim.lower);
+                    let to = to.map(conv).unwrap_or(lim.upper);
+                    if !(step.is_finite() && step > 0.0) {
+                        return Err(KinematicsError::invalid(
+                            path,
+                            format!("{f}.step"),
+                            "expected a positive step",
+                        ));
+                    }
+                    if !(from.is_finite() && to.is_finite() && from <= to) {
+                        return Err(KinematicsError::invalid(path, &f, "expected from <= to"));
+                    }
+                    if !in_limits(from) || !in_limits(to) {
+                        return Err(KinematicsError::invalid(
+                            path,
+                            &f,
+                            "range reaches outside the joint limits",
+                        ));
+                    }
+                    GridAxisSpec::Range { from, to, step }
                 }
-                if !(from.is_finite() && to.is_finite() && from <= to) {
-                    return Err(KinematicsError::invalid(path, &f, "expected from <= to"));
+                (None, None, None, Some(values), None) => {
+                    if values.is_empty() {
+                        return Err(KinematicsError::invalid(
+                            path,
+                            format!("{f}.values"),
+                            "expected at least one value",
+                        ));
+                    }
+                    let v: Vec<f64> = values.iter().map(|&v| conv(v)).collect();
+                    if v.iter().any(|x| !x.is_finite() || !in_limits(*x)) {
+                        return Err(KinematicsError::invalid(
+                            path,
+                            format!("{f}.values"),
+                            "expected finite values within the joint limits",
+                        ));
+                    }
+                    GridAxisSpec::Values(v)
                 }
-                if !in_limits(from) || !in_limits(to) {
-                    return Err(KinematicsError::invalid(
-                        path,
-                        &f,
-                        "range reaches outside the joint limits",
-                    ));
+                (None, None, None, None, Some(fixed)) => {
+                    let v = conv(fixed);
+                    if !v.is_finite() || !in_limits(v) {
+                        return Err(KinematicsError::invalid(
+                            path,
+                            format!("{f}.fixed"),
+                            "expected a finite value within the joint limits",
+                        ));
+                    }
+                    GridAxisSpec::Values(vec![v])
                 }
-                GridAxisSpec::Range { from, to, step }
-            }
-            (None, None, None, Some(values), None) => {
-                if values.is_empty() {
-                    return Err(KinematicsError::invalid(path, format!("{f}.values"), "expected at least one value"));
-                }
-                let v: Vec<f64> = values.iter().map(|&v| conv(v)).collect();
-                if v.iter().any(|x| !x.is_finite() || !in_limits(*x)) {
-                    return Err(KinematicsError::invalid(
-                        path,
-                        format!("{f}.values"),
-                        "expected finite values within the joint limits",
-                    ));
-                }
-                GridAxisSpec::Values(v)
-            }
-            (None, None, None, None, Some(fixed)) => {
-                let v = conv(fixed);
-                if !v.is_finite() || !in_limits(v) {
-                    return Err(KinematicsError::invalid(
-                        path,
-                        format!("{f}.fixed"),
-                        "expected a finite value within the joint limits",
-                    ));
-                }
-                GridAxisSpec::Values(vec![v])
-            }
-            _ => {
-                return Err(KinematicsError::invalid(
+                _ => return Err(KinematicsError::invalid(
                     path,
                     &f,
                     "expected { step } (full range), { from, to, step }, { values } or { fixed }",
-                ))
-            }
-        };
+                )),
+            };
         grid.push(axis);
     }
     Ok(grid)

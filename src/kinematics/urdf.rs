@@ -33,7 +33,10 @@ impl UrdfChain {
 }
 
 fn one_line(s: impl std::fmt::Display) -> String {
-    s.to_string().split_whitespace().collect::<Vec<_>>().join(" ")
+    s.to_string()
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 /// Loads the chain from `base_link` to `tip_link` of a URDF file.
@@ -87,7 +90,9 @@ pub fn chain_from_urdf(
                 return Err(KinematicsError::invalid(
                     path,
                     "urdf.tip_link",
-                    format!("no chain of joints leads from link `{base_link}` to link `{tip_link}`"),
+                    format!(
+                        "no chain of joints leads from link `{base_link}` to link `{tip_link}`"
+                    ),
                 ))
             }
         }
@@ -131,7 +136,11 @@ pub fn chain_from_urdf(
             Some(kind) => {
                 let axis = Vector3::from(j.axis.xyz.0);
                 let axis = Unit::try_new(axis, 1e-12).ok_or_else(|| {
-                    KinematicsError::invalid(path, format!("{field}.axis"), "expected a non-zero axis")
+                    KinematicsError::invalid(
+                        path,
+                        format!("{field}.axis"),
+                        "expected a non-zero axis",
+                    )
                 })?;
                 let limits = if j.joint_type == urdf_rs::JointType::Continuous {
                     // Continuous joints have no limits; one turn covers every pose.

@@ -1,0 +1,128 @@
+//! Command-line parsing and printing. Each subcommand has one file here that parses its
+//! arguments, calls the library and prints; no pipeline logic lives in the CLI.
+
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+mod robot;
+mod run;
+mod setup;
+
+/// Learns the models a coordinated multi-arm robot controller needs: self-collision
+/// boundaries, reachable-workspace GMMs and LPV dynamical systems.
+#[derive(Debug, Parser)]
+#[command(name = "tandem", version, about, long_about = None)]
+pub struct Cli {
+    #[command(flatten)]
+    pub global: GlobalArgs,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Options every subcommand takes.
+#[derive(Debug, Clone, clap::Args)]
+pub struct GlobalArgs {
+    /// Print nothing but errors and requested machine output.
+    #[arg(long, short, global = true)]
+    pub quiet: bool,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, global = true, value_name = "N")]
+    pub threads: Option<usize>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Inspect robot description files.
+    #[command(subcommand)]
+    Robot(robot::RobotCommand),
+    /// Validate multi-arm setups.
+    #[command(subcommand)]
+    Setup(setup::SetupCommand),
+    /// The main job: run the pipeline on a setup (default: the embedded dual-iiwa).
+    Run(run::RunArgs),
+}
+
+/// How a command ended when it did not fail with an error.
+pub enum Outcome {
+    Success,
+    /// A quality gate failed (exit code 1).
+    #[allow(dead_code)]
+    GateFailed,
+}
+
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(Outcome::Success) => ExitCode::SUCCESS,
+        Ok(Outcome::GateFailed) => ExitCode::from(1),
+        Err(e) => {
+            // One line: the context chain joined by ": ".
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<Outcome> {
+    if let Some(n) = cli.global.threads {
+        if n == 0 {
+            anyhow::bail!("--threads: expected at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| anyhow::anyhow!("--threads: {e}"))?;
+    }
+    match cli.command {
+        Command::Robot(c) => robot::run(c, &cli.global),
+        Command::Setup(c) => setup::run(c, &cli.global),
+        Command::Run(a) => run::run(a, &cli.global),
+    }
+}
+
+/// Parses a comma-separated list of numbers (`--q 0.1,-0.2,...`).
+pub fn parse_list(flag: &str, text: &str) -> Result<Vec<f64>> {
+    text.split(',')
+        .map(|s| {
+            let s = s.trim();
+            s.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| anyhow::anyhow!("{flag}: `{s}` is not a finite number"))
+        })
+        .collect()
+}
+
+/// Renders rows as a left-aligned text table with a header.
+pub fn table(header: &[&str], rows: &[Vec<String>]) -> String {
+    let mut widths: Vec<usize> = header.iter().map(|h| h.len()).collect();
+    for r in rows {
+        for (w, c) in widths.iter_mut().zip(r) {
+            *w = (*w).max(c.chars().count());
+        }
+    }
+    let line = |cells: Vec<&str>| {
+        cells
+            .iter()
+            .zip(&widths)
+            .map(|(c, w)| format!("{c:<w$}"))
+            .collect::<Vec<_>>()
+            .join("  ")
+            .trim_end()
+            .to_string()
+    };
+    let mut out = line(header.to_vec());
+    out.push('\n');
+    for r in rows {
+        out.push_str(&line(r.iter().map(String::as_str).collect()));
+        out.push('\n');
+    }
+    out
+}
+
+/// Formats a point as `(x, y, z)` with 6 decimals.
+pub fn fmt_point(p: &nalgebra::Point3<f64>) -> String {
+    format!("({:.6}, {:.6}, {:.6})", p.x, p.y, p.z)
+}

@@ -1,0 +1,121 @@
+//! `tandem setup check`: validate a multi-arm setup and print its grid sizes.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Subcommand;
+use tandem::kinematics::Setup;
+use tandem::sca::{grid_summary, GridSummary};
+
+use super::{table, GlobalArgs, Outcome};
+
+#[derive(Debug, Subcommand)]
+pub enum SetupCommand {
+    /// Validate a setup; print per-arm grid sizes before and after the end-effector
+    /// filters and the pair count a brute-force labelling would face.
+    Check {
+        /// Setup description (TOML).
+        setup: PathBuf,
+        /// Replace the step of every revolute range axis (degrees).
+        #[arg(long, value_name = "DEG")]
+        step: Option<f64>,
+        /// Print a JSON object instead of tables.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+pub fn run(cmd: SetupCommand, global: &GlobalArgs) -> Result<Outcome> {
+    match cmd {
+        SetupCommand::Check { setup, step, json } => {
+            let s = Setup::from_file(&setup)?;
+            let summary = grid_summary(&s, step.map(f64::to_radians))
+                .with_context(|| format!("{}", setup.display()))?;
+            print_summary(&s, &summary, json, global.quiet)?;
+            Ok(Outcome::Success)
+        }
+    }
+}
+
+/// Prints a setup's grid summary as tables or JSON (shared with `tandem run`).
+pub fn print_summary(setup: &Setup, summary: &GridSummary, json: bool, quiet: bool) -> Result<()> {
+    if json {
+        let out = serde_json::json!({
+            "setup": setup.name,
+            "path": setup.path,
+            "label_rule": setup.labels.rule,
+            "boundary": setup.labels.boundary,
+            "arms": summary.arms,
+            "pairs": summary.pairs,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    if quiet {
+        return Ok(());
+    }
+    println!(
+        "{}: {} ({} arms, valid)",
+        setup.name,
+        setup.description,
+        setup.arms.len()
+    );
+    let rows: Vec<Vec<String>> = summary
+        .arms
+        .iter()
+        .zip(&setup.arms)
+        .map(|(c, a)| {
+            let b = a.arm.base.translation.vector;
+            vec![
+                c.arm.clone(),
+                c.robot.clone(),
+                format!("({:.4}, {:.4}, {:.4})", b.x, b.y, b.z),
+                c.values_per_joint
+                    .iter()
+                    .map(|n| n.to_string())
+                    .collect::<Vec<_>>()
+                    .join("x"),
+                c.configurations.to_string(),
+                c.accepted.to_string(),
+            ]
+        })
+        .collect();
+    print!(
+        "\n{}",
+        table(
+            &[
+                "arm",
+                "robot",
+                "base (m)",
+                "grid",
+                "configurations",
+                "after filter"
+            ],
+            &rows
+        )
+    );
+    let rows: Vec<Vec<String>> = summary
+        .pairs
+        .iter()
+        .map(|p| {
+            vec![
+                format!("{} / {}", p.first, p.second),
+                p.brute_force_pairs.to_string(),
+            ]
+        })
+        .collect();
+    print!("\n{}", table(&["pair", "brute-force pairs"], &rows));
+    let b = setup.labels.boundary;
+    println!(
+        "\nlabels: rule {:?}, collided below {}, boundary band [{}, {}] m",
+        setup.labels.rule,
+        setup
+            .labels
+            .collision_distance
+            .map(|d| format!("{d} m"))
+            .unwrap_or_else(|| "the closest pair's radii sum".into()),
+        b[0],
+        b[1]
+    );
+    Ok(())
+}

@@ -1,0 +1,333 @@
+//! The `tandem` binary end to end: fixtures through the CLI, and bad input giving one
+//! line that names the file and field, exit code 2, never a panic.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tandem(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("run tandem")
+}
+
+fn iiwa7_text() -> String {
+    std::fs::read_to_string(root().join("kinematics/iiwa7.toml")).unwrap()
+}
+
+/// Asserts an input error: exit code 2, one line on stderr containing every `needle`.
+fn assert_input_error(out: &Output, needles: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
+    assert!(!err.contains("panicked"), "panic: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+    for n in needles {
+        assert!(err.contains(n), "`{n}` missing from: {err}");
+    }
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+#[test]
+fn fk_json_matches_reference_fixture() {
+    for (file, ee) in [
+        ("kinematics/iiwa7.toml", [0.617098, 0.300144, 0.798402]),
+        ("kinematics/iiwa14.toml", [0.626258, 0.302978, 0.835954]),
+    ] {
+        let out = tandem(&[
+            "robot",
+            "fk",
+            file,
+            "--q",
+            "0.3,-0.5,0.2,1.0,-0.4,0.6,0.1",
+            "--json",
+        ]);
+        assert!(out.status.success());
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let got: Vec<f64> = serde_json::from_value(v["end_effector"].clone()).unwrap();
+        for k in 0..3 {
+            assert!((got[k] - ee[k]).abs() < 1e-6, "{file}: {got:?}");
+        }
+        let points: Vec<[f64; 3]> = serde_json::from_value(v["points"].clone()).unwrap();
+        assert_eq!(points.len(), 6);
+        assert_eq!(points[5].to_vec(), got);
+    }
+    // The six points of the iiwa 7 (REFERENCE.md §2, 4 decimals).
+    let out = tandem(&[
+        "robot",
+        "fk",
+        "kinematics/iiwa7.toml",
+        "--q",
+        "0.3,-0.5,0.2,1.0,-0.4,0.6,0.1",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let points: Vec<[f64; 3]> = serde_json::from_value(v["points"].clone()).unwrap();
+    let want = [[0.0916, 0.0283, 0.5155], [0.3611, 0.1467, 0.7068]];
+    for (p, w) in [points[2], points[4]].iter().zip(want) {
+        for k in 0..3 {
+            assert!((p[k] - w[k]).abs() < 5.1e-5);
+        }
+    }
+}
+
+#[test]
+fn fk_in_degrees_equals_fk_in_radians() {
+    let deg: Vec<String> = [0.3f64, -0.5, 0.2, 1.0, -0.4, 0.6, 0.1]
+        .iter()
+        .map(|v| v.to_degrees().to_string())
+        .collect();
+    let a = tandem(&[
+        "robot",
+        "fk",
+        "kinematics/iiwa7.toml",
+        "--q",
+        &deg.join(","),
+        "--deg",
+        "--json",
+    ]);
+    let b = tandem(&[
+        "robot",
+        "fk",
+        "kinematics/iiwa7.toml",
+        "--q",
+        "0.3,-0.5,0.2,1.0,-0.4,0.6,0.1",
+        "--json",
+    ]);
+    let (a, b): (serde_json::Value, serde_json::Value) = (
+        serde_json::from_slice(&a.stdout).unwrap(),
+        serde_json::from_slice(&b.stdout).unwrap(),
+    );
+    let (ea, eb): (Vec<f64>, Vec<f64>) = (
+        serde_json::from_value(a["end_effector"].clone()).unwrap(),
+        serde_json::from_value(b["end_effector"].clone()).unwrap(),
+    );
+    for k in 0..3 {
+        assert!((ea[k] - eb[k]).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn setup_check_counts_match_reference_section_8() {
+    for (step, per_arm, pairs) in [("40", 9286u64, 86_229_796u64), ("30", 27_992, 783_552_064)] {
+        let out = tandem(&[
+            "setup",
+            "check",
+            "kinematics/dual-iiwa.toml",
+            "--step",
+            step,
+            "--json",
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["arms"][0]["accepted"], per_arm);
+        assert_eq!(v["arms"][1]["accepted"], per_arm);
+        assert_eq!(v["pairs"][0]["brute_force_pairs"], pairs);
+    }
+    // The default 20 deg grid: 328,536 configurations per arm, 133,328 after filtering.
+    let out = tandem(&["setup", "check", "kinematics/dual-iiwa.toml", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["arms"][0]["configurations"], 328_536);
+    assert_eq!(v["arms"][0]["accepted"], 133_328);
+    assert_eq!(v["pairs"][0]["brute_force_pairs"], 17_776_355_584u64);
+}
+
+#[test]
+fn run_uses_the_embedded_default_setup() {
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(["run", "--json"])
+        .current_dir(std::env::temp_dir())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["setup"], "dual-iiwa");
+    assert_eq!(v["arms"][1]["accepted"], 133_328);
+}
+
+#[test]
+fn robot_file_errors_name_file_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "malformed.toml",
+            "name = \n".to_string(),
+            vec!["malformed.toml:1:"],
+        ),
+        (
+            "unknown.toml",
+            iiwa7_text().replace("[dh]", "colour = \"orange\"\n[dh]"),
+            vec!["unknown.toml:", "unknown field `colour`"],
+        ),
+        (
+            "nojoints.toml",
+            iiwa7_text().split("[[joint]]").next().unwrap().to_string()
+                + "[[point]]\nname = \"p\"\nat = \"end_effector\"\nradius = 0.1\n",
+            vec!["nojoints.toml", "joint"],
+        ),
+        (
+            "inverted.toml",
+            iiwa7_text().replacen("limit = [-170, 170]", "limit = [170, -170]", 1),
+            vec!["inverted.toml", "joint[0].limit", "lower < upper"],
+        ),
+        (
+            "nan.toml",
+            iiwa7_text().replacen("limit = [-120, 120]", "limit = [nan, 120]", 1),
+            vec!["nan.toml", "joint[1]", "finite"],
+        ),
+        (
+            "frame.toml",
+            iiwa7_text().replace("at = { frame = 4 }", "at = { frame = 9 }"),
+            vec!["frame.toml", "point[3].at.frame", "frame 9 does not exist"],
+        ),
+        (
+            "noconv.toml",
+            iiwa7_text().replace("[convention]", "[no_convention]"),
+            vec!["noconv.toml:", "unknown field `no_convention`"],
+        ),
+        (
+            "radius.toml",
+            iiwa7_text().replacen("radius = 0.10", "radius = -0.1", 1),
+            vec!["radius.toml", "point[0].radius"],
+        ),
+    ];
+    for (name, text, needles) in cases {
+        let p = write(d, name, &text);
+        assert_input_error(&tandem(&["robot", "show", &p]), &needles);
+    }
+}
+
+#[test]
+fn q_of_the_wrong_length_or_not_a_number() {
+    let out = tandem(&["robot", "fk", "kinematics/iiwa7.toml", "--q", "0.1,0.2,0.3"]);
+    assert_input_error(&out, &["iiwa7", "expected 7 joint values, got 3"]);
+    let out = tandem(&["robot", "fk", "kinematics/iiwa7.toml", "--q", "0.1,x,0.3"]);
+    assert_input_error(&out, &["--q", "`x` is not a finite number"]);
+}
+
+#[test]
+fn urdf_errors_name_file_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let urdf = std::fs::read_to_string(root().join("kinematics/iiwa14.urdf")).unwrap();
+    let robot = std::fs::read_to_string(root().join("kinematics/iiwa14-urdf.toml")).unwrap();
+    write(d, "iiwa14.urdf", &urdf);
+    // A tip that is not below the base: no chain.
+    write(
+        d,
+        "floating.urdf",
+        &urdf.replacen("type=\"revolute\"", "type=\"floating\"", 1),
+    );
+    let cases = [
+        (
+            "nochain.toml",
+            robot
+                .replace("base_link = \"link_0\"", "base_link = \"link_4\"")
+                .replace("tip_link = \"link_ee\"", "tip_link = \"link_2\""),
+            vec![
+                "iiwa14.urdf",
+                "urdf.tip_link",
+                "no chain of joints leads from link `link_4` to link `link_2`",
+            ],
+        ),
+        (
+            "nolink.toml",
+            robot.replace("tip_link = \"link_ee\"", "tip_link = \"gripper\""),
+            vec!["iiwa14.urdf", "urdf.tip_link", "`gripper` does not exist"],
+        ),
+        (
+            "floating.toml",
+            robot.replace("file = \"iiwa14.urdf\"", "file = \"floating.urdf\""),
+            vec!["floating.urdf", "joint `joint_1`", "unsupported joint type"],
+        ),
+        (
+            "badpoint.toml",
+            robot.replace("at = { link = \"link_4\" }", "at = { link = \"link_9\" }"),
+            vec![
+                "badpoint.toml",
+                "point[3].at.link",
+                "link `link_9` is not on the chain",
+            ],
+        ),
+    ];
+    for (name, text, needles) in cases {
+        let p = write(d, name, &text);
+        assert_input_error(&tandem(&["robot", "show", &p]), &needles);
+    }
+}
+
+#[test]
+fn setup_errors_name_file_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "iiwa7.toml", &iiwa7_text());
+    let setup = std::fs::read_to_string(root().join("kinematics/dual-iiwa.toml")).unwrap();
+    let cases = [
+        (
+            "nogrid.toml",
+            setup.replace("q7 = { fixed = 0 }", ""),
+            vec!["nogrid.toml", "grid.q7", "missing"],
+        ),
+        (
+            "outside.toml",
+            setup.replace(
+                "q5 = { values = [-170, 10] }",
+                "q5 = { values = [-190, 10] }",
+            ),
+            vec!["outside.toml", "grid.q5.values", "within the joint limits"],
+        ),
+        (
+            "pair.toml",
+            setup.replace(
+                "arms = [\"left\", \"right\"]",
+                "arms = [\"left\", \"middle\"]",
+            ),
+            vec!["pair.toml", "pair[0].arms", "no arm named `middle`"],
+        ),
+        (
+            "band.toml",
+            setup.replace("boundary = [0.30, 0.33]", "boundary = [0.33, 0.30]"),
+            vec!["band.toml", "labels.boundary", "b- < b+"],
+        ),
+        (
+            "filter.toml",
+            setup.replace("{ axis = \"y\", max = 0.1 }", "{ axis = \"w\", max = 0.1 }"),
+            vec!["filter.toml", "arm[0].filter[0].axis"],
+        ),
+        (
+            "robot.toml",
+            setup.replacen("robot = \"iiwa7.toml\"", "robot = \"nothere.toml\"", 1),
+            vec!["nothere.toml", "cannot read"],
+        ),
+    ];
+    for (name, text, needles) in cases {
+        let p = write(d, name, &text);
+        assert_input_error(&tandem(&["setup", "check", &p]), &needles);
+    }
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let out = tandem(&["robot", "fk"]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = tandem(&["setup", "check", "does-not-exist.toml"]);
+    assert_input_error(&out, &["does-not-exist.toml", "cannot read"]);
+}
