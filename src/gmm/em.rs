@@ -529,15 +529,21 @@ fn kmeans_plus_plus(data: &ArrayView2<f64>, k: usize, rng: &mut ChaCha8Rng) -> V
         let next = if total > 0.0 && total.is_finite() {
             let target = rng.random::<f64>() * total;
             let mut cumulative = 0.0;
-            let mut chosen = n - 1;
+            // If rounding keeps the running sum from passing `target`, take the last
+            // point with positive weight (never an existing centre).
+            let mut chosen = None;
+            let mut last_positive = 0;
             for (i, w) in nearest_sq.iter().enumerate() {
-                cumulative += w;
-                if cumulative > target && *w > 0.0 {
-                    chosen = i;
-                    break;
+                if *w > 0.0 {
+                    last_positive = i;
+                    cumulative += w;
+                    if cumulative > target {
+                        chosen = Some(i);
+                        break;
+                    }
                 }
             }
-            chosen
+            chosen.unwrap_or(last_positive)
         } else {
             rng.random_range(0..n)
         };
