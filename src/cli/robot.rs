@@ -1,6 +1,6 @@
 //! `tandem robot show|fk`: inspect a robot description and evaluate its kinematics.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
@@ -44,7 +44,7 @@ pub fn run(cmd: RobotCommand, _global: &GlobalArgs) -> Result<Outcome> {
     }
 }
 
-fn load(file: &PathBuf) -> Result<Robot> {
+fn load(file: &Path) -> Result<Robot> {
     Ok(Robot::from_file(file)?)
 }
 
@@ -67,7 +67,7 @@ fn placement_text(robot: &Robot, p: &PointPlacement) -> String {
     }
 }
 
-fn show(file: &PathBuf, as_json: bool) -> Result<Outcome> {
+fn show(file: &Path, as_json: bool) -> Result<Outcome> {
     let robot = load(file)?;
     let source = match &robot.source {
         ChainSource::Dh { convention } => format!("DH ({convention:?})").to_lowercase(),
@@ -152,7 +152,7 @@ fn show(file: &PathBuf, as_json: bool) -> Result<Outcome> {
     Ok(Outcome::Success)
 }
 
-fn fk(file: &PathBuf, q_text: &str, deg: bool, as_json: bool) -> Result<Outcome> {
+fn fk(file: &Path, q_text: &str, deg: bool, as_json: bool) -> Result<Outcome> {
     let robot = load(file)?;
     let mut q = parse_list("--q", q_text)?;
     if deg {
