@@ -2,3 +2,4 @@
 pub mod gmm;
 pub mod kinematics;
 pub mod sca;
+pub mod dataset;

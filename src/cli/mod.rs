@@ -6,8 +6,10 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod dataset;
 mod robot;
 mod run;
+mod sample;
 mod setup;
 
 /// Learns the models a coordinated multi-arm robot controller needs: self-collision
@@ -40,6 +42,12 @@ pub enum Command {
     /// Validate multi-arm setups.
     #[command(subcommand)]
     Setup(setup::SetupCommand),
+    /// Sample labelled datasets.
+    #[command(subcommand)]
+    Sample(sample::SampleCommand),
+    /// Inspect, split, subsample, export and merge datasets.
+    #[command(subcommand)]
+    Dataset(dataset::DatasetCommand),
     /// The main job: run the pipeline on a setup (default: the embedded dual-iiwa).
     Run(run::RunArgs),
 }
@@ -78,6 +86,8 @@ fn dispatch(cli: Cli) -> Result<Outcome> {
     match cli.command {
         Command::Robot(c) => robot::run(c, &cli.global),
         Command::Setup(c) => setup::run(c, &cli.global),
+        Command::Sample(c) => sample::run(c, &cli.global),
+        Command::Dataset(c) => dataset::run(c, &cli.global),
         Command::Run(a) => run::run(a, &cli.global),
     }
 }
@@ -125,4 +135,37 @@ pub fn table(header: &[&str], rows: &[Vec<String>]) -> String {
 /// Formats a point as `(x, y, z)` with 6 decimals.
 pub fn fmt_point(p: &nalgebra::Point3<f64>) -> String {
     format!("({:.6}, {:.6}, {:.6})", p.x, p.y, p.z)
+}
+
+/// A progress bar with rate and ETA on stderr, silent when quiet.
+pub struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Progress {
+    pub fn new(quiet: bool, unit: &str) -> Self {
+        let bar = (!quiet).then(|| {
+            let b = indicatif::ProgressBar::new(0);
+            let style = indicatif::ProgressStyle::with_template(&format!(
+                "{{bar:30}} {{human_pos}}/{{human_len}} {unit} ({{per_sec}}, ETA {{eta}})"
+            ))
+            .expect("valid template");
+            b.set_style(style);
+            b
+        });
+        Progress { bar }
+    }
+
+    pub fn update(&mut self, done: u64, total: u64) {
+        if let Some(b) = &self.bar {
+            b.set_length(total);
+            b.set_position(done);
+        }
+    }
+
+    pub fn finish(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+    }
 }

@@ -1,5 +1,17 @@
 //! Self-collision (SCA) data: joint grids over each arm's configurations, end-effector
-//! filtering, and (with the dataset issue) sphere-distance labels and pair enumeration.
+//! filtering, sphere-distance labels, and the enumeration of configuration pairs (pruned
+//! by a spatial index, or brute force), on the grid or at random off-grid
+//! configurations. Files are the dataset stage's business: this stage streams kept
+//! pairs to a [`PairSink`].
 pub mod grid;
+pub mod label;
+pub mod pairing;
+pub mod sample;
 
 pub use grid::{grid_summary, ArmGrid, GridError, GridSummary, JointGrid};
+pub use label::{BoundaryLabel, PairLabeler};
+pub use pairing::{ArmConfigs, PairingMode};
+pub use sample::{
+    pair_hash, sample_random, GridSampleParams, PairRecord, PairSink, PreparedPair, SampleError,
+    SampleSummary, Shard, Subsample,
+};

@@ -1,0 +1,183 @@
+//! `tandem dataset info|split|subsample|export|merge`: work with SCA dataset directories.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Subcommand;
+use tandem::dataset::{self, ExportFormat, Sampling, ScaDataset};
+
+use super::{table, GlobalArgs, Outcome};
+
+#[derive(Debug, Subcommand)]
+pub enum DatasetCommand {
+    /// Counts per label, dimensions and metadata.
+    Info {
+        dataset: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Stratified, deterministic, disjoint train/test split into PREFIX-train and PREFIX-test.
+    Split {
+        dataset: PathBuf,
+        #[arg(long, value_name = "F")]
+        test_fraction: f64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(short, long, value_name = "PREFIX")]
+        output: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
+    /// A stratified subsample of N rows.
+    Subsample {
+        dataset: PathBuf,
+        #[arg(short = 'n', value_name = "N")]
+        n: u64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Text export: CSV with a header, or SVM-light (+1/-1 labels; libsvm, SVM-perf).
+    Export {
+        dataset: PathBuf,
+        #[arg(long, value_enum)]
+        format: FormatArg,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
+    /// Merge the shards of one `sample sca --shard` run (byte-identical to the unsharded run).
+    Merge {
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum FormatArg {
+    Csv,
+    Svmlight,
+}
+
+pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
+    let say = |s: String| {
+        if !global.quiet {
+            println!("{s}");
+        }
+    };
+    match cmd {
+        DatasetCommand::Info { dataset, json } => {
+            let ds = ScaDataset::open(&dataset)?;
+            if json {
+                let mut v = serde_json::to_value(&ds.meta)?;
+                // The embedded file texts are long; info shows their hashes.
+                v["setup"]["text"] = serde_json::Value::Null;
+                for r in v["robots"].as_array_mut().into_iter().flatten() {
+                    r["text"] = serde_json::Value::Null;
+                }
+                println!("{}", serde_json::to_string_pretty(&v)?);
+            } else {
+                print_info(&ds);
+            }
+        }
+        DatasetCommand::Split {
+            dataset,
+            test_fraction,
+            seed,
+            output,
+            force,
+        } => {
+            let ds = ScaDataset::open(&dataset)?;
+            let [a, b] = dataset::split(&ds, test_fraction, seed, &output, force)?;
+            say(format!("{} and {}", a.display(), b.display()));
+        }
+        DatasetCommand::Subsample {
+            dataset,
+            n,
+            seed,
+            output,
+            force,
+        } => {
+            let ds = ScaDataset::open(&dataset)?;
+            say(dataset::subsample(&ds, n, seed, &output, force)?.display().to_string());
+        }
+        DatasetCommand::Export {
+            dataset,
+            format,
+            output,
+            force,
+        } => {
+            let ds = ScaDataset::open(&dataset)?;
+            let f = match format {
+                FormatArg::Csv => ExportFormat::Csv,
+                FormatArg::Svmlight => ExportFormat::SvmLight,
+            };
+            say(dataset::export(&ds, f, &output, force)?.display().to_string());
+        }
+        DatasetCommand::Merge {
+            shards,
+            output,
+            force,
+        } => {
+            let sets = shards
+                .iter()
+                .map(|p| ScaDataset::open(p))
+                .collect::<Result<Vec<_>, _>>()?;
+            say(dataset::merge(&sets, &output, force)?.display().to_string());
+        }
+    }
+    Ok(Outcome::Success)
+}
+
+fn print_info(ds: &ScaDataset) {
+    let m = &ds.meta;
+    println!("{}: SCA dataset of setup {} ({}), arms {} / {}", ds.dir.display(), m.setup_name, &m.setup.sha256[..12], m.arms[0], m.arms[1]);
+    let sampling = match &m.sampling {
+        Sampling::Grid { step_deg, subsample, seed, grids } => format!(
+            "grid (step {}, {} x {} values), subsample {subsample:?}, seed {seed}",
+            step_deg.map(|s| format!("{s} deg")).unwrap_or_else(|| "as in the setup".into()),
+            grids[0].iter().map(|a| a.len().to_string()).collect::<Vec<_>>().join("x"),
+            grids[1].iter().map(|a| a.len().to_string()).collect::<Vec<_>>().join("x"),
+        ),
+        Sampling::Random { drawn, drawn_passing_filters, seed } => {
+            format!("random: {drawn} pairs drawn, {drawn_passing_filters} passed the filters, seed {seed}")
+        }
+    };
+    println!("sampling: {sampling}");
+    println!(
+        "labels: rule {:?}, band [{}, {}] m{}",
+        m.rule,
+        m.boundary[0],
+        m.boundary[1],
+        m.shard.map(|s| format!(", shard {}/{}", s.index, s.count)).unwrap_or_default()
+    );
+    let c = &m.counts;
+    let rows = vec![
+        vec!["collided (-1)".to_string(), c.labelled.collided.to_string(), c.kept.collided.to_string()],
+        vec!["boundary (+1)".to_string(), c.labelled.boundary.to_string(), c.kept.boundary.to_string()],
+        vec!["total".to_string(), c.labelled.total().to_string(), c.kept.total().to_string()],
+    ];
+    print!("\n{}", table(&["label", "labelled", "rows"], &rows));
+    println!(
+        "\nrows {}, features {} (f32), joints {}, configurations per arm {} / {} (of {} / {}), pairs decided {}",
+        m.rows,
+        m.feature_dim(),
+        m.joint_names.as_ref().map(|j| j.len().to_string()).unwrap_or_else(|| "not stored".into()),
+        c.accepted_configurations[0],
+        c.accepted_configurations[1],
+        c.grid_configurations[0],
+        c.grid_configurations[1],
+        c.decided
+    );
+    for d in &m.derived_from {
+        println!("derived: {} of {} rows (seed {}, parameter {})", d.operation, d.source_rows, d.seed, d.parameter);
+    }
+}

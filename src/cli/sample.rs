@@ -1,0 +1,164 @@
+//! `tandem sample sca`: label configuration pairs of a setup and write SCA datasets.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Subcommand;
+use tandem::dataset::{sample_grid_to_dir, sample_random_to_dir, WrittenDataset};
+use tandem::kinematics::{LabelRule, Setup};
+use tandem::sca::{GridSampleParams, PairingMode, Shard, Subsample};
+
+use super::{GlobalArgs, Outcome, Progress};
+
+#[derive(Debug, Subcommand)]
+pub enum SampleCommand {
+    /// Self-collision datasets: every configured arm pair's grid configurations (or
+    /// random off-grid configurations) labelled collided / boundary.
+    Sca(ScaArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ScaArgs {
+    /// Setup description (TOML).
+    pub setup: PathBuf,
+    /// Output dataset directory (one sub-directory per arm pair if there are several).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace the step of every revolute range axis (degrees).
+    #[arg(long, value_name = "DEG")]
+    pub step: Option<f64>,
+    /// Label rule (default: the setup's).
+    #[arg(long, value_enum)]
+    pub rule: Option<RuleArg>,
+    /// Sample only shard I of N (1-based) of the first arm's configurations.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Also store both arms' joint values.
+    #[arg(long)]
+    pub keep_joints: bool,
+    /// Label every pair instead of the spatial-index candidates (same output, slower).
+    #[arg(long)]
+    pub brute_force: bool,
+    /// Keep at most N pairs per label: those with the smallest hashes under --seed.
+    #[arg(long, value_name = "N", conflicts_with = "keep_fraction")]
+    pub max_per_label: Option<u64>,
+    /// Keep each labelled pair with probability F (decided by its hash under --seed).
+    #[arg(long, value_name = "F")]
+    pub keep_fraction: Option<f64>,
+    /// Draw N random configuration pairs within the grid's joint spans instead of the grid.
+    #[arg(long, value_name = "N", conflicts_with_all = ["shard", "brute_force", "max_per_label", "keep_fraction", "step"])]
+    pub random: Option<u64>,
+    /// Seed of every random choice (subsampling hashes, random draws).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum RuleArg {
+    Paper,
+    Reference,
+}
+
+fn parse_shard(text: &str) -> Result<Shard> {
+    let (i, n) = text
+        .split_once('/')
+        .and_then(|(i, n)| Some((i.trim().parse().ok()?, n.trim().parse().ok()?)))
+        .ok_or_else(|| anyhow::anyhow!("--shard: expected I/N (e.g. 2/8), got `{text}`"))?;
+    Ok(Shard::new(i, n)?)
+}
+
+pub fn run(cmd: SampleCommand, global: &GlobalArgs) -> Result<Outcome> {
+    let SampleCommand::Sca(args) = cmd;
+    let mut setup = Setup::from_file(&args.setup)?;
+    if let Some(r) = args.rule {
+        setup.labels.rule = match r {
+            RuleArg::Paper => LabelRule::Paper,
+            RuleArg::Reference => LabelRule::Reference,
+        };
+    }
+    let written = if let Some(n) = args.random {
+        let mut bar = Progress::new(global.quiet || args.json, "pairs drawn");
+        let w = sample_random_to_dir(&setup, n, args.seed, &args.output, args.force, &mut |_, d, t| {
+            bar.update(d, t)
+        })
+        .with_context(|| format!("sampling {}", args.setup.display()))?;
+        bar.finish();
+        w
+    } else {
+        let subsample = match (args.max_per_label, args.keep_fraction) {
+            (Some(n), _) => Subsample::MaxPerLabel(n),
+            (None, Some(f)) => Subsample::KeepFraction(f),
+            (None, None) => Subsample::All,
+        };
+        let params = GridSampleParams {
+            step: args.step.map(f64::to_radians),
+            mode: if args.brute_force {
+                PairingMode::BruteForce
+            } else {
+                PairingMode::Pruned
+            },
+            keep_joints: args.keep_joints,
+            shard: args.shard.as_deref().map(parse_shard).transpose()?,
+            subsample,
+            seed: args.seed,
+        };
+        sample_grid(&setup, &params, &args.output, args.force, global.quiet || args.json)?
+    };
+    print_written(&written, args.json, global.quiet)?;
+    Ok(Outcome::Success)
+}
+
+/// Samples on the grid with a progress bar (shared with `tandem run`).
+pub fn sample_grid(
+    setup: &Setup,
+    params: &GridSampleParams,
+    output: &std::path::Path,
+    force: bool,
+    quiet: bool,
+) -> Result<Vec<WrittenDataset>> {
+    let mut bar = Progress::new(quiet, "pairs decided");
+    let w = sample_grid_to_dir(setup, params, output, force, &mut |_, d, t| bar.update(d, t))
+        .with_context(|| format!("sampling {}", setup.path.display()))?;
+    bar.finish();
+    Ok(w)
+}
+
+/// Prints one summary line per arm pair, or JSON.
+pub fn print_written(written: &[WrittenDataset], json: bool, quiet: bool) -> Result<()> {
+    if json {
+        let v: Vec<_> = written
+            .iter()
+            .map(|w| serde_json::json!({"path": w.path, "summary": w.summary, "seconds": w.summary.seconds}))
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    if quiet {
+        return Ok(());
+    }
+    for w in written {
+        let s = &w.summary;
+        println!(
+            "{} / {}: {} + {} configurations, {} pairs decided, {} examined, kept {} collided + {} boundary (labelled {} + {}) in {:.2} s -> {}",
+            s.first_arm,
+            s.second_arm,
+            s.accepted_configurations[0],
+            s.accepted_configurations[1],
+            s.decided,
+            s.examined,
+            s.kept[0],
+            s.kept[1],
+            s.labelled[0],
+            s.labelled[1],
+            s.seconds,
+            w.path.display()
+        );
+    }
+    Ok(())
+}

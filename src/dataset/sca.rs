@@ -1,0 +1,942 @@
+//! SCA dataset directories: `features.npy` (n x D f32: points of the first arm then the
+//! second, xyz each, world frame), `labels.npy` (n i8: -1 collided, +1 boundary),
+//! `pairs.npy` (n x 2 u64 grid indices, grid sampling), `joints.npy` (n x (dof_i + dof_j)
+//! f32, optional) and `meta.json` (provenance and counts). `np.load` opens each array.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use super::npy::{Dtype, NpyError, NpyReader, NpyWriter};
+use super::output::{AtomicDir, AtomicFile, OutputError};
+use crate::kinematics::{JointKind, LabelRule, Setup};
+use crate::sca::{
+    pair_hash, BoundaryLabel, GridSampleParams, PairRecord, PairSink, PreparedPair, SampleError,
+    SampleSummary, Shard, Subsample,
+};
+
+pub const FORMAT: &str = "tandem-sca-dataset";
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Errors of the dataset stage.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    #[error(transparent)]
+    Npy(#[from] NpyError),
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: {message}", path.display())]
+    Invalid { path: PathBuf, message: String },
+    #[error("{0}")]
+    Usage(String),
+}
+
+fn invalid(path: &Path, message: impl Into<String>) -> DatasetError {
+    DatasetError::Invalid {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
+    move |source| DatasetError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// A description file recorded with its hash.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SourceFile {
+    pub path: String,
+    pub sha256: String,
+    pub text: String,
+}
+
+impl SourceFile {
+    pub fn new(path: &Path, text: &str) -> Self {
+        SourceFile {
+            path: path.display().to_string(),
+            sha256: sha256_hex(text.as_bytes()),
+            text: text.to_string(),
+        }
+    }
+}
+
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Per-label counts.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LabelCounts {
+    pub collided: u64,
+    pub boundary: u64,
+}
+
+impl LabelCounts {
+    pub fn from_array(a: [u64; 2]) -> Self {
+        LabelCounts {
+            collided: a[0],
+            boundary: a[1],
+        }
+    }
+
+    pub fn total(&self) -> u64 {
+        self.collided + self.boundary
+    }
+
+    fn add(&mut self, o: &LabelCounts) {
+        self.collided += o.collided;
+        self.boundary += o.boundary;
+    }
+}
+
+/// How the pairs were drawn.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Sampling {
+    Grid {
+        /// The `--step` override, degrees.
+        step_deg: Option<f64>,
+        /// Grid values of every joint of both arms, degrees (m for prismatic joints).
+        grids: [Vec<Vec<f64>>; 2],
+        subsample: SubsampleSpec,
+        seed: u64,
+    },
+    Random {
+        drawn: u64,
+        drawn_passing_filters: u64,
+        seed: u64,
+    },
+}
+
+/// Serializable form of [`Subsample`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SubsampleSpec {
+    All,
+    KeepFraction(f64),
+    MaxPerLabel(u64),
+}
+
+impl From<Subsample> for SubsampleSpec {
+    fn from(s: Subsample) -> Self {
+        match s {
+            Subsample::All => SubsampleSpec::All,
+            Subsample::KeepFraction(f) => SubsampleSpec::KeepFraction(f),
+            Subsample::MaxPerLabel(n) => SubsampleSpec::MaxPerLabel(n),
+        }
+    }
+}
+
+/// Counts recorded with a dataset. `labelled` counts every labelled pair of the
+/// sampled space; `kept` the rows written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScaCounts {
+    pub grid_configurations: [u64; 2],
+    pub accepted_configurations: [u64; 2],
+    pub decided: u64,
+    pub labelled: LabelCounts,
+    pub kept: LabelCounts,
+}
+
+/// A later operation that produced this dataset from another.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Derivation {
+    pub operation: String,
+    pub source_rows: u64,
+    pub seed: u64,
+    pub parameter: f64,
+}
+
+/// `meta.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScaMeta {
+    pub format: String,
+    pub format_version: u32,
+    pub tool_version: String,
+    pub setup_name: String,
+    pub setup: SourceFile,
+    pub robots: [SourceFile; 2],
+    pub arms: [String; 2],
+    pub rule: LabelRule,
+    /// `None`: the radii of the closest point pair.
+    pub collision_distance: Option<f64>,
+    pub boundary: [f64; 2],
+    pub sampling: Sampling,
+    pub shard: Option<Shard>,
+    pub counts: ScaCounts,
+    pub rows: u64,
+    pub feature_names: Vec<String>,
+    pub joint_names: Option<Vec<String>>,
+    pub has_pairs: bool,
+    pub derived_from: Vec<Derivation>,
+}
+
+impl ScaMeta {
+    /// Metadata for one sampled pair of `setup` (counts filled in by [`ScaMeta::with_summary`]).
+    pub fn new(setup: &Setup, pair: usize, sampling: Sampling, keep_joints: bool) -> Self {
+        let (i, j) = setup.pairs[pair];
+        let arms = [&setup.arms[i], &setup.arms[j]];
+        let feature_names = arms
+            .iter()
+            .flat_map(|a| {
+                a.arm.robot.points().iter().flat_map(move |p| {
+                    ["x", "y", "z"].map(|c| format!("{}.{}.{c}", a.arm.name, p.name))
+                })
+            })
+            .collect();
+        let joint_names = keep_joints.then(|| {
+            arms.iter()
+                .flat_map(|a| {
+                    a.arm
+                        .robot
+                        .joints()
+                        .iter()
+                        .map(move |j| format!("{}.{}", a.arm.name, j.name))
+                })
+                .collect()
+        });
+        let has_pairs = matches!(sampling, Sampling::Grid { .. });
+        ScaMeta {
+            format: FORMAT.into(),
+            format_version: FORMAT_VERSION,
+            tool_version: env!("CARGO_PKG_VERSION").into(),
+            setup_name: setup.name.clone(),
+            setup: SourceFile::new(&setup.path, &setup.text),
+            robots: arms.map(|a| SourceFile::new(&a.robot_file, &a.robot_text)),
+            arms: arms.map(|a| a.arm.name.clone()),
+            rule: setup.labels.rule,
+            collision_distance: setup.labels.collision_distance,
+            boundary: setup.labels.boundary,
+            sampling,
+            shard: None,
+            counts: ScaCounts {
+                grid_configurations: [0; 2],
+                accepted_configurations: [0; 2],
+                decided: 0,
+                labelled: LabelCounts::default(),
+                kept: LabelCounts::default(),
+            },
+            rows: 0,
+            feature_names,
+            joint_names,
+            has_pairs,
+            derived_from: Vec::new(),
+        }
+    }
+
+    pub fn with_summary(mut self, s: &SampleSummary, shard: Option<Shard>) -> Self {
+        self.counts = ScaCounts {
+            grid_configurations: s.grid_configurations,
+            accepted_configurations: s.accepted_configurations,
+            decided: s.decided,
+            labelled: LabelCounts::from_array(s.labelled),
+            kept: LabelCounts::from_array(s.kept),
+        };
+        self.rows = s.kept[0] + s.kept[1];
+        self.shard = shard;
+        self
+    }
+
+    pub fn feature_dim(&self) -> usize {
+        self.feature_names.len()
+    }
+
+    /// The setup identity that shards must share to be merged.
+    fn merge_key(&self) -> ScaMeta {
+        let mut m = self.clone();
+        m.shard = None;
+        m.counts.decided = 0;
+        m.counts.labelled = LabelCounts::default();
+        m.counts.kept = LabelCounts::default();
+        m.rows = 0;
+        m
+    }
+}
+
+const FEATURES: &str = "features.npy";
+const LABELS: &str = "labels.npy";
+const PAIRS: &str = "pairs.npy";
+const JOINTS: &str = "joints.npy";
+const META: &str = "meta.json";
+
+/// Streams kept pairs into the arrays of one dataset directory.
+pub struct ScaWriter {
+    dir: PathBuf,
+    features: NpyWriter,
+    labels: NpyWriter,
+    pairs: Option<NpyWriter>,
+    joints: Option<NpyWriter>,
+    counts: [u64; 2],
+}
+
+impl ScaWriter {
+    /// Creates the arrays in `dir` (an existing, empty directory).
+    pub fn create(dir: &Path, meta: &ScaMeta) -> Result<Self, DatasetError> {
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
+        Ok(ScaWriter {
+            dir: dir.to_path_buf(),
+            features: NpyWriter::create(&dir.join(FEATURES), Dtype::F32, Some(meta.feature_dim()))?,
+            labels: NpyWriter::create(&dir.join(LABELS), Dtype::I8, None)?,
+            pairs: meta
+                .has_pairs
+                .then(|| NpyWriter::create(&dir.join(PAIRS), Dtype::U64, Some(2)))
+                .transpose()?,
+            joints: meta
+                .joint_names
+                .as_ref()
+                .map(|j| NpyWriter::create(&dir.join(JOINTS), Dtype::F32, Some(j.len())))
+                .transpose()?,
+            counts: [0; 2],
+        })
+    }
+
+    /// Finishes the arrays and writes `meta.json` (its `rows` and kept counts must agree
+    /// with what was written).
+    pub fn finish(self, meta: &ScaMeta) -> Result<(), DatasetError> {
+        let rows = self.features.rows();
+        if rows != meta.rows || LabelCounts::from_array(self.counts) != meta.counts.kept {
+            return Err(invalid(
+                &self.dir,
+                format!("wrote {rows} rows but the metadata says {}", meta.rows),
+            ));
+        }
+        self.features.finish()?;
+        self.labels.finish()?;
+        if let Some(p) = self.pairs {
+            p.finish()?;
+        }
+        if let Some(j) = self.joints {
+            j.finish()?;
+        }
+        write_meta(&self.dir, meta)
+    }
+}
+
+impl PairSink for ScaWriter {
+    fn write(&mut self, r: &PairRecord<'_>) -> Result<(), String> {
+        let res = (|| -> Result<(), NpyError> {
+            self.features.push_f32(&r.features)?;
+            self.labels.push_i8(r.label.as_i8())?;
+            if let (Some(w), Some(g)) = (&mut self.pairs, r.grid) {
+                w.push_u64(&g)?;
+            }
+            if let (Some(w), Some(j)) = (&mut self.joints, r.joints) {
+                w.push_f32(&j)?;
+            }
+            Ok(())
+        })();
+        self.counts[r.label.index()] += 1;
+        res.map_err(|e| e.to_string())
+    }
+}
+
+fn write_meta(dir: &Path, meta: &ScaMeta) -> Result<(), DatasetError> {
+    let path = dir.join(META);
+    let mut text = serde_json::to_string_pretty(meta).map_err(|e| invalid(&path, e.to_string()))?;
+    text.push('\n');
+    let mut f = std::fs::File::create(&path).map_err(io(&path))?;
+    f.write_all(text.as_bytes()).map_err(io(&path))?;
+    f.sync_all().map_err(io(&path))
+}
+
+/// An SCA dataset on disk.
+#[derive(Debug, Clone)]
+pub struct ScaDataset {
+    pub dir: PathBuf,
+    pub meta: ScaMeta,
+}
+
+impl ScaDataset {
+    /// Opens a dataset directory and checks that its arrays agree with `meta.json`.
+    pub fn open(dir: &Path) -> Result<Self, DatasetError> {
+        let meta_path = dir.join(META);
+        if !meta_path.exists() {
+            let sub: Vec<String> = std::fs::read_dir(dir)
+                .map(|rd| {
+                    rd.filter_map(|e| e.ok())
+                        .filter(|e| e.path().join(META).exists())
+                        .map(|e| e.path().display().to_string())
+                        .collect()
+                })
+                .unwrap_or_default();
+            return Err(invalid(
+                dir,
+                if sub.is_empty() {
+                    "not a tandem dataset (no meta.json)".to_string()
+                } else {
+                    format!("holds one dataset per arm pair; open one of: {}", sub.join(", "))
+                },
+            ));
+        }
+        let text = std::fs::read_to_string(&meta_path).map_err(io(&meta_path))?;
+        let meta: ScaMeta = serde_json::from_str(&text).map_err(|e| {
+            invalid(&meta_path, format!("line {}: {e}", e.line()))
+        })?;
+        if meta.format != FORMAT || meta.format_version != FORMAT_VERSION {
+            return Err(invalid(
+                &meta_path,
+                format!(
+                    "format {} v{}: expected {FORMAT} v{FORMAT_VERSION}",
+                    meta.format, meta.format_version
+                ),
+            ));
+        }
+        let ds = ScaDataset {
+            dir: dir.to_path_buf(),
+            meta,
+        };
+        let check = |name: &str, dtype: Dtype, cols: Option<usize>| -> Result<(), DatasetError> {
+            let r = NpyReader::open(&dir.join(name))?;
+            if r.dtype != dtype || r.cols != cols || r.rows != ds.meta.rows {
+                return Err(invalid(
+                    &dir.join(name),
+                    format!(
+                        "expected {} rows of {:?} x {:?}, found {} rows of {:?} x {:?}",
+                        ds.meta.rows, dtype, cols, r.rows, r.dtype, r.cols
+                    ),
+                ));
+            }
+            Ok(())
+        };
+        check(FEATURES, Dtype::F32, Some(ds.meta.feature_dim()))?;
+        check(LABELS, Dtype::I8, None)?;
+        if ds.meta.has_pairs {
+            check(PAIRS, Dtype::U64, Some(2))?;
+        }
+        if let Some(j) = &ds.meta.joint_names {
+            check(JOINTS, Dtype::F32, Some(j.len()))?;
+        }
+        Ok(ds)
+    }
+
+    pub fn features_path(&self) -> PathBuf {
+        self.dir.join(FEATURES)
+    }
+
+    /// All labels.
+    pub fn labels(&self) -> Result<Vec<i8>, DatasetError> {
+        let path = self.dir.join(LABELS);
+        let mut r = NpyReader::open(&path)?;
+        let mut out = vec![0u8; r.rows as usize];
+        r.next_raw(&mut out)?;
+        let labels: Vec<i8> = out.into_iter().map(|b| b as i8).collect();
+        if let Some(i) = labels.iter().position(|l| BoundaryLabel::from_i8(*l).is_none()) {
+            return Err(invalid(&path, format!("row {i}: label {} is not -1 or +1", labels[i])));
+        }
+        Ok(labels)
+    }
+
+    /// Grid indices per row, when the dataset was sampled on the grid.
+    pub fn pairs(&self) -> Result<Option<Vec<[u64; 2]>>, DatasetError> {
+        if !self.meta.has_pairs {
+            return Ok(None);
+        }
+        let mut r = NpyReader::open(&self.dir.join(PAIRS))?;
+        let mut buf = [0u8; 16];
+        let mut out = Vec::with_capacity(r.rows as usize);
+        for _ in 0..r.rows {
+            r.next_raw(&mut buf)?;
+            out.push([
+                u64::from_le_bytes(buf[..8].try_into().expect("8 bytes")),
+                u64::from_le_bytes(buf[8..].try_into().expect("8 bytes")),
+            ]);
+        }
+        Ok(Some(out))
+    }
+
+    /// The arrays present, with their file names.
+    fn arrays(&self) -> Vec<&'static str> {
+        let mut a = vec![FEATURES, LABELS];
+        if self.meta.has_pairs {
+            a.push(PAIRS);
+        }
+        if self.meta.joint_names.is_some() {
+            a.push(JOINTS);
+        }
+        a
+    }
+
+    /// The key that orders rows for selection: the pair hash of the grid indices (stable
+    /// across shards and subsets) or of the row number.
+    fn row_keys(&self, seed: u64) -> Result<Vec<u64>, DatasetError> {
+        Ok(match self.pairs()? {
+            Some(p) => p.iter().map(|[a, b]| pair_hash(seed, *a, *b)).collect(),
+            None => (0..self.meta.rows).map(|i| pair_hash(seed, u64::MAX, i)).collect(),
+        })
+    }
+}
+
+/// Copies the rows where `keep[i]` from `sources` (in order) into a new dataset at `dest`.
+fn write_rows(
+    sources: &[&ScaDataset],
+    keep: &[Vec<bool>],
+    meta: &ScaMeta,
+    dest: &Path,
+    force: bool,
+) -> Result<PathBuf, DatasetError> {
+    let out = AtomicDir::create(dest, force)?;
+    for name in sources[0].arrays() {
+        let mut writer: Option<NpyWriter> = None;
+        for (src, keep) in sources.iter().zip(keep) {
+            let mut r = NpyReader::open(&src.dir.join(name))?;
+            let w = match &mut writer {
+                Some(w) => w,
+                None => writer.insert(NpyWriter::create(&out.path().join(name), r.dtype, r.cols)?),
+            };
+            let mut buf = vec![0u8; r.row_len()];
+            for k in keep {
+                r.next_raw(&mut buf)?;
+                if *k {
+                    w.push_raw(&buf)?;
+                }
+            }
+        }
+        if let Some(w) = writer {
+            if w.rows() != meta.rows {
+                return Err(invalid(dest, "row count mismatch while copying"));
+            }
+            w.finish()?;
+        }
+    }
+    write_meta(out.path(), meta)?;
+    Ok(out.commit()?)
+}
+
+/// Marks, per label, the `quota[label]` rows with the smallest keys.
+fn choose_by_key(labels: &[i8], keys: &[u64], quota: [u64; 2]) -> Vec<bool> {
+    let mut chosen = vec![false; labels.len()];
+    for (li, label) in [BoundaryLabel::Collided, BoundaryLabel::Boundary].iter().enumerate() {
+        let mut rows: Vec<(u64, usize)> = labels
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| **l == label.as_i8())
+            .map(|(i, _)| (keys[i], i))
+            .collect();
+        let q = (quota[li] as usize).min(rows.len());
+        if q < rows.len() {
+            rows.select_nth_unstable(q);
+        }
+        for &(_, i) in &rows[..q] {
+            chosen[i] = true;
+        }
+    }
+    chosen
+}
+
+fn count_labels(labels: &[i8]) -> [u64; 2] {
+    let c = labels.iter().filter(|l| **l == -1).count() as u64;
+    [c, labels.len() as u64 - c]
+}
+
+fn derived(ds: &ScaDataset, chosen: &[bool], labels: &[i8], op: Derivation) -> ScaMeta {
+    let mut meta = ds.meta.clone();
+    let kept: Vec<i8> = labels
+        .iter()
+        .zip(chosen)
+        .filter(|(_, c)| **c)
+        .map(|(l, _)| *l)
+        .collect();
+    meta.counts.kept = LabelCounts::from_array(count_labels(&kept));
+    meta.rows = kept.len() as u64;
+    meta.derived_from.push(op);
+    meta
+}
+
+/// Stratified, deterministic, disjoint split: per label, `round(f * n_label)` rows
+/// (those with the smallest keys under `seed`) go to `PREFIX-test`, the rest to
+/// `PREFIX-train`. Returns the two paths.
+pub fn split(
+    ds: &ScaDataset,
+    test_fraction: f64,
+    seed: u64,
+    prefix: &Path,
+    force: bool,
+) -> Result<[PathBuf; 2], DatasetError> {
+    if !(test_fraction > 0.0 && test_fraction < 1.0) {
+        return Err(DatasetError::Usage(format!(
+            "--test-fraction: expected a fraction in (0, 1), got {test_fraction}"
+        )));
+    }
+    let labels = ds.labels()?;
+    let keys = ds.row_keys(seed)?;
+    let counts = count_labels(&labels);
+    let quota = counts.map(|c| (c as f64 * test_fraction).round() as u64);
+    let test = choose_by_key(&labels, &keys, quota);
+    let train: Vec<bool> = test.iter().map(|t| !t).collect();
+    let name = |suffix: &str| {
+        let mut s = prefix.as_os_str().to_owned();
+        s.push(suffix);
+        PathBuf::from(s)
+    };
+    let (train_path, test_path) = (name("-train"), name("-test"));
+    for p in [&train_path, &test_path] {
+        super::output::check_destination(p, force)?;
+    }
+    let op = |part: &str| Derivation {
+        operation: format!("split:{part}"),
+        source_rows: ds.meta.rows,
+        seed,
+        parameter: test_fraction,
+    };
+    let train_meta = derived(ds, &train, &labels, op("train"));
+    let test_meta = derived(ds, &test, &labels, op("test"));
+    let a = write_rows(&[ds], &[train], &train_meta, &train_path, force)?;
+    let b = write_rows(&[ds], &[test], &test_meta, &test_path, force)?;
+    Ok([a, b])
+}
+
+/// A stratified subsample of `n` rows: each label keeps its share of `n` (rounded, the
+/// remainder to the boundary class), chosen by smallest key under `seed`.
+pub fn subsample(
+    ds: &ScaDataset,
+    n: u64,
+    seed: u64,
+    dest: &Path,
+    force: bool,
+) -> Result<PathBuf, DatasetError> {
+    let labels = ds.labels()?;
+    let counts = count_labels(&labels);
+    let total = counts[0] + counts[1];
+    if n == 0 || n > total {
+        return Err(DatasetError::Usage(format!(
+            "-n: expected 1..={total} (the dataset's rows), got {n}"
+        )));
+    }
+    let collided = ((n as f64) * counts[0] as f64 / total as f64).round() as u64;
+    let quota = [collided.min(counts[0]), (n - collided.min(counts[0])).min(counts[1])];
+    let keys = ds.row_keys(seed)?;
+    let chosen = choose_by_key(&labels, &keys, quota);
+    let meta = derived(
+        ds,
+        &chosen,
+        &labels,
+        Derivation {
+            operation: "subsample".into(),
+            source_rows: ds.meta.rows,
+            seed,
+            parameter: n as f64,
+        },
+    );
+    write_rows(&[ds], &[chosen], &meta, dest, force)
+}
+
+/// Merges the shards 1..=N of one sampling run into the dataset the unsharded run
+/// writes, byte for byte.
+pub fn merge(shards: &[ScaDataset], dest: &Path, force: bool) -> Result<PathBuf, DatasetError> {
+    let first = shards
+        .first()
+        .ok_or_else(|| DatasetError::Usage("merge: no shards given".into()))?;
+    let count = match first.meta.shard {
+        Some(s) => s.count,
+        None => return Err(invalid(&first.dir, "not a shard (no shard in meta.json)")),
+    };
+    let mut ordered: Vec<Option<&ScaDataset>> = vec![None; count];
+    for s in shards {
+        let sh = s
+            .meta
+            .shard
+            .ok_or_else(|| invalid(&s.dir, "not a shard (no shard in meta.json)"))?;
+        if sh.count != count {
+            return Err(invalid(&s.dir, format!("shard of {} parts, others have {count}", sh.count)));
+        }
+        if s.meta.merge_key() != first.meta.merge_key() {
+            return Err(invalid(
+                &s.dir,
+                format!(
+                    "was sampled with a different setup or parameters than {} (setup sha256 {} vs {})",
+                    first.dir.display(),
+                    &s.meta.setup.sha256[..12],
+                    &first.meta.setup.sha256[..12]
+                ),
+            ));
+        }
+        if ordered[sh.index - 1].replace(s).is_some() {
+            return Err(invalid(&s.dir, format!("shard {}/{count} given twice", sh.index)));
+        }
+    }
+    if let Some(missing) = ordered.iter().position(Option::is_none) {
+        return Err(DatasetError::Usage(format!(
+            "merge: shard {}/{count} is missing",
+            missing + 1
+        )));
+    }
+    let ordered: Vec<&ScaDataset> = ordered.into_iter().map(|s| s.expect("checked")).collect();
+    let mut meta = first.meta.merge_key();
+    for s in &ordered {
+        meta.counts.decided += s.meta.counts.decided;
+        meta.counts.labelled.add(&s.meta.counts.labelled);
+    }
+    // A bounded subsample is global: keep the smallest hashes over all shards.
+    let (keep, kept) = match &first.meta.sampling {
+        Sampling::Grid {
+            subsample: SubsampleSpec::MaxPerLabel(n),
+            seed,
+            ..
+        } => {
+            let mut labels = Vec::new();
+            let mut keys = Vec::new();
+            for s in &ordered {
+                labels.extend(s.labels()?);
+                keys.extend(s.row_keys(*seed)?);
+            }
+            let chosen = choose_by_key(&labels, &keys, [*n, *n]);
+            let mut kept = [0u64; 2];
+            for (l, c) in labels.iter().zip(&chosen) {
+                if *c {
+                    kept[(*l == 1) as usize] += 1;
+                }
+            }
+            let mut offset = 0;
+            let keep: Vec<Vec<bool>> = ordered
+                .iter()
+                .map(|s| {
+                    let part = chosen[offset..offset + s.meta.rows as usize].to_vec();
+                    offset += s.meta.rows as usize;
+                    part
+                })
+                .collect();
+            (keep, kept)
+        }
+        _ => {
+            let mut kept = LabelCounts::default();
+            for s in &ordered {
+                kept.add(&s.meta.counts.kept);
+            }
+            (
+                ordered.iter().map(|s| vec![true; s.meta.rows as usize]).collect(),
+                [kept.collided, kept.boundary],
+            )
+        }
+    };
+    meta.counts.kept = LabelCounts::from_array(kept);
+    meta.rows = kept[0] + kept[1];
+    write_rows(&ordered, &keep, &meta, dest, force)
+}
+
+/// Text formats for other tools.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExportFormat {
+    /// Header row of feature names then `label`; one row per pair.
+    Csv,
+    /// SVM-light / libsvm: `+1 1:x 2:y ...` (1-based feature indices).
+    SvmLight,
+}
+
+/// Writes the dataset as CSV or SVM-light text.
+pub fn export(
+    ds: &ScaDataset,
+    format: ExportFormat,
+    dest: &Path,
+    force: bool,
+) -> Result<PathBuf, DatasetError> {
+    let (out, file) = AtomicFile::create(dest, force)?;
+    let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
+    let labels = ds.labels()?;
+    let mut r = NpyReader::open(&ds.features_path())?;
+    let mut buf = vec![0u8; r.row_len()];
+    let mut row = Vec::with_capacity(ds.meta.feature_dim());
+    let werr = io(dest);
+    let mut line = String::with_capacity(1024);
+    if format == ExportFormat::Csv {
+        line.push_str(&ds.meta.feature_names.join(","));
+        line.push_str(",label\n");
+    }
+    for l in labels {
+        r.next_raw(&mut buf)?;
+        row.clear();
+        super::npy::decode_f64(Dtype::F32, &buf, &mut row);
+        use std::fmt::Write as _;
+        match format {
+            ExportFormat::Csv => {
+                for v in &row {
+                    let _ = write!(line, "{},", *v as f32);
+                }
+                let _ = writeln!(line, "{l}");
+            }
+            ExportFormat::SvmLight => {
+                line.push_str(if l > 0 { "+1" } else { "-1" });
+                for (k, v) in row.iter().enumerate() {
+                    let _ = write!(line, " {}:{}", k + 1, *v as f32);
+                }
+                line.push('\n');
+            }
+        }
+        if line.len() > 1 << 16 {
+            w.write_all(line.as_bytes()).map_err(io(dest))?;
+            line.clear();
+        }
+    }
+    w.write_all(line.as_bytes()).map_err(io(dest))?;
+    let file = w.into_inner().map_err(|e| DatasetError::Io {
+        path: dest.to_path_buf(),
+        source: e.into_error(),
+    })?;
+    file.sync_all().map_err(werr)?;
+    Ok(out.commit()?)
+}
+
+fn grid_values(prep: &PreparedPair<'_>) -> [Vec<Vec<f64>>; 2] {
+    prep.grids.each_ref().map(|g| {
+        g.grid
+            .axes()
+            .iter()
+            .zip(g.arm.arm.robot.joints())
+            .map(|(axis, j)| match j.kind {
+                JointKind::Revolute => axis.iter().map(|v| v.to_degrees()).collect(),
+                JointKind::Prismatic => axis.clone(),
+            })
+            .collect()
+    })
+}
+
+/// Sub-directory name of an arm pair when a setup has several.
+pub fn pair_dir_name(setup: &Setup, pair: usize) -> String {
+    let (i, j) = setup.pairs[pair];
+    format!("{}-{}", setup.arms[i].arm.name, setup.arms[j].arm.name)
+}
+
+/// Where each arm pair's dataset goes under `root`: the root itself for a single pair,
+/// `root/<first>-<second>` otherwise.
+fn pair_path(setup: &Setup, pair: usize, root: &Path) -> PathBuf {
+    if setup.pairs.len() == 1 {
+        root.to_path_buf()
+    } else {
+        root.join(pair_dir_name(setup, pair))
+    }
+}
+
+/// One arm pair's result of [`sample_grid_to_dir`] / [`sample_random_to_dir`].
+#[derive(Debug, Clone)]
+pub struct WrittenDataset {
+    pub path: PathBuf,
+    pub summary: SampleSummary,
+}
+
+/// Samples every arm pair of `setup` on the grid and writes one dataset per pair under
+/// `dest` (see [`pair_path`]), atomically. `progress(pair, done, total)`.
+pub fn sample_grid_to_dir(
+    setup: &Setup,
+    params: &GridSampleParams,
+    dest: &Path,
+    force: bool,
+    progress: &mut dyn FnMut(usize, u64, u64),
+) -> Result<Vec<WrittenDataset>, DatasetError> {
+    params.check().map_err(|e| DatasetError::Usage(e.to_string()))?;
+    let out = AtomicDir::create(dest, force)?;
+    let mut written = Vec::new();
+    for pair in 0..setup.pairs.len() {
+        let prep = PreparedPair::new(setup, pair, params.step, params.keep_joints)
+            .map_err(|e| DatasetError::Usage(e.to_string()))?;
+        let sampling = Sampling::Grid {
+            step_deg: params.step.map(f64::to_degrees),
+            grids: grid_values(&prep),
+            subsample: params.subsample.into(),
+            seed: params.seed,
+        };
+        let meta = ScaMeta::new(setup, pair, sampling, params.keep_joints);
+        let dir = pair_path(setup, pair, out.path());
+        let mut writer = ScaWriter::create(&dir, &meta)?;
+        let summary = prep
+            .sample_grid(params, &mut writer, &mut |d, t| progress(pair, d, t))
+            .map_err(|e| sample_error(&dir, e))?;
+        writer.finish(&meta.with_summary(&summary, params.shard))?;
+        written.push(WrittenDataset {
+            path: pair_path(setup, pair, dest),
+            summary,
+        });
+    }
+    out.commit()?;
+    Ok(written)
+}
+
+/// Samples `count` random configuration pairs per arm pair (off the grid) and writes
+/// the kept ones, with joint values, like [`sample_grid_to_dir`].
+pub fn sample_random_to_dir(
+    setup: &Setup,
+    count: u64,
+    seed: u64,
+    dest: &Path,
+    force: bool,
+    progress: &mut dyn FnMut(usize, u64, u64),
+) -> Result<Vec<WrittenDataset>, DatasetError> {
+    if count == 0 {
+        return Err(DatasetError::Usage("--random: expected at least 1 pair".into()));
+    }
+    let out = AtomicDir::create(dest, force)?;
+    let mut written = Vec::new();
+    for pair in 0..setup.pairs.len() {
+        let sampling = Sampling::Random {
+            drawn: count,
+            drawn_passing_filters: 0,
+            seed,
+        };
+        let meta = ScaMeta::new(setup, pair, sampling, true);
+        let dir = pair_path(setup, pair, out.path());
+        let mut writer = ScaWriter::create(&dir, &meta)?;
+        let summary = crate::sca::sample_random(setup, pair, count, seed, &mut writer, &mut |d, t| {
+            progress(pair, d, t)
+        })
+        .map_err(|e| sample_error(&dir, e))?;
+        let mut meta = meta.with_summary(&summary, None);
+        meta.sampling = Sampling::Random {
+            drawn: count,
+            drawn_passing_filters: summary.drawn_passing_filters.unwrap_or(0),
+            seed,
+        };
+        writer.finish(&meta)?;
+        written.push(WrittenDataset {
+            path: pair_path(setup, pair, dest),
+            summary,
+        });
+    }
+    out.commit()?;
+    Ok(written)
+}
+
+/// True when `dest` holds the dataset [`sample_grid_to_dir`] would write for these
+/// inputs (same setup and robot texts, same sampling parameters), so it can be skipped.
+pub fn grid_dataset_is_current(setup: &Setup, params: &GridSampleParams, dest: &Path) -> bool {
+    (0..setup.pairs.len()).all(|pair| {
+        let Ok(ds) = ScaDataset::open(&pair_path(setup, pair, dest)) else {
+            return false;
+        };
+        let Ok(prep) = PreparedPair::new(setup, pair, params.step, params.keep_joints) else {
+            return false;
+        };
+        let sampling = Sampling::Grid {
+            step_deg: params.step.map(f64::to_degrees),
+            grids: grid_values(&prep),
+            subsample: params.subsample.into(),
+            seed: params.seed,
+        };
+        let mut want = ScaMeta::new(setup, pair, sampling, params.keep_joints);
+        want.shard = params.shard;
+        let mut have = ds.meta.clone();
+        have.counts = want.counts.clone();
+        have.rows = 0;
+        have.tool_version = want.tool_version.clone();
+        ds.meta.derived_from.is_empty() && have == want
+    })
+}
+
+fn sample_error(dir: &Path, e: SampleError) -> DatasetError {
+    match e {
+        SampleError::Sink(m) => invalid(dir, m),
+        other => DatasetError::Usage(other.to_string()),
+    }
+}

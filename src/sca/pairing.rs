@@ -1,0 +1,366 @@
+//! Pair enumeration: every configuration of one arm against every configuration of the
+//! other, decided without visiting the pairs that cannot be kept.
+//!
+//! A pair can only be kept if some point of one arm lies within the labeler's reach
+//! (b+) of some point of the other. The second arm's points go into a uniform grid of
+//! cells of half that reach; each point of a first-arm configuration looks up the cells
+//! around it, marks the second-arm configurations with a point within reach in a bitset,
+//! and only those are labelled. The work grows with the number of candidate pairs, not
+//! with N_a x N_b. Brute force labels every pair with the same kernel and gives the same
+//! output, in the same order (first arm's configuration, then second arm's, ascending).
+
+use rayon::prelude::*;
+
+use super::grid::ArmGrid;
+use super::label::{BoundaryLabel, PairLabeler};
+
+/// The accepted configurations of one arm with their collision points, computed once.
+#[derive(Debug, Clone)]
+pub struct ArmConfigs {
+    /// Grid index of every accepted configuration, ascending.
+    pub grid_index: Vec<u64>,
+    /// Points per configuration.
+    pub points: usize,
+    /// Per configuration `[x_0..x_m, y_0..y_m, z_0..z_m]` (f64, for labels).
+    pub soa: Vec<f64>,
+    /// Per configuration `[x_0, y_0, z_0, x_1, ...]` (f32, the dataset features).
+    pub features: Vec<f32>,
+    /// Per configuration the joint values (f32), when requested.
+    pub joints: Option<Vec<f32>>,
+    pub dof: usize,
+}
+
+impl ArmConfigs {
+    /// Walks the grid once, keeping the configurations that pass the arm's filters.
+    pub fn from_grid(grid: &ArmGrid<'_>, keep_joints: bool) -> Self {
+        const CHUNK: u64 = 8192;
+        let m = grid.arm.arm.point_count();
+        let dof = grid.grid.dof();
+        let n = grid.grid.len();
+        let parts: Vec<ArmConfigs> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut part = ArmConfigs::empty(m, dof, keep_joints);
+                grid.walk(c * CHUNK..((c + 1) * CHUNK).min(n), |i, q, state| {
+                    if grid.arm.accepts(&state.end_effector()) {
+                        part.push(i, q, &state.points);
+                    }
+                });
+                part
+            })
+            .collect();
+        let mut all = ArmConfigs::empty(m, dof, keep_joints);
+        for p in parts {
+            all.extend(p);
+        }
+        all
+    }
+
+    pub fn empty(points: usize, dof: usize, keep_joints: bool) -> Self {
+        ArmConfigs {
+            grid_index: Vec::new(),
+            points,
+            soa: Vec::new(),
+            features: Vec::new(),
+            joints: keep_joints.then(Vec::new),
+            dof,
+        }
+    }
+
+    /// Appends one configuration.
+    pub fn push(&mut self, index: u64, q: &[f64], points: &[nalgebra::Point3<f64>]) {
+        self.grid_index.push(index);
+        for axis in 0..3 {
+            self.soa.extend(points.iter().map(|p| p[axis]));
+        }
+        for p in points {
+            self.features.extend([p.x as f32, p.y as f32, p.z as f32]);
+        }
+        if let Some(j) = &mut self.joints {
+            j.extend(q.iter().map(|&v| v as f32));
+        }
+    }
+
+    fn extend(&mut self, other: ArmConfigs) {
+        self.grid_index.extend(other.grid_index);
+        self.soa.extend(other.soa);
+        self.features.extend(other.features);
+        if let (Some(a), Some(b)) = (&mut self.joints, other.joints) {
+            a.extend(b);
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.grid_index.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.grid_index.is_empty()
+    }
+
+    #[inline]
+    pub fn soa_of(&self, c: usize) -> &[f64] {
+        &self.soa[c * 3 * self.points..(c + 1) * 3 * self.points]
+    }
+
+    #[inline]
+    pub fn features_of(&self, c: usize) -> &[f32] {
+        &self.features[c * 3 * self.points..(c + 1) * 3 * self.points]
+    }
+
+    pub fn joints_of(&self, c: usize) -> Option<&[f32]> {
+        self.joints
+            .as_ref()
+            .map(|j| &j[c * self.dof..(c + 1) * self.dof])
+    }
+}
+
+/// A kept pair: indices into the two arms' [`ArmConfigs`], and its label.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct KeptPair {
+    pub first: u32,
+    pub second: u32,
+    pub label: BoundaryLabel,
+}
+
+/// What one block of first-arm configurations produced.
+#[derive(Debug, Clone, Default)]
+pub struct BlockResult {
+    /// Kept pairs in ascending (first, second) order.
+    pub kept: Vec<KeptPair>,
+    /// Pairs whose label was computed.
+    pub examined: u64,
+    /// Kept pairs per label before any subsampling filter (collided, boundary).
+    pub labelled: [u64; 2],
+}
+
+/// Uniform grid over the second arm's points.
+#[derive(Debug, Clone)]
+pub struct PointIndex {
+    origin: [f64; 3],
+    cell: f64,
+    dims: [usize; 3],
+    /// Start of each cell's entries (CSR), one more than the cell count.
+    start: Vec<u32>,
+    entries: Vec<IndexEntry>,
+    reach: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct IndexEntry {
+    p: [f64; 3],
+    config: u32,
+}
+
+impl PointIndex {
+    /// Indexes every point of every configuration of `arm`; cells are `reach / 2` wide so
+    /// a query visits at most 5 x 5 x 5 cells and few points outside the sphere.
+    pub fn new(arm: &ArmConfigs, reach: f64) -> Self {
+        let m = arm.points;
+        let cell = reach / 2.0;
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for c in 0..arm.len() {
+            let s = arm.soa_of(c);
+            for axis in 0..3 {
+                for v in &s[axis * m..(axis + 1) * m] {
+                    lo[axis] = lo[axis].min(*v);
+                    hi[axis] = hi[axis].max(*v);
+                }
+            }
+        }
+        if arm.is_empty() {
+            lo = [0.0; 3];
+            hi = [0.0; 3];
+        }
+        let dims = [0, 1, 2].map(|a| ((hi[a] - lo[a]) / cell).floor() as usize + 1);
+        let cell_of = |p: [f64; 3]| {
+            let i = [0, 1, 2].map(|a| (((p[a] - lo[a]) / cell) as usize).min(dims[a] - 1));
+            (i[0] * dims[1] + i[1]) * dims[2] + i[2]
+        };
+        let ncells = dims[0] * dims[1] * dims[2];
+        let mut count = vec![0u32; ncells + 1];
+        let point = |c: usize, k: usize| {
+            let s = arm.soa_of(c);
+            [s[k], s[m + k], s[2 * m + k]]
+        };
+        for c in 0..arm.len() {
+            for k in 0..m {
+                count[cell_of(point(c, k)) + 1] += 1;
+            }
+        }
+        for i in 0..ncells {
+            count[i + 1] += count[i];
+        }
+        let start = count.clone();
+        let mut fill = count;
+        let mut entries = vec![
+            IndexEntry {
+                p: [0.0; 3],
+                config: 0
+            };
+            arm.len() * m
+        ];
+        for c in 0..arm.len() {
+            for k in 0..m {
+                let p = point(c, k);
+                let cell = cell_of(p);
+                entries[fill[cell] as usize] = IndexEntry { p, config: c as u32 };
+                fill[cell] += 1;
+            }
+        }
+        PointIndex {
+            origin: lo,
+            cell,
+            dims,
+            start,
+            entries,
+            reach,
+        }
+    }
+
+    /// Calls `hit` with the configuration of every indexed point within reach of `p`.
+    #[inline]
+    pub fn for_each_within(&self, p: [f64; 3], mut hit: impl FnMut(u32)) {
+        let r = self.reach;
+        let r2 = r * r;
+        let mut lo = [0usize; 3];
+        let mut hi = [0usize; 3];
+        for a in 0..3 {
+            let l = ((p[a] - r - self.origin[a]) / self.cell).floor();
+            let h = ((p[a] + r - self.origin[a]) / self.cell).floor();
+            if h < 0.0 || l > (self.dims[a] - 1) as f64 {
+                return;
+            }
+            lo[a] = l.max(0.0) as usize;
+            hi[a] = (h as usize).min(self.dims[a] - 1);
+        }
+        // Distance from p to a cell's slab along one axis.
+        let gap = |a: usize, i: usize| {
+            let c0 = self.origin[a] + i as f64 * self.cell;
+            let c1 = c0 + self.cell;
+            if p[a] < c0 {
+                c0 - p[a]
+            } else if p[a] > c1 {
+                p[a] - c1
+            } else {
+                0.0
+            }
+        };
+        for i in lo[0]..=hi[0] {
+            let gx = gap(0, i).powi(2);
+            for j in lo[1]..=hi[1] {
+                let gy = gx + gap(1, j).powi(2);
+                if gy > r2 {
+                    continue;
+                }
+                let row = (i * self.dims[1] + j) * self.dims[2];
+                for k in lo[2]..=hi[2] {
+                    if gy + gap(2, k).powi(2) > r2 {
+                        continue;
+                    }
+                    let cell = row + k;
+                    let (s, e) = (self.start[cell] as usize, self.start[cell + 1] as usize);
+                    for entry in &self.entries[s..e] {
+                        let d2 = (entry.p[0] - p[0]).powi(2)
+                            + (entry.p[1] - p[1]).powi(2)
+                            + (entry.p[2] - p[2]).powi(2);
+                        if d2 <= r2 {
+                            hit(entry.config);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// How pairs are found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PairingMode {
+    /// Only candidates from the spatial index are labelled.
+    Pruned,
+    /// Every pair is labelled.
+    BruteForce,
+}
+
+/// Labels every pair of one first-arm block `first` (a range of indices into `a`)
+/// against all of `b`. `keep` sees every labelled pair and decides whether it is kept
+/// (subsampling); it must be a pure function of its arguments for results to be
+/// independent of threads.
+pub struct PairEnumerator<'a> {
+    pub first: &'a ArmConfigs,
+    pub second: &'a ArmConfigs,
+    pub labeler: &'a PairLabeler,
+    index: Option<PointIndex>,
+}
+
+impl<'a> PairEnumerator<'a> {
+    pub fn new(
+        first: &'a ArmConfigs,
+        second: &'a ArmConfigs,
+        labeler: &'a PairLabeler,
+        mode: PairingMode,
+    ) -> Self {
+        let index = match mode {
+            PairingMode::Pruned => Some(PointIndex::new(second, labeler.reach())),
+            PairingMode::BruteForce => None,
+        };
+        PairEnumerator {
+            first,
+            second,
+            labeler,
+            index,
+        }
+    }
+
+    /// Decides all pairs of first-arm configurations `range` (ascending output).
+    pub fn block(
+        &self,
+        range: std::ops::Range<usize>,
+        keep: &(dyn Fn(usize, usize, BoundaryLabel) -> bool + Sync),
+    ) -> BlockResult {
+        let mut out = BlockResult::default();
+        let nb = self.second.len();
+        let m = self.first.points;
+        let mut marks = vec![0u64; nb.div_ceil(64)];
+        for a in range {
+            let sa = self.first.soa_of(a);
+            let decide = |b: usize, out: &mut BlockResult| {
+                out.examined += 1;
+                if let Some(label) = self.labeler.label(sa, self.second.soa_of(b)) {
+                    out.labelled[label.index()] += 1;
+                    if keep(a, b, label) {
+                        out.kept.push(KeptPair {
+                            first: a as u32,
+                            second: b as u32,
+                            label,
+                        });
+                    }
+                }
+            };
+            match &self.index {
+                None => (0..nb).for_each(|b| decide(b, &mut out)),
+                Some(index) => {
+                    for k in 0..m {
+                        index.for_each_within([sa[k], sa[m + k], sa[2 * m + k]], |b| {
+                            marks[b as usize / 64] |= 1 << (b % 64);
+                        });
+                    }
+                    // Visit marked configurations in ascending order, clearing the marks.
+                    for (w, word) in marks.iter_mut().enumerate() {
+                        let mut bits = *word;
+                        *word = 0;
+                        while bits != 0 {
+                            let b = w * 64 + bits.trailing_zeros() as usize;
+                            bits &= bits - 1;
+                            decide(b, &mut out);
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}

@@ -1,0 +1,479 @@
+//! Sampling one arm pair of a setup: on the joint grids (pruned or brute force, whole or
+//! one shard, with optional stratified subsampling decided per pair from the seed), or
+//! at random configurations off the grid. Kept pairs stream to a [`PairSink`] in a
+//! canonical order, so the output depends on nothing but the inputs and the seed.
+
+use std::collections::BinaryHeap;
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use super::grid::{ArmGrid, GridError};
+use super::label::{BoundaryLabel, PairLabeler};
+use super::pairing::{ArmConfigs, BlockResult, KeptPair, PairEnumerator, PairingMode};
+use crate::kinematics::{GridAxisSpec, Setup};
+
+/// Errors of the sampling stage.
+#[derive(Debug, thiserror::Error)]
+pub enum SampleError {
+    #[error(transparent)]
+    Grid(#[from] GridError),
+    #[error("--shard {index}/{count}: expected 1 <= I <= N")]
+    Shard { index: usize, count: usize },
+    #[error("--keep-fraction: expected a fraction in (0, 1], got {0}")]
+    Fraction(f64),
+    #[error("--max-per-label: expected at least 1")]
+    MaxPerLabel,
+    #[error("arm {0} has more than 2^32 accepted configurations")]
+    TooManyConfigurations(String),
+    #[error("writing the dataset: {0}")]
+    Sink(String),
+}
+
+/// Which share of the labelled pairs is written.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Subsample {
+    All,
+    /// Each labelled pair is kept with this probability (decided by its hash).
+    KeepFraction(f64),
+    /// The pairs with the smallest hashes, at most this many per label.
+    MaxPerLabel(u64),
+}
+
+/// A shard `index` of `count` (1-based), splitting the first arm's configurations
+/// into contiguous ranges.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    pub fn new(index: usize, count: usize) -> Result<Self, SampleError> {
+        if index == 0 || index > count {
+            return Err(SampleError::Shard { index, count });
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// This shard's part of `0..n`.
+    pub fn range(&self, n: usize) -> std::ops::Range<usize> {
+        let part = |i: usize| (i as u128 * n as u128 / self.count as u128) as usize;
+        part(self.index - 1)..part(self.index)
+    }
+}
+
+/// Parameters of grid sampling.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct GridSampleParams {
+    /// Step (rad) replacing every revolute range axis' step.
+    pub step: Option<f64>,
+    pub mode: PairingMode,
+    pub keep_joints: bool,
+    pub shard: Option<Shard>,
+    pub subsample: Subsample,
+    pub seed: u64,
+}
+
+impl GridSampleParams {
+    pub fn check(&self) -> Result<(), SampleError> {
+        match self.subsample {
+            Subsample::KeepFraction(f) if !(f > 0.0 && f <= 1.0) => {
+                Err(SampleError::Fraction(f))
+            }
+            Subsample::MaxPerLabel(0) => Err(SampleError::MaxPerLabel),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// One kept pair as written to a dataset.
+#[derive(Debug, Clone, Copy)]
+pub struct PairRecord<'a> {
+    /// Points of the first arm then the second, xyz each, world frame.
+    pub features: [&'a [f32]; 2],
+    pub joints: Option<[&'a [f32]; 2]>,
+    /// Grid indices of the two configurations (grid sampling only).
+    pub grid: Option<[u64; 2]>,
+    pub label: BoundaryLabel,
+}
+
+/// Where kept pairs go (the dataset stage writes them to files).
+pub trait PairSink {
+    fn write(&mut self, record: &PairRecord<'_>) -> Result<(), String>;
+}
+
+/// What a sampling run did.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SampleSummary {
+    pub first_arm: String,
+    pub second_arm: String,
+    /// Grid size and accepted configurations per arm (grid sampling).
+    pub grid_configurations: [u64; 2],
+    pub accepted_configurations: [u64; 2],
+    /// Pairs decided (the brute-force count of this shard, or random pairs drawn).
+    pub decided: u64,
+    /// Pairs whose label was computed.
+    pub examined: u64,
+    /// Labelled pairs before subsampling: collided, boundary.
+    pub labelled: [u64; 2],
+    /// Pairs written: collided, boundary.
+    pub kept: [u64; 2],
+    /// Random sampling: pairs whose both end effectors passed the filters.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drawn_passing_filters: Option<u64>,
+    #[serde(skip)]
+    pub seconds: f64,
+}
+
+/// The hash that decides subsampling: a SplitMix64 cascade over the seed and the two
+/// grid indices, so a pair's fate does not depend on threads, shards or order.
+#[inline]
+pub fn pair_hash(seed: u64, first: u64, second: u64) -> u64 {
+    splitmix(splitmix(splitmix(seed) ^ first) ^ second)
+}
+
+#[inline]
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Both arms of a pair prepared for sampling.
+pub struct PreparedPair<'s> {
+    pub setup: &'s Setup,
+    pub pair: usize,
+    pub grids: [ArmGrid<'s>; 2],
+    pub configs: [ArmConfigs; 2],
+    pub labeler: PairLabeler,
+}
+
+impl<'s> PreparedPair<'s> {
+    /// Enumerates and filters both arms' grids (step in rad overrides range steps).
+    pub fn new(
+        setup: &'s Setup,
+        pair: usize,
+        step: Option<f64>,
+        keep_joints: bool,
+    ) -> Result<Self, SampleError> {
+        let (i, j) = setup.pairs[pair];
+        let grids = [
+            ArmGrid::new(&setup.arms[i], step)?,
+            ArmGrid::new(&setup.arms[j], step)?,
+        ];
+        let configs = [
+            ArmConfigs::from_grid(&grids[0], keep_joints),
+            ArmConfigs::from_grid(&grids[1], keep_joints),
+        ];
+        for (g, c) in grids.iter().zip(&configs) {
+            if c.len() > u32::MAX as usize {
+                return Err(SampleError::TooManyConfigurations(g.arm.arm.name.clone()));
+            }
+        }
+        let labeler = PairLabeler::new(
+            &setup.labels,
+            &setup.arms[i].arm.robot,
+            &setup.arms[j].arm.robot,
+        );
+        Ok(PreparedPair {
+            setup,
+            pair,
+            grids,
+            configs,
+            labeler,
+        })
+    }
+
+    fn names(&self) -> [String; 2] {
+        self.grids.each_ref().map(|g| g.arm.arm.name.clone())
+    }
+
+    /// Labels every pair of the grids (or of one shard) and streams the kept ones to
+    /// `sink`. `progress(done, total)` counts decided pairs.
+    pub fn sample_grid(
+        &self,
+        params: &GridSampleParams,
+        sink: &mut dyn PairSink,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> Result<SampleSummary, SampleError> {
+        params.check()?;
+        let start = Instant::now();
+        let [a, b] = &self.configs;
+        let range = params
+            .shard
+            .map(|s| s.range(a.len()))
+            .unwrap_or(0..a.len());
+        let enumerator = PairEnumerator::new(a, b, &self.labeler, params.mode);
+        let seed = params.seed;
+        let hash = |x: usize, y: usize| pair_hash(seed, a.grid_index[x], b.grid_index[y]);
+
+        // Blocks of first-arm configurations, decided in parallel a window at a time and
+        // handed on in order: memory stays bounded and the output order is canonical.
+        const BLOCK: usize = 8;
+        const WINDOW: usize = 512;
+        let blocks: Vec<std::ops::Range<usize>> = range
+            .clone()
+            .step_by(BLOCK)
+            .map(|s| s..(s + BLOCK).min(range.end))
+            .collect();
+        let mut summary = SampleSummary {
+            first_arm: String::new(),
+            second_arm: String::new(),
+            grid_configurations: self.grids.each_ref().map(|g| g.grid.len()),
+            accepted_configurations: [a.len() as u64, b.len() as u64],
+            decided: range.len() as u64 * b.len() as u64,
+            examined: 0,
+            labelled: [0; 2],
+            kept: [0; 2],
+            drawn_passing_filters: None,
+            seconds: 0.0,
+        };
+        [summary.first_arm, summary.second_arm] = self.names();
+        let mut bottom = match params.subsample {
+            Subsample::MaxPerLabel(n) => Some([
+                BottomK::new(n, BoundaryLabel::Collided),
+                BottomK::new(n, BoundaryLabel::Boundary),
+            ]),
+            _ => None,
+        };
+        let mut done = 0u64;
+        for window in blocks.chunks(WINDOW) {
+            let limits = bottom.as_ref().map(|h| h.each_ref().map(BottomK::limit));
+            let keep = |x: usize, y: usize, label: BoundaryLabel| match (params.subsample, limits)
+            {
+                (Subsample::All, _) => true,
+                (Subsample::KeepFraction(f), _) => {
+                    (hash(x, y) as f64) < f * 18_446_744_073_709_551_616.0
+                }
+                (Subsample::MaxPerLabel(_), Some(l)) => hash(x, y) <= l[label.index()],
+                (Subsample::MaxPerLabel(_), None) => true,
+            };
+            let results: Vec<BlockResult> = window
+                .par_iter()
+                .map(|r| enumerator.block(r.clone(), &keep))
+                .collect();
+            for r in &results {
+                summary.examined += r.examined;
+                for l in 0..2 {
+                    summary.labelled[l] += r.labelled[l];
+                }
+                match &mut bottom {
+                    None => {
+                        for p in &r.kept {
+                            self.emit(p, sink)?;
+                            summary.kept[p.label.index()] += 1;
+                        }
+                    }
+                    Some(heaps) => {
+                        for p in &r.kept {
+                            heaps[p.label.index()].offer(hash(p.first as usize, p.second as usize), p);
+                        }
+                    }
+                }
+            }
+            done += window.iter().map(|r| r.len() as u64).sum::<u64>();
+            progress(done * b.len() as u64, summary.decided);
+        }
+        if let Some(heaps) = bottom {
+            let mut chosen: Vec<KeptPair> = heaps.into_iter().flat_map(BottomK::into_pairs).collect();
+            chosen.sort_unstable_by_key(|p| (p.first, p.second));
+            for p in &chosen {
+                self.emit(p, sink)?;
+                summary.kept[p.label.index()] += 1;
+            }
+        }
+        summary.seconds = start.elapsed().as_secs_f64();
+        Ok(summary)
+    }
+
+    fn emit(&self, p: &KeptPair, sink: &mut dyn PairSink) -> Result<(), SampleError> {
+        let [a, b] = &self.configs;
+        let (x, y) = (p.first as usize, p.second as usize);
+        let record = PairRecord {
+            features: [a.features_of(x), b.features_of(y)],
+            joints: a.joints_of(x).zip(b.joints_of(y)).map(|(p, q)| [p, q]),
+            grid: Some([a.grid_index[x], b.grid_index[y]]),
+            label: p.label,
+        };
+        sink.write(&record).map_err(SampleError::Sink)
+    }
+}
+
+/// The `n` smallest (hash, first, second) of one label.
+struct BottomK {
+    n: usize,
+    label: BoundaryLabel,
+    heap: BinaryHeap<(u64, u32, u32)>,
+}
+
+impl BottomK {
+    fn new(n: u64, label: BoundaryLabel) -> Self {
+        BottomK {
+            n: n.min(usize::MAX as u64) as usize,
+            label,
+            heap: BinaryHeap::new(),
+        }
+    }
+
+    /// Pairs hashing above this can no longer be chosen.
+    fn limit(&self) -> u64 {
+        if self.heap.len() < self.n {
+            u64::MAX
+        } else {
+            self.heap.peek().map(|t| t.0).unwrap_or(u64::MAX)
+        }
+    }
+
+    fn offer(&mut self, hash: u64, p: &KeptPair) {
+        let item = (hash, p.first, p.second);
+        if self.heap.len() < self.n {
+            self.heap.push(item);
+        } else if self.heap.peek().is_some_and(|top| item < *top) {
+            self.heap.pop();
+            self.heap.push(item);
+        }
+    }
+
+    fn into_pairs(self) -> impl Iterator<Item = KeptPair> {
+        let label = self.label;
+        self.heap.into_iter().map(move |(_, first, second)| KeptPair {
+            first,
+            second,
+            label,
+        })
+    }
+}
+
+/// The interval a joint's random values are drawn from: the span of its grid axis
+/// (REFERENCE.md's q5 in {-170, 10} deg becomes [-170, 10] deg; a fixed joint stays fixed).
+fn axis_span(axis: &GridAxisSpec) -> (f64, f64) {
+    match axis {
+        GridAxisSpec::Range { from, to, .. } => (*from, *to),
+        GridAxisSpec::Values(v) => v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(*x), hi.max(*x))),
+    }
+}
+
+/// An owned kept pair of random sampling.
+struct RandomPair {
+    features: Vec<f32>,
+    joints: Vec<f32>,
+    label: BoundaryLabel,
+}
+
+/// Draws `count` configuration pairs uniformly within each joint's grid span (off the
+/// grid), keeps those whose end effectors pass the filters, labels them with the
+/// setup's rule and streams the kept ones (with joint values) to `sink`. Draw `i` comes
+/// from stream `i / 4096` of ChaCha8 seeded with `seed`, so threads do not matter.
+pub fn sample_random(
+    setup: &Setup,
+    pair: usize,
+    count: u64,
+    seed: u64,
+    sink: &mut dyn PairSink,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<SampleSummary, SampleError> {
+    const CHUNK: u64 = 4096;
+    const WINDOW: u64 = 64;
+    let start = Instant::now();
+    let (i, j) = setup.pairs[pair];
+    let arms = [&setup.arms[i], &setup.arms[j]];
+    let spans: [Vec<(f64, f64)>; 2] = arms.map(|a| a.grid.iter().map(axis_span).collect());
+    let labeler = PairLabeler::new(&setup.labels, &arms[0].arm.robot, &arms[1].arm.robot);
+    let mut summary = SampleSummary {
+        first_arm: arms[0].arm.name.clone(),
+        second_arm: arms[1].arm.name.clone(),
+        grid_configurations: [0; 2],
+        accepted_configurations: [0; 2],
+        decided: count,
+        examined: 0,
+        labelled: [0; 2],
+        kept: [0; 2],
+        drawn_passing_filters: Some(0),
+        seconds: 0.0,
+    };
+    let chunks = count.div_ceil(CHUNK);
+    let mut first_chunk = 0;
+    while first_chunk < chunks {
+        let last = (first_chunk + WINDOW).min(chunks);
+        let results: Vec<(u64, [u64; 2], Vec<RandomPair>)> = (first_chunk..last)
+            .into_par_iter()
+            .map(|c| {
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(c);
+                let mut states = arms.map(|a| a.arm.new_state());
+                let mut q = arms.map(|a| vec![0.0; a.arm.dof()]);
+                let mut soa = arms.map(|a| vec![0.0; 3 * a.arm.point_count()]);
+                let (mut passing, mut accepted) = (0u64, [0u64; 2]);
+                let mut kept = Vec::new();
+                for _ in c * CHUNK..((c + 1) * CHUNK).min(count) {
+                    let mut pass = true;
+                    for s in 0..2 {
+                        for (v, (lo, hi)) in q[s].iter_mut().zip(&spans[s]) {
+                            *v = if lo < hi { rng.random_range(*lo..=*hi) } else { *lo };
+                        }
+                        arms[s].arm.forward(&q[s], &mut states[s]);
+                        let ok = arms[s].accepts(&states[s].end_effector());
+                        accepted[s] += ok as u64;
+                        pass &= ok;
+                    }
+                    if !pass {
+                        continue;
+                    }
+                    passing += 1;
+                    for s in 0..2 {
+                        let m = states[s].points.len();
+                        for (k, p) in states[s].points.iter().enumerate() {
+                            for axis in 0..3 {
+                                soa[s][axis * m + k] = p[axis];
+                            }
+                        }
+                    }
+                    if let Some(label) = labeler.label(&soa[0], &soa[1]) {
+                        let features = states
+                            .iter()
+                            .flat_map(|st| st.points.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]))
+                            .collect();
+                        let joints = q.iter().flatten().map(|&v| v as f32).collect();
+                        kept.push(RandomPair {
+                            features,
+                            joints,
+                            label,
+                        });
+                    }
+                }
+                (passing, accepted, kept)
+            })
+            .collect();
+        for (passing, accepted, kept) in results {
+            summary.examined += passing;
+            *summary.drawn_passing_filters.as_mut().expect("set above") += passing;
+            for s in 0..2 {
+                summary.accepted_configurations[s] += accepted[s];
+            }
+            for p in kept {
+                let split = 3 * arms[0].arm.point_count();
+                let jsplit = arms[0].arm.dof();
+                let record = PairRecord {
+                    features: [&p.features[..split], &p.features[split..]],
+                    joints: Some([&p.joints[..jsplit], &p.joints[jsplit..]]),
+                    grid: None,
+                    label: p.label,
+                };
+                sink.write(&record).map_err(SampleError::Sink)?;
+                summary.labelled[p.label.index()] += 1;
+                summary.kept[p.label.index()] += 1;
+            }
+        }
+        progress((last * CHUNK).min(count), count);
+        first_chunk = last;
+    }
+    summary.seconds = start.elapsed().as_secs_f64();
+    Ok(summary)
+}
