@@ -1,0 +1,477 @@
+//! Cutting-Plane Subspace Pursuit (Joachims & Yu 2009) for the RBF kernel.
+//!
+//! Each iteration:
+//! 1. evaluates f = K(X, B) w (+ b) and the most violated 1-slack constraint c_i = [y_i f_i < 1],
+//!    whose cutting plane is g = (1/n) sum_i c_i y_i phi(x_i) with offset delta = (1/n) sum_i c_i;
+//! 2. stops if its violation (mean hinge loss minus the working set's slack) is at most epsilon;
+//! 3. adds the plane, stored by its products r = K_B,X c_y with the basis; its projection onto
+//!    span(B) is beta = K_BB^{-1} r, kept as u = L^{-1} r (L L^T = K_BB) so that
+//!    <g_t, g_s>_B = u_t . u_s;
+//! 4. while |B| < k_max, adds the RBF pre-image of the new plane's residual g - P_B g (fixed-point
+//!    iteration z <- sum_i a_i K(x_i, z) x_i / sum_i a_i K(x_i, z), started from the best of a few
+//!    seeded candidate violators) and extends every plane's u by one entry, which is exactly the
+//!    re-projection of all planes onto the grown basis (least squares in the RKHS via Cholesky);
+//! 5. solves the reduced dual QP over the working set with Clarabel ([`super::qp`]) and drops
+//!    planes inactive for `drop_inactive_after` iterations.
+//!
+//! Because w lies in span(B), <w, P_B g> = <w, g>: the QP over projected planes is the exact
+//! 1-slack problem restricted to span(B), so the primal objective reported is the true one.
+//!
+//! Filling: when the violation drops below epsilon before the basis is full, iterations continue
+//! (the current most violated plane supplies the residual to pre-image) because SVM-perf fills its
+//! budget and more basis vectors can only enlarge the span; filling stops at k_max, when no new
+//! independent basis vector is found, or after `fill_patience` iterations without a 1e-4 relative
+//! primal improvement.
+
+use std::time::{Duration, Instant};
+
+use ndarray::{Array1, ArrayView1, ArrayView2};
+use rayon::prelude::*;
+
+use super::kernel::{backward_solve, dot, forward_solve, set_bits, Basis, Problem, CHUNK_COLS};
+use super::params::{BasisMethod, CpspParams};
+use super::qp::solve_cutting_plane_dual;
+use super::rng::SplitMix64;
+use super::{validate_training_set, SparseRbfModel, SvmError};
+
+/// Violators per parallel task in the pre-image sums (fixed, for determinism).
+const PREIMAGE_CHUNK: usize = 4096;
+/// Seeded candidate starting points scored per pre-image.
+const PREIMAGE_CANDIDATES: usize = 16;
+const PREIMAGE_MAX_STEPS: usize = 50;
+/// A plane counts as active while alpha_t > ACTIVE_TOL * C1.
+const ACTIVE_TOL: f64 = 1e-7;
+/// Relative primal improvement that resets the fill-patience counter.
+const FILL_REL_IMPROVEMENT: f64 = 1e-4;
+
+/// What the progress callback sees once per iteration (before the iteration's new plane is added).
+#[derive(Debug, Clone, PartialEq)]
+pub struct IterationInfo {
+    pub iteration: usize,
+    pub basis_size: usize,
+    /// Mean hinge loss minus the working set's slack; converged when <= epsilon.
+    pub max_violation: f64,
+    /// 1/2 ||w||^2 (+ 1/2 b^2 with bias) + C sum_i hinge_i, on the full training set.
+    pub primal_objective: f64,
+    /// Dual objective of the last working-set QP (a lower bound within span(B)).
+    pub dual_objective: f64,
+    pub working_set_size: usize,
+    /// Fraction of training points with y f < 1 (the current plane's size).
+    pub margin_violator_fraction: f64,
+    /// True once the violation is below epsilon and only basis vectors are being added.
+    pub filling: bool,
+    pub elapsed: Duration,
+}
+
+/// Summary of a CPSP run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CpspReport {
+    pub iterations: usize,
+    pub final_violation: f64,
+    pub primal_objective: f64,
+    pub dual_objective: f64,
+    pub training_time: Duration,
+    /// Violation <= epsilon when training stopped (false: hit max_iterations or stalled).
+    pub converged: bool,
+    pub basis_size: usize,
+    /// Basis rows whose K(b, X) stayed in the cache (the rest were recomputed each pass).
+    pub cached_basis_rows: usize,
+    pub kernel_time: Duration,
+    pub preimage_time: Duration,
+    pub qp_time: Duration,
+}
+
+/// A cutting plane of the working set.
+struct Plane {
+    bits: Vec<u64>,
+    hash: u64,
+    /// delta_t = (1/n) sum_i c_i.
+    offset: f64,
+    /// (1/n) sum_i c_i y_i: the plane's component along the constant bias feature.
+    bias_component: f64,
+    /// L^{-1} K_B,X c_y: whitened coordinates of the plane's projection onto span(B).
+    whitened: Vec<f64>,
+    last_active: usize,
+}
+
+/// Fits with no progress reporting.
+pub fn fit(
+    params: &CpspParams,
+    x: ArrayView2<f64>,
+    y: ArrayView1<f64>,
+) -> Result<(SparseRbfModel, CpspReport), SvmError> {
+    fit_with_progress(params, x, y, |_| {})
+}
+
+/// Fits and calls `progress` once per iteration (e.g. to drive a progress bar).
+pub fn fit_with_progress(
+    params: &CpspParams,
+    x: ArrayView2<f64>,
+    y: ArrayView1<f64>,
+    mut progress: impl FnMut(&IterationInfo),
+) -> Result<(SparseRbfModel, CpspReport), SvmError> {
+    let start = Instant::now();
+    params.check()?;
+    validate_training_set(x, y)?;
+    let (n, d) = x.dim();
+    if params.k_max > n {
+        return Err(SvmError::BasisBudgetExceedsPoints {
+            k_max: params.k_max,
+            n,
+        });
+    }
+    let block_bytes = params.k_max * CHUNK_COLS.min(n) * std::mem::size_of::<f32>();
+    if params.cache_bytes < block_bytes {
+        return Err(SvmError::CacheBudgetTooSmall {
+            budget: params.cache_bytes,
+            needed: block_bytes,
+        });
+    }
+    let cache_rows =
+        ((params.cache_bytes - block_bytes) / (n * std::mem::size_of::<f32>())).min(params.k_max);
+
+    let problem = Problem::new(x, y, params.gamma());
+    let mut basis = Basis::new(&problem, cache_rows);
+    let c1 = params.c * n as f64;
+    let mut rng = SplitMix64::new(params.seed);
+    let mut planes: Vec<Plane> = Vec::new();
+    let mut alpha: Vec<f64> = Vec::new();
+    let mut whitened_w: Vec<f64> = Vec::new();
+    let mut weights: Vec<f64> = Vec::new();
+    let mut bias = 0.0;
+    let mut dual = 0.0;
+    let (mut kernel_time, mut preimage_time, mut qp_time) =
+        (Duration::ZERO, Duration::ZERO, Duration::ZERO);
+
+    if params.basis_method == BasisMethod::TrainingPoints && params.k_max == n {
+        // Exact mode: the basis spans every training point (up to numerical dependence).
+        let t = Instant::now();
+        for i in 0..n {
+            let z: Vec<f64> = x.row(i).to_vec();
+            basis.push(&problem, &z, &[]);
+        }
+        kernel_time += t.elapsed();
+    }
+
+    let mut iteration = 0usize;
+    let mut best_fill_primal = f64::INFINITY;
+    let mut fill_stall = 0usize;
+    let words = n.div_ceil(64);
+    let (violation, primal, converged) = loop {
+        iteration += 1;
+        // 1. Current w on the full training set and the most violated constraint.
+        weights.resize(basis.len(), 0.0);
+        let t = Instant::now();
+        let f = basis.decision_values(&problem, &weights, bias);
+        kernel_time += t.elapsed();
+        let mut bits = vec![0u64; words];
+        let (mut hinge_sum, mut count, mut signed) = (0.0, 0usize, 0.0);
+        for (i, (&fi, &yi)) in f.iter().zip(&problem.y).enumerate() {
+            let margin = yi * fi;
+            if margin < 1.0 {
+                bits[i / 64] |= 1 << (i % 64);
+                hinge_sum += 1.0 - margin;
+                count += 1;
+                signed += yi;
+            }
+        }
+        let inv_n = 1.0 / n as f64;
+        let hinge = hinge_sum * inv_n;
+        let working_slack = planes
+            .iter()
+            .map(|p| p.offset - dot(&p.whitened, &whitened_w) - p.bias_component * bias)
+            .fold(0.0f64, f64::max);
+        let violation = hinge - working_slack;
+        let primal = 0.5 * (dot(&whitened_w, &whitened_w) + bias * bias) + c1 * hinge;
+        let filling = violation <= params.epsilon;
+        progress(&IterationInfo {
+            iteration,
+            basis_size: basis.len(),
+            max_violation: violation,
+            primal_objective: primal,
+            dual_objective: dual,
+            working_set_size: planes.len(),
+            margin_violator_fraction: count as f64 * inv_n,
+            filling,
+            elapsed: start.elapsed(),
+        });
+        if filling {
+            if primal < best_fill_primal * (1.0 - FILL_REL_IMPROVEMENT) {
+                best_fill_primal = primal;
+                fill_stall = 0;
+            } else {
+                fill_stall += 1;
+            }
+            let patience_over = params.fill_patience.is_some_and(|p| fill_stall >= p);
+            if !params.fill_basis || basis.len() >= params.k_max || patience_over || count == 0 {
+                break (violation, primal, true);
+            }
+        }
+        if iteration >= params.max_iterations {
+            break (violation, primal, filling);
+        }
+
+        // 2. Add the plane (unless the working set already holds it).
+        let hash = hash_bits(&bits);
+        let existing = planes.iter().position(|p| p.hash == hash && p.bits == bits);
+        let plane_index = match existing {
+            Some(index) => index,
+            None => {
+                let t = Instant::now();
+                let products = basis.plane_products(&problem, &bits);
+                kernel_time += t.elapsed();
+                planes.push(Plane {
+                    whitened: forward_solve(&basis.chol, &products),
+                    bits,
+                    hash,
+                    offset: count as f64 * inv_n,
+                    bias_component: signed * inv_n,
+                    last_active: iteration,
+                });
+                alpha.push(0.0);
+                planes.len() - 1
+            }
+        };
+
+        // 3. Grow the basis towards the plane's residual.
+        let mut grew = false;
+        if basis.len() < params.k_max && count > 0 {
+            let t = Instant::now();
+            grew = grow_basis(
+                params,
+                &problem,
+                &mut basis,
+                &mut planes,
+                plane_index,
+                &mut rng,
+            );
+            preimage_time += t.elapsed();
+        }
+        if !grew && (existing.is_some() || filling) {
+            // Neither a new plane nor a new basis vector: nothing can change any more.
+            break (violation, primal, filling);
+        }
+
+        // 4. Re-solve the working-set QP.
+        let t = Instant::now();
+        let m = planes.len();
+        let mut gram = vec![0.0; m * m];
+        for a in 0..m {
+            for b in a..m {
+                let mut g = dot(&planes[a].whitened, &planes[b].whitened);
+                if params.bias {
+                    g += planes[a].bias_component * planes[b].bias_component;
+                }
+                gram[a * m + b] = g;
+                gram[b * m + a] = g;
+            }
+        }
+        let offsets: Vec<f64> = planes.iter().map(|p| p.offset).collect();
+        alpha = solve_cutting_plane_dual(&gram, &offsets, c1)?;
+        qp_time += t.elapsed();
+        let mut quad = 0.0;
+        for a in 0..m {
+            quad += alpha[a] * dot(&gram[a * m..(a + 1) * m], &alpha);
+        }
+        dual = dot(&alpha, &offsets) - 0.5 * quad;
+
+        // 5. Drop planes that stayed inactive, then rebuild w from the rest.
+        for (plane, &a) in planes.iter_mut().zip(&alpha) {
+            if a > ACTIVE_TOL * c1 {
+                plane.last_active = iteration;
+            }
+        }
+        let keep: Vec<bool> = planes
+            .iter()
+            .map(|p| iteration - p.last_active <= params.drop_inactive_after)
+            .collect();
+        if keep.iter().any(|k| !k) {
+            let mut index = 0;
+            planes.retain(|_| {
+                index += 1;
+                keep[index - 1]
+            });
+            let mut index = 0;
+            alpha.retain(|_| {
+                index += 1;
+                keep[index - 1]
+            });
+        }
+        whitened_w = vec![0.0; basis.len()];
+        bias = 0.0;
+        for (plane, &a) in planes.iter().zip(&alpha) {
+            for (w, u) in whitened_w.iter_mut().zip(&plane.whitened) {
+                *w += a * u;
+            }
+            if params.bias {
+                bias += a * plane.bias_component;
+            }
+        }
+        weights = backward_solve(&basis.chol, &whitened_w);
+    };
+
+    let model = SparseRbfModel::new(
+        params.sigma,
+        bias,
+        basis.points_matrix(d),
+        Array1::from(weights),
+    )?;
+    let report = CpspReport {
+        iterations: iteration,
+        final_violation: violation,
+        primal_objective: primal,
+        dual_objective: dual,
+        training_time: start.elapsed(),
+        converged,
+        basis_size: basis.len(),
+        cached_basis_rows: basis.cached_rows,
+        kernel_time,
+        preimage_time,
+        qp_time,
+    };
+    Ok((model, report))
+}
+
+fn hash_bits(bits: &[u64]) -> u64 {
+    bits.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &w| {
+        (h ^ w).wrapping_mul(0x0000_0100_0000_01b3).rotate_left(5)
+    })
+}
+
+/// The residual r = g - P_B g of a plane, as an expansion over its members and the basis.
+struct Residual<'p, 'x> {
+    members: Vec<usize>,
+    /// Coefficient of phi(x_i) is y_i / n.
+    inv_n: f64,
+    /// Coefficients of phi(b_j) (negated projection beta).
+    basis_coefficients: Vec<f64>,
+    problem: &'p Problem<'x>,
+}
+
+impl Residual<'_, '_> {
+    /// r(z) = <r, phi(z)> and, if asked, the fixed-point numerator sum_i a_i K(c_i, z) c_i.
+    fn evaluate(&self, basis: &Basis, z: &[f64], numerator: bool) -> (f64, Vec<f64>) {
+        let problem = self.problem;
+        let d = problem.d;
+        let parts: Vec<(f64, Vec<f64>)> = self
+            .members
+            .par_chunks(PREIMAGE_CHUNK)
+            .map(|chunk| {
+                let mut value = 0.0;
+                let mut num = if numerator { vec![0.0; d] } else { Vec::new() };
+                for &i in chunk {
+                    let xi = problem.x.row(i);
+                    let d2: f64 = xi.iter().zip(z).map(|(a, b)| (a - b) * (a - b)).sum();
+                    let a = problem.y[i] * (-problem.gamma * d2).exp();
+                    value += a;
+                    if numerator {
+                        for (nj, xj) in num.iter_mut().zip(xi.iter()) {
+                            *nj += a * xj;
+                        }
+                    }
+                }
+                (value, num)
+            })
+            .collect();
+        let mut value = 0.0;
+        let mut num = vec![0.0; if numerator { d } else { 0 }];
+        for (v, part) in parts {
+            value += v;
+            for (nj, pj) in num.iter_mut().zip(part) {
+                *nj += pj;
+            }
+        }
+        value *= self.inv_n;
+        num.iter_mut().for_each(|v| *v *= self.inv_n);
+        for (j, &beta) in self.basis_coefficients.iter().enumerate() {
+            let bj = basis.point(j, d);
+            let a = beta * problem.exact_kernel(bj, z);
+            value += a;
+            if numerator {
+                for (nk, bk) in num.iter_mut().zip(bj) {
+                    *nk += a * bk;
+                }
+            }
+        }
+        (value, num)
+    }
+}
+
+/// Adds one basis vector for plane `plane_index`'s residual; false if none was independent enough.
+fn grow_basis(
+    params: &CpspParams,
+    problem: &Problem,
+    basis: &mut Basis,
+    planes: &mut [Plane],
+    plane_index: usize,
+    rng: &mut SplitMix64,
+) -> bool {
+    let d = problem.d;
+    let plane = &planes[plane_index];
+    let members: Vec<usize> = set_bits(&plane.bits, 0, problem.n).collect();
+    let beta = backward_solve(&basis.chol, &plane.whitened);
+    let residual = Residual {
+        members,
+        inv_n: 1.0 / problem.n as f64,
+        basis_coefficients: beta.iter().map(|b| -b).collect(),
+        problem,
+    };
+
+    // Seeded candidates among the plane's members, best |r(x)| first.
+    let mut candidates: Vec<(f64, usize)> = (0..PREIMAGE_CANDIDATES.min(residual.members.len()))
+        .map(|_| residual.members[rng.below(residual.members.len())])
+        .map(|i| {
+            let xi: Vec<f64> = problem.x.row(i).to_vec();
+            (residual.evaluate(basis, &xi, false).0.abs(), i)
+        })
+        .collect();
+    candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    candidates.dedup_by_key(|c| c.1);
+
+    let mut proposals: Vec<Vec<f64>> = Vec::new();
+    if params.basis_method == BasisMethod::FixedPointPreimage {
+        if let Some(&(score, start)) = candidates.first() {
+            let mut z: Vec<f64> = problem.x.row(start).to_vec();
+            let mut best = (score, z.clone());
+            for _ in 0..PREIMAGE_MAX_STEPS {
+                let (value, num) = residual.evaluate(basis, &z, true);
+                if value.abs() > best.0 {
+                    best = (value.abs(), z.clone());
+                }
+                if value.abs() < 1e-300 {
+                    break;
+                }
+                let next: Vec<f64> = num.iter().map(|v| v / value).collect();
+                if next.iter().any(|v| !v.is_finite()) {
+                    break;
+                }
+                let step2: f64 = next.iter().zip(&z).map(|(a, b)| (a - b) * (a - b)).sum();
+                z = next;
+                if step2 < 1e-12 * params.sigma * params.sigma {
+                    let (value, _) = residual.evaluate(basis, &z, false);
+                    if value.abs() > best.0 {
+                        best = (value.abs(), z.clone());
+                    }
+                    break;
+                }
+            }
+            proposals.push(best.1);
+        }
+    }
+    proposals.extend(candidates.iter().map(|&(_, i)| problem.x.row(i).to_vec()));
+
+    for z in proposals {
+        debug_assert_eq!(z.len(), d);
+        let plane_bits: Vec<&[u64]> = planes.iter().map(|p| p.bits.as_slice()).collect();
+        if let Some((l, products)) = basis.push(problem, &z, &plane_bits) {
+            let k = l.len() - 1;
+            let diag = l[k];
+            for (plane, r_new) in planes.iter_mut().zip(products) {
+                let u_new = (r_new - dot(&l[..k], &plane.whitened)) / diag;
+                plane.whitened.push(u_new);
+            }
+            return true;
+        }
+    }
+    false
+}

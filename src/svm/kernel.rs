@@ -1,0 +1,313 @@
+//! Kernel blocks K(B, X) for CPSP: GEMMs on centred f32 data, a row cache bounded by a memory
+//! budget, and the incremental Cholesky factor of K_BB.
+//!
+//! Determinism: every parallel loop runs over fixed column chunks of `CHUNK_COLS` points (never
+//! over "one chunk per thread"), each chunk's result is computed sequentially, and sums across
+//! chunks are added in chunk order. The model bits therefore do not depend on the thread count.
+
+use ndarray::{s, Array2, ArrayView1, ArrayView2};
+use rayon::prelude::*;
+
+/// Points per parallel task; also the width of one recomputation block of K(B, X).
+pub(crate) const CHUNK_COLS: usize = 2048;
+/// A new basis vector must add at least this much squared RKHS norm outside the current span
+/// (its Schur complement in K_BB); otherwise K_BB would become numerically singular.
+pub(crate) const MIN_NEW_DIRECTION: f64 = 1e-6;
+/// Diagonal jitter of the K_BB Cholesky factor.
+pub(crate) const CHOL_JITTER: f64 = 1e-10;
+
+/// Training data prepared for kernel products.
+pub(crate) struct Problem<'a> {
+    pub x: ArrayView2<'a, f64>,
+    pub y: Vec<f64>,
+    pub n: usize,
+    pub d: usize,
+    pub gamma: f64,
+    /// Feature mean; the RBF kernel is translation invariant, and centring keeps the
+    /// ||x||^2 + ||b||^2 - 2 x.b expansion accurate in f32.
+    pub mean: Vec<f64>,
+    pub centered: Array2<f32>,
+    pub norms: Vec<f32>,
+    pub chunks: Vec<(usize, usize)>,
+}
+
+impl<'a> Problem<'a> {
+    pub(crate) fn new(x: ArrayView2<'a, f64>, y: ArrayView1<f64>, gamma: f64) -> Self {
+        let (n, d) = x.dim();
+        let mut mean = vec![0.0; d];
+        for row in x.outer_iter() {
+            for (m, v) in mean.iter_mut().zip(row.iter()) {
+                *m += v;
+            }
+        }
+        for m in &mut mean {
+            *m /= n as f64;
+        }
+        let mut centered = Array2::<f32>::zeros((n, d));
+        let mut norms = vec![0.0f32; n];
+        for (i, (row, mut out)) in x.outer_iter().zip(centered.outer_iter_mut()).enumerate() {
+            let mut norm = 0.0f32;
+            for ((o, v), m) in out.iter_mut().zip(row.iter()).zip(&mean) {
+                *o = (v - m) as f32;
+                norm += *o * *o;
+            }
+            norms[i] = norm;
+        }
+        let chunks = (0..n)
+            .step_by(CHUNK_COLS)
+            .map(|s| (s, (s + CHUNK_COLS).min(n)))
+            .collect();
+        Self {
+            x,
+            y: y.to_vec(),
+            n,
+            d,
+            gamma,
+            mean,
+            centered,
+            norms,
+            chunks,
+        }
+    }
+
+    pub(crate) fn exact_kernel(&self, a: &[f64], b: &[f64]) -> f64 {
+        let d2: f64 = a.iter().zip(b).map(|(u, v)| (u - v) * (u - v)).sum();
+        (-self.gamma * d2).exp()
+    }
+}
+
+/// The basis B, its Cholesky factor and the cached rows of K(B, X).
+pub(crate) struct Basis {
+    /// k x d, original coordinates, row-major.
+    pub points: Vec<f64>,
+    centered: Vec<f32>,
+    norms: Vec<f32>,
+    /// Lower-triangular L with L L^T = K_BB + jitter I; row i has i + 1 entries.
+    pub chol: Vec<Vec<f64>>,
+    /// Per column chunk: the first `cached_rows` rows of K(B, X_chunk), row-major.
+    cache: Vec<Vec<f32>>,
+    pub cached_rows: usize,
+    cache_capacity_rows: usize,
+}
+
+impl Basis {
+    pub(crate) fn new(problem: &Problem, cache_capacity_rows: usize) -> Self {
+        Self {
+            points: Vec::new(),
+            centered: Vec::new(),
+            norms: Vec::new(),
+            chol: Vec::new(),
+            cache: vec![Vec::new(); problem.chunks.len()],
+            cached_rows: 0,
+            cache_capacity_rows,
+        }
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.norms.len()
+    }
+
+    pub(crate) fn point(&self, j: usize, d: usize) -> &[f64] {
+        &self.points[j * d..(j + 1) * d]
+    }
+
+    /// K(B[r0..r1], X[s..e]) as a row-major (r1 - r0) x (e - s) block, via one GEMM.
+    fn kernel_block(
+        &self,
+        problem: &Problem,
+        rows: (usize, usize),
+        cols: (usize, usize),
+    ) -> Vec<f32> {
+        let (r0, r1) = rows;
+        let (s, e) = cols;
+        let d = problem.d;
+        let b = ArrayView2::from_shape((r1 - r0, d), &self.centered[r0 * d..r1 * d])
+            .expect("basis rows are stored contiguously as k x d");
+        let xs = problem.centered.slice(s![s..e, ..]);
+        let dots = b.dot(&xs.t());
+        let gamma = problem.gamma as f32;
+        let mut out = Vec::with_capacity((r1 - r0) * (e - s));
+        for (jr, row) in dots.outer_iter().enumerate() {
+            let nb = self.norms[r0 + jr];
+            for (&dot, &nx) in row.iter().zip(&problem.norms[s..e]) {
+                let d2 = (nb + nx - 2.0 * dot).max(0.0);
+                out.push((-gamma * d2).exp());
+            }
+        }
+        out
+    }
+
+    /// Calls `visit(j, K(b_j, X_chunk))` for every basis row, cached or recomputed.
+    fn for_each_row(&self, problem: &Problem, chunk: usize, mut visit: impl FnMut(usize, &[f32])) {
+        let (s, e) = problem.chunks[chunk];
+        let m = e - s;
+        let cached = &self.cache[chunk];
+        for j in 0..self.cached_rows {
+            visit(j, &cached[j * m..(j + 1) * m]);
+        }
+        if self.cached_rows < self.len() {
+            let block = self.kernel_block(problem, (self.cached_rows, self.len()), (s, e));
+            for (jr, row) in block.chunks_exact(m).enumerate() {
+                visit(self.cached_rows + jr, row);
+            }
+        }
+    }
+
+    /// f_i = sum_j w_j K(b_j, x_i) + bias for all training points.
+    pub(crate) fn decision_values(
+        &self,
+        problem: &Problem,
+        weights: &[f64],
+        bias: f64,
+    ) -> Vec<f64> {
+        let parts: Vec<Vec<f64>> = (0..problem.chunks.len())
+            .into_par_iter()
+            .map(|chunk| {
+                let (s, e) = problem.chunks[chunk];
+                let mut acc = vec![bias; e - s];
+                self.for_each_row(problem, chunk, |j, row| {
+                    let w = weights[j];
+                    if w != 0.0 {
+                        for (a, &k) in acc.iter_mut().zip(row) {
+                            *a += w * k as f64;
+                        }
+                    }
+                });
+                acc
+            })
+            .collect();
+        parts.concat()
+    }
+
+    /// r_j = (1/n) sum_{i in plane} y_i K(b_j, x_i): the plane's inner products with the basis.
+    pub(crate) fn plane_products(&self, problem: &Problem, bits: &[u64]) -> Vec<f64> {
+        let k = self.len();
+        let parts: Vec<Vec<f64>> = (0..problem.chunks.len())
+            .into_par_iter()
+            .map(|chunk| {
+                let (s, e) = problem.chunks[chunk];
+                let members: Vec<(usize, f64)> = set_bits(bits, s, e)
+                    .map(|i| (i - s, problem.y[i]))
+                    .collect();
+                let mut partial = vec![0.0; k];
+                if !members.is_empty() {
+                    self.for_each_row(problem, chunk, |j, row| {
+                        partial[j] = members.iter().map(|&(i, y)| y * row[i] as f64).sum();
+                    });
+                }
+                partial
+            })
+            .collect();
+        let mut total = vec![0.0; k];
+        for part in parts {
+            for (t, p) in total.iter_mut().zip(part) {
+                *t += p;
+            }
+        }
+        let inv_n = 1.0 / problem.n as f64;
+        total.iter_mut().for_each(|t| *t *= inv_n);
+        total
+    }
+
+    /// Tries to append `z`; returns `None` if z adds (almost) nothing outside span(B). On success
+    /// returns the new row l of L and, for every plane in `planes`, its product with phi(z).
+    pub(crate) fn push(
+        &mut self,
+        problem: &Problem,
+        z: &[f64],
+        planes: &[&[u64]],
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
+        let d = problem.d;
+        let k = self.len();
+        let k_bz: Vec<f64> = (0..k)
+            .map(|j| problem.exact_kernel(self.point(j, d), z))
+            .collect();
+        let mut l = forward_solve(&self.chol, &k_bz);
+        let schur = 1.0 + CHOL_JITTER - dot(&l, &l);
+        if schur.is_nan() || schur <= MIN_NEW_DIRECTION {
+            return None;
+        }
+        l.push(schur.sqrt());
+        self.points.extend_from_slice(z);
+        let mut norm = 0.0f32;
+        for (v, m) in z.iter().zip(&problem.mean) {
+            let c = (v - m) as f32;
+            self.centered.push(c);
+            norm += c * c;
+        }
+        self.norms.push(norm);
+        self.chol.push(l.clone());
+
+        let cache_row = self.cached_rows == k && k < self.cache_capacity_rows;
+        let parts: Vec<(Vec<f32>, Vec<f64>)> = (0..problem.chunks.len())
+            .into_par_iter()
+            .map(|chunk| {
+                let (s, e) = problem.chunks[chunk];
+                let row = self.kernel_block(problem, (k, k + 1), (s, e));
+                let sums = planes
+                    .iter()
+                    .map(|bits| {
+                        set_bits(bits, s, e)
+                            .map(|i| problem.y[i] * row[i - s] as f64)
+                            .sum()
+                    })
+                    .collect();
+                (if cache_row { row } else { Vec::new() }, sums)
+            })
+            .collect();
+        let mut products = vec![0.0; planes.len()];
+        for (chunk, (row, sums)) in parts.into_iter().enumerate() {
+            if cache_row {
+                self.cache[chunk].extend_from_slice(&row);
+            }
+            for (p, s) in products.iter_mut().zip(sums) {
+                *p += s;
+            }
+        }
+        if cache_row {
+            self.cached_rows += 1;
+        }
+        let inv_n = 1.0 / problem.n as f64;
+        products.iter_mut().for_each(|p| *p *= inv_n);
+        Some((l, products))
+    }
+
+    /// Basis points as a k x d matrix.
+    pub(crate) fn points_matrix(&self, d: usize) -> Array2<f64> {
+        Array2::from_shape_vec((self.len(), d), self.points.clone())
+            .expect("basis points are stored as k x d")
+    }
+}
+
+/// Indices i in [s, e) whose bit is set.
+pub(crate) fn set_bits(bits: &[u64], s: usize, e: usize) -> impl Iterator<Item = usize> + '_ {
+    (s..e).filter(move |&i| bits[i / 64] >> (i % 64) & 1 == 1)
+}
+
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(u, v)| u * v).sum()
+}
+
+/// Solves L x = b for the row-stored lower-triangular L (only the first len(L) entries of b).
+pub(crate) fn forward_solve(chol: &[Vec<f64>], b: &[f64]) -> Vec<f64> {
+    let mut x = Vec::with_capacity(chol.len());
+    for (i, row) in chol.iter().enumerate() {
+        let s = b[i] - dot(&row[..i], &x[..i]);
+        x.push(s / row[i]);
+    }
+    x
+}
+
+/// Solves L^T x = b.
+pub(crate) fn backward_solve(chol: &[Vec<f64>], b: &[f64]) -> Vec<f64> {
+    let k = chol.len();
+    let mut x = b[..k].to_vec();
+    for i in (0..k).rev() {
+        x[i] /= chol[i][i];
+        let xi = x[i];
+        for (j, xj) in x.iter_mut().enumerate().take(i) {
+            *xj -= chol[i][j] * xi;
+        }
+    }
+    x
+}
