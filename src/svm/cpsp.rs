@@ -38,7 +38,9 @@ use super::{validate_training_set, SparseRbfModel, SvmError};
 const PREIMAGE_CHUNK: usize = 4096;
 /// Seeded candidate starting points scored per pre-image.
 const PREIMAGE_CANDIDATES: usize = 16;
-const PREIMAGE_MAX_STEPS: usize = 50;
+const PREIMAGE_MAX_STEPS: usize = 30;
+/// Fixed-point iteration stops when a step is shorter than this fraction of sigma.
+const PREIMAGE_STEP_TOL: f64 = 1e-4;
 /// A plane counts as active while alpha_t > ACTIVE_TOL * C1.
 const ACTIVE_TOL: f64 = 1e-7;
 /// Relative primal improvement that resets the fill-patience counter.
@@ -76,6 +78,8 @@ pub struct CpspReport {
     pub basis_size: usize,
     /// Basis rows whose K(b, X) stayed in the cache (the rest were recomputed each pass).
     pub cached_basis_rows: usize,
+    /// Largest working set the QP saw (its cost grows with the cube of this).
+    pub max_working_set_size: usize,
     pub kernel_time: Duration,
     pub preimage_time: Duration,
     pub qp_time: Duration,
@@ -154,6 +158,7 @@ pub fn fit_with_progress(
     }
 
     let mut iteration = 0usize;
+    let mut max_working_set_size = 0usize;
     let mut best_fill_primal = f64::INFINITY;
     let mut fill_stall = 0usize;
     let words = n.div_ceil(64);
@@ -255,6 +260,7 @@ pub fn fit_with_progress(
         // 4. Re-solve the working-set QP.
         let t = Instant::now();
         let m = planes.len();
+        max_working_set_size = max_working_set_size.max(m);
         let mut gram = vec![0.0; m * m];
         for a in 0..m {
             for b in a..m {
@@ -325,6 +331,7 @@ pub fn fit_with_progress(
         converged,
         basis_size: basis.len(),
         cached_basis_rows: basis.cached_rows,
+        max_working_set_size,
         kernel_time,
         preimage_time,
         qp_time,
@@ -360,12 +367,12 @@ impl Residual<'_, '_> {
                 let mut value = 0.0;
                 let mut num = if numerator { vec![0.0; d] } else { Vec::new() };
                 for &i in chunk {
-                    let xi = problem.x.row(i);
+                    let xi = problem.row(i);
                     let d2: f64 = xi.iter().zip(z).map(|(a, b)| (a - b) * (a - b)).sum();
                     let a = problem.y[i] * (-problem.gamma * d2).exp();
                     value += a;
                     if numerator {
-                        for (nj, xj) in num.iter_mut().zip(xi.iter()) {
+                        for (nj, xj) in num.iter_mut().zip(xi) {
                             *nj += a * xj;
                         }
                     }
@@ -421,8 +428,8 @@ fn grow_basis(
     let mut candidates: Vec<(f64, usize)> = (0..PREIMAGE_CANDIDATES.min(residual.members.len()))
         .map(|_| residual.members[rng.below(residual.members.len())])
         .map(|i| {
-            let xi: Vec<f64> = problem.x.row(i).to_vec();
-            (residual.evaluate(basis, &xi, false).0.abs(), i)
+            let xi = problem.row(i);
+            (residual.evaluate(basis, xi, false).0.abs(), i)
         })
         .collect();
     candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
@@ -431,7 +438,7 @@ fn grow_basis(
     let mut proposals: Vec<Vec<f64>> = Vec::new();
     if params.basis_method == BasisMethod::FixedPointPreimage {
         if let Some(&(score, start)) = candidates.first() {
-            let mut z: Vec<f64> = problem.x.row(start).to_vec();
+            let mut z: Vec<f64> = problem.row(start).to_vec();
             let mut best = (score, z.clone());
             for _ in 0..PREIMAGE_MAX_STEPS {
                 let (value, num) = residual.evaluate(basis, &z, true);
@@ -447,7 +454,7 @@ fn grow_basis(
                 }
                 let step2: f64 = next.iter().zip(&z).map(|(a, b)| (a - b) * (a - b)).sum();
                 z = next;
-                if step2 < 1e-12 * params.sigma * params.sigma {
+                if step2 < (PREIMAGE_STEP_TOL * params.sigma).powi(2) {
                     let (value, _) = residual.evaluate(basis, &z, false);
                     if value.abs() > best.0 {
                         best = (value.abs(), z.clone());
@@ -458,7 +465,7 @@ fn grow_basis(
             proposals.push(best.1);
         }
     }
-    proposals.extend(candidates.iter().map(|&(_, i)| problem.x.row(i).to_vec()));
+    proposals.extend(candidates.iter().map(|&(_, i)| problem.row(i).to_vec()));
 
     for z in proposals {
         debug_assert_eq!(z.len(), d);

@@ -5,7 +5,7 @@
 //! over "one chunk per thread"), each chunk's result is computed sequentially, and sums across
 //! chunks are added in chunk order. The model bits therefore do not depend on the thread count.
 
-use ndarray::{s, Array2, ArrayView1, ArrayView2};
+use ndarray::{s, Array2, ArrayView1, ArrayView2, CowArray, Ix2};
 use rayon::prelude::*;
 
 /// Points per parallel task; also the width of one recomputation block of K(B, X).
@@ -18,7 +18,8 @@ pub(crate) const CHOL_JITTER: f64 = 1e-10;
 
 /// Training data prepared for kernel products.
 pub(crate) struct Problem<'a> {
-    pub x: ArrayView2<'a, f64>,
+    /// Features in standard (row-major) layout; borrowed when the caller's view already is.
+    pub x: CowArray<'a, f64, Ix2>,
     pub y: Vec<f64>,
     pub n: usize,
     pub d: usize,
@@ -58,7 +59,11 @@ impl<'a> Problem<'a> {
             .map(|s| (s, (s + CHUNK_COLS).min(n)))
             .collect();
         Self {
-            x,
+            x: if x.is_standard_layout() {
+                CowArray::from(x)
+            } else {
+                CowArray::from(x.as_standard_layout().into_owned())
+            },
             y: y.to_vec(),
             n,
             d,
@@ -68,6 +73,12 @@ impl<'a> Problem<'a> {
             norms,
             chunks,
         }
+    }
+
+    /// Row i as a slice (the layout is standard by construction).
+    pub(crate) fn row(&self, i: usize) -> &[f64] {
+        let flat = self.x.as_slice().unwrap_or(&[]);
+        &flat[i * self.d..(i + 1) * self.d]
     }
 
     pub(crate) fn exact_kernel(&self, a: &[f64], b: &[f64]) -> f64 {

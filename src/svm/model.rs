@@ -95,16 +95,32 @@ impl SparseRbfModel {
 
     fn decision_unchecked(&self, x: ArrayView1<f64>) -> f64 {
         let gamma = self.gamma();
+        let xs: Vec<f64> = x.iter().copied().collect();
         let mut sum = self.bias;
-        for (b, &w) in self.basis.outer_iter().zip(self.weights.iter()) {
-            let d2: f64 = b
-                .iter()
-                .zip(x.iter())
-                .map(|(bi, xi)| (xi - bi) * (xi - bi))
-                .sum();
-            sum += w * (-gamma * d2).exp();
-        }
+        self.for_each_basis(|b, w| {
+            sum += w * (-gamma * squared_distance(b, &xs)).exp();
+        });
         sum
+    }
+
+    /// Visits (b_s, w_s) with b_s as a contiguous slice, copying only if the basis is strided
+    /// (slices let the distance loop vectorise; this loop is the controller's hot path).
+    fn for_each_basis(&self, mut visit: impl FnMut(&[f64], f64)) {
+        let d = self.dim();
+        match self.basis.as_slice() {
+            Some(flat) if d > 0 => {
+                for (b, &w) in flat.chunks_exact(d).zip(self.weights.iter()) {
+                    visit(b, w);
+                }
+            }
+            _ => {
+                let mut row = vec![0.0; d];
+                for (b, &w) in self.basis.outer_iter().zip(self.weights.iter()) {
+                    row.iter_mut().zip(b.iter()).for_each(|(r, v)| *r = *v);
+                    visit(&row, w);
+                }
+            }
+        }
     }
 
     /// Writes dGamma/dx = sum_s w_s (-1/sigma^2) K_s (x - b_s) into `out` and returns Gamma(x);
@@ -120,19 +136,14 @@ impl SparseRbfModel {
         let xs: Vec<f64> = x.iter().copied().collect();
         let mut grad = vec![0.0; xs.len()];
         let mut sum = self.bias;
-        for (b, &w) in self.basis.outer_iter().zip(self.weights.iter()) {
-            let d2: f64 = b
-                .iter()
-                .zip(&xs)
-                .map(|(bi, xi)| (xi - bi) * (xi - bi))
-                .sum();
-            let wk = w * (-gamma * d2).exp();
+        self.for_each_basis(|b, w| {
+            let wk = w * (-gamma * squared_distance(b, &xs)).exp();
             sum += wk;
             let scale = -2.0 * gamma * wk;
-            for ((g, bi), xi) in grad.iter_mut().zip(b.iter()).zip(&xs) {
+            for ((g, bi), xi) in grad.iter_mut().zip(b).zip(&xs) {
                 *g += scale * (xi - bi);
             }
-        }
+        });
         out.assign(&ArrayView1::from(&grad));
         Ok(sum)
     }
@@ -173,4 +184,8 @@ impl SparseRbfModel {
             .count();
         Ok(correct as f64 / y.len() as f64)
     }
+}
+
+fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(u, v)| (u - v) * (u - v)).sum()
 }

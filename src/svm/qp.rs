@@ -91,8 +91,9 @@ mod tests {
 
     #[test]
     fn active_sum_constraint_and_zero_lower_bound() {
-        // G = I, delta = (1, 2), C1 = 1: KKT gives a1 - a0 = 1 with a0 + a1 = 1 -> (0, 1).
-        let alpha = solve_cutting_plane_dual(&[1.0, 0.0, 0.0, 1.0], &[1.0, 2.0], 1.0).unwrap();
+        // G = I, delta = (1, 3), C1 = 1: a = (0, 1) with sum multiplier 2, so a0's bound is
+        // strictly active (reduced cost -1; a degenerate example would only converge to ~1e-5).
+        let alpha = solve_cutting_plane_dual(&[1.0, 0.0, 0.0, 1.0], &[1.0, 3.0], 1.0).unwrap();
         assert!(alpha[0].abs() < 1e-6, "{alpha:?}");
         assert!((alpha[1] - 1.0).abs() < 1e-6, "{alpha:?}");
         // G = I, delta = (2, 2.5), C1 = 2: the sum binds, a = (0.75, 1.25).
