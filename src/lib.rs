@@ -1,5 +1,10 @@
 //! tandem: learns the models a coordinated multi-arm robot controller needs.
-pub mod gmm;
+//!
+//! Modules follow the data flow: [`kinematics`] (robots, setups, FK, Jacobians) ->
+//! [`sca`] (grids, labels, pairing) -> [`dataset`] (files, splits) -> learners
+//! ([`svm`], [`gmm`]) -> model files and reports.
 pub mod kinematics;
 pub mod sca;
 pub mod dataset;
+pub mod svm;
+pub mod gmm;
