@@ -3,8 +3,8 @@
 //! Modules follow the data flow: [`kinematics`] (robots, setups, FK, Jacobians) ->
 //! [`sca`] (grids, labels, pairing) -> [`dataset`] (files, splits) -> learners
 //! ([`svm`], [`gmm`]) -> model files and reports.
+pub mod dataset;
+pub mod gmm;
 pub mod kinematics;
 pub mod sca;
-pub mod dataset;
 pub mod svm;
-pub mod gmm;

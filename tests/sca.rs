@@ -16,7 +16,12 @@ struct Collect {
 impl PairSink for Collect {
     fn write(&mut self, r: &PairRecord<'_>) -> Result<(), String> {
         self.rows.push((r.grid.unwrap(), r.label.as_i8()));
-        self.feature_sum += r.features.iter().flat_map(|f| f.iter()).map(|&v| v as f64).sum::<f64>();
+        self.feature_sum += r
+            .features
+            .iter()
+            .flat_map(|f| f.iter())
+            .map(|&v| v as f64)
+            .sum::<f64>();
         Ok(())
     }
 }
@@ -47,10 +52,81 @@ fn counts_at_40_deg_match_reference_and_brute_force() {
     assert_eq!(s.decided, 86_229_796);
     assert_eq!(s.labelled, [351_780, 379_852]);
     assert_eq!(s.kept, s.labelled);
-    assert!(s.examined < s.decided / 20, "examined {} of {}", s.examined, s.decided);
+    assert!(
+        s.examined < s.decided / 20,
+        "examined {} of {}",
+        s.examined,
+        s.decided
+    );
     let (brute, b) = run(&prep, &params(PairingMode::BruteForce));
     assert_eq!(b.examined, b.decided);
     assert_eq!(b.labelled, s.labelled);
     assert_eq!(pruned.rows, brute.rows);
     assert_eq!(pruned.feature_sum, brute.feature_sum);
+}
+
+#[test]
+fn counts_at_30_deg_match_reference() {
+    let setup = Setup::embedded_default().unwrap();
+    let prep = PreparedPair::new(&setup, 0, Some(30f64.to_radians()), false).unwrap();
+    let mut p = params(PairingMode::Pruned);
+    p.step = Some(30f64.to_radians());
+    let (_, s) = run(&prep, &p);
+    assert_eq!(s.accepted_configurations, [27_992, 27_992]);
+    assert_eq!(s.decided, 783_552_064);
+    assert_eq!(s.labelled, [3_097_536, 3_334_464]);
+}
+
+/// Slow (brute force labels 7.8e8 pairs): `cargo test --release --test sca -- --ignored`.
+#[test]
+#[ignore]
+fn pruned_equals_brute_force_at_30_deg() {
+    let setup = Setup::embedded_default().unwrap();
+    let prep = PreparedPair::new(&setup, 0, Some(30f64.to_radians()), false).unwrap();
+    let mut p = params(PairingMode::Pruned);
+    p.step = Some(30f64.to_radians());
+    let (pruned, _) = run(&prep, &p);
+    p.mode = PairingMode::BruteForce;
+    let (brute, _) = run(&prep, &p);
+    assert_eq!(pruned.rows, brute.rows);
+    assert_eq!(pruned.feature_sum, brute.feature_sum);
+}
+
+#[test]
+fn shards_partition_the_first_arm() {
+    for n in [1usize, 3, 7] {
+        let mut covered = Vec::new();
+        for i in 1..=n {
+            covered.extend(Shard::new(i, n).unwrap().range(100));
+        }
+        assert_eq!(covered, (0..100).collect::<Vec<_>>());
+    }
+    assert!(Shard::new(0, 3).is_err());
+    assert!(Shard::new(4, 3).is_err());
+}
+
+#[test]
+fn max_per_label_keeps_the_smallest_hashes_of_each_label() {
+    let setup = Setup::embedded_default().unwrap();
+    let prep = PreparedPair::new(&setup, 0, Some(40f64.to_radians()), false).unwrap();
+    let (all, _) = run(&prep, &params(PairingMode::Pruned));
+    let mut p = params(PairingMode::Pruned);
+    p.subsample = Subsample::MaxPerLabel(5000);
+    let (sub, s) = run(&prep, &p);
+    assert_eq!(s.kept, [5000, 5000]);
+    assert_eq!(s.labelled, [351_780, 379_852]);
+    // The same selection computed directly from the full output.
+    let mut want = Vec::new();
+    for label in [-1i8, 1] {
+        let mut rows: Vec<_> = all
+            .rows
+            .iter()
+            .filter(|r| r.1 == label)
+            .map(|r| (tandem::sca::pair_hash(7, r.0[0], r.0[1]), r.0))
+            .collect();
+        rows.sort();
+        want.extend(rows[..5000].iter().map(|r| (r.1, label)));
+    }
+    want.sort();
+    assert_eq!(sub.rows, want);
 }

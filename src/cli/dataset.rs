@@ -107,7 +107,9 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
             force,
         } => {
             let ds = ScaDataset::open(&dataset)?;
-            say(dataset::subsample(&ds, n, seed, &output, force)?.display().to_string());
+            say(dataset::subsample(&ds, n, seed, &output, force)?
+                .display()
+                .to_string());
         }
         DatasetCommand::Export {
             dataset,
@@ -120,7 +122,9 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
                 FormatArg::Csv => ExportFormat::Csv,
                 FormatArg::Svmlight => ExportFormat::SvmLight,
             };
-            say(dataset::export(&ds, f, &output, force)?.display().to_string());
+            say(dataset::export(&ds, f, &output, force)?
+                .display()
+                .to_string());
         }
         DatasetCommand::Merge {
             shards,
@@ -139,15 +143,41 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
 
 fn print_info(ds: &ScaDataset) {
     let m = &ds.meta;
-    println!("{}: SCA dataset of setup {} ({}), arms {} / {}", ds.dir.display(), m.setup_name, &m.setup.sha256[..12], m.arms[0], m.arms[1]);
+    println!(
+        "{}: SCA dataset of setup {} ({}), arms {} / {}",
+        ds.dir.display(),
+        m.setup_name,
+        &m.setup.sha256[..12],
+        m.arms[0],
+        m.arms[1]
+    );
     let sampling = match &m.sampling {
-        Sampling::Grid { step_deg, subsample, seed, grids } => format!(
+        Sampling::Grid {
+            step_deg,
+            subsample,
+            seed,
+            grids,
+        } => format!(
             "grid (step {}, {} x {} values), subsample {subsample:?}, seed {seed}",
-            step_deg.map(|s| format!("{s} deg")).unwrap_or_else(|| "as in the setup".into()),
-            grids[0].iter().map(|a| a.len().to_string()).collect::<Vec<_>>().join("x"),
-            grids[1].iter().map(|a| a.len().to_string()).collect::<Vec<_>>().join("x"),
+            step_deg
+                .map(|s| format!("{s} deg"))
+                .unwrap_or_else(|| "as in the setup".into()),
+            grids[0]
+                .iter()
+                .map(|a| a.len().to_string())
+                .collect::<Vec<_>>()
+                .join("x"),
+            grids[1]
+                .iter()
+                .map(|a| a.len().to_string())
+                .collect::<Vec<_>>()
+                .join("x"),
         ),
-        Sampling::Random { drawn, drawn_passing_filters, seed } => {
+        Sampling::Random {
+            drawn,
+            drawn_passing_filters,
+            seed,
+        } => {
             format!("random: {drawn} pairs drawn, {drawn_passing_filters} passed the filters, seed {seed}")
         }
     };
@@ -157,13 +187,27 @@ fn print_info(ds: &ScaDataset) {
         m.rule,
         m.boundary[0],
         m.boundary[1],
-        m.shard.map(|s| format!(", shard {}/{}", s.index, s.count)).unwrap_or_default()
+        m.shard
+            .map(|s| format!(", shard {}/{}", s.index, s.count))
+            .unwrap_or_default()
     );
     let c = &m.counts;
     let rows = vec![
-        vec!["collided (-1)".to_string(), c.labelled.collided.to_string(), c.kept.collided.to_string()],
-        vec!["boundary (+1)".to_string(), c.labelled.boundary.to_string(), c.kept.boundary.to_string()],
-        vec!["total".to_string(), c.labelled.total().to_string(), c.kept.total().to_string()],
+        vec![
+            "collided (-1)".to_string(),
+            c.labelled.collided.to_string(),
+            c.kept.collided.to_string(),
+        ],
+        vec![
+            "boundary (+1)".to_string(),
+            c.labelled.boundary.to_string(),
+            c.kept.boundary.to_string(),
+        ],
+        vec![
+            "total".to_string(),
+            c.labelled.total().to_string(),
+            c.kept.total().to_string(),
+        ],
     ];
     print!("\n{}", table(&["label", "labelled", "rows"], &rows));
     println!(
@@ -178,6 +222,9 @@ fn print_info(ds: &ScaDataset) {
         c.decided
     );
     for d in &m.derived_from {
-        println!("derived: {} of {} rows (seed {}, parameter {})", d.operation, d.source_rows, d.seed, d.parameter);
+        println!(
+            "derived: {} of {} rows (seed {}, parameter {})",
+            d.operation, d.source_rows, d.seed, d.parameter
+        );
     }
 }

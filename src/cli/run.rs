@@ -46,7 +46,10 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
         subsample: Subsample::All,
         seed: 0,
     };
-    let sca_dir = args.out.join("datasets").join(format!("sca-{}deg", args.step));
+    let sca_dir = args
+        .out
+        .join("datasets")
+        .join(format!("sca-{}deg", args.step));
     let sampled = if !args.force && grid_dataset_is_current(&setup, &params, &sca_dir) {
         if !quiet {
             println!("\nsca dataset: {} is current, skipped", sca_dir.display());

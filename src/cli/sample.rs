@@ -84,9 +84,14 @@ pub fn run(cmd: SampleCommand, global: &GlobalArgs) -> Result<Outcome> {
     }
     let written = if let Some(n) = args.random {
         let mut bar = Progress::new(global.quiet || args.json, "pairs drawn");
-        let w = sample_random_to_dir(&setup, n, args.seed, &args.output, args.force, &mut |_, d, t| {
-            bar.update(d, t)
-        })
+        let w = sample_random_to_dir(
+            &setup,
+            n,
+            args.seed,
+            &args.output,
+            args.force,
+            &mut |_, d, t| bar.update(d, t),
+        )
         .with_context(|| format!("sampling {}", args.setup.display()))?;
         bar.finish();
         w
@@ -108,7 +113,13 @@ pub fn run(cmd: SampleCommand, global: &GlobalArgs) -> Result<Outcome> {
             subsample,
             seed: args.seed,
         };
-        sample_grid(&setup, &params, &args.output, args.force, global.quiet || args.json)?
+        sample_grid(
+            &setup,
+            &params,
+            &args.output,
+            args.force,
+            global.quiet || args.json,
+        )?
     };
     print_written(&written, args.json, global.quiet)?;
     Ok(Outcome::Success)
@@ -123,8 +134,10 @@ pub fn sample_grid(
     quiet: bool,
 ) -> Result<Vec<WrittenDataset>> {
     let mut bar = Progress::new(quiet, "pairs decided");
-    let w = sample_grid_to_dir(setup, params, output, force, &mut |_, d, t| bar.update(d, t))
-        .with_context(|| format!("sampling {}", setup.path.display()))?;
+    let w = sample_grid_to_dir(setup, params, output, force, &mut |_, d, t| {
+        bar.update(d, t)
+    })
+    .with_context(|| format!("sampling {}", setup.path.display()))?;
     bar.finish();
     Ok(w)
 }

@@ -7,6 +7,7 @@ pub mod sca;
 
 pub use output::{AtomicDir, AtomicFile, OutputError};
 pub use sca::{
-    export, grid_dataset_is_current, merge, sample_grid_to_dir, sample_random_to_dir, split, subsample, DatasetError,
-    ExportFormat, LabelCounts, Sampling, ScaDataset, ScaMeta, WrittenDataset,
+    export, grid_dataset_is_current, merge, sample_grid_to_dir, sample_random_to_dir, split,
+    subsample, DatasetError, ExportFormat, LabelCounts, Sampling, ScaDataset, ScaMeta,
+    WrittenDataset,
 };

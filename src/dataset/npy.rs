@@ -166,13 +166,10 @@ impl NpyWriter {
     /// Writes the final row count into the header and flushes to disk.
     pub fn finish(self) -> Result<(), NpyError> {
         let path = self.path;
-        let mut file = self
-            .out
-            .into_inner()
-            .map_err(|e| NpyError::Io {
-                path: path.clone(),
-                source: e.into_error(),
-            })?;
+        let mut file = self.out.into_inner().map_err(|e| NpyError::Io {
+            path: path.clone(),
+            source: e.into_error(),
+        })?;
         let h = header(self.dtype, self.rows, self.cols);
         if h.len() != header(self.dtype, 0, self.cols).len() {
             return Err(NpyError::Format {
@@ -228,8 +225,8 @@ impl NpyReader {
             .and_then(|s| s.strip_prefix('\''))
             .and_then(|s| s.split('\'').next())
             .ok_or_else(|| bad("no descr"))?;
-        let dtype = Dtype::from_descr(descr)
-            .ok_or_else(|| bad(&format!("unsupported dtype '{descr}'")))?;
+        let dtype =
+            Dtype::from_descr(descr).ok_or_else(|| bad(&format!("unsupported dtype '{descr}'")))?;
         if !field("fortran_order").is_some_and(|s| s.starts_with("False")) {
             return Err(bad("expected C order (fortran_order: False)"));
         }
@@ -280,7 +277,9 @@ impl NpyReader {
     /// Moves to row `row`.
     pub fn seek_row(&mut self, row: u64) -> Result<(), NpyError> {
         let pos = self.data_start + row * self.row_len() as u64;
-        self.input.seek(SeekFrom::Start(pos)).map_err(io(&self.path))?;
+        self.input
+            .seek(SeekFrom::Start(pos))
+            .map_err(io(&self.path))?;
         Ok(())
     }
 
@@ -341,7 +340,10 @@ mod tests {
         w.finish().unwrap();
         let mut r = NpyReader::open(&p).unwrap();
         assert_eq!((r.rows, r.cols, r.dtype), (2, Some(3), Dtype::F32));
-        assert_eq!(r.read_all_f64().unwrap(), vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(
+            r.read_all_f64().unwrap(),
+            vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+        );
         // A truncated file is refused.
         let bytes = std::fs::read(&p).unwrap();
         std::fs::write(&p, &bytes[..bytes.len() - 1]).unwrap();

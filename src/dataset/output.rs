@@ -39,7 +39,9 @@ fn temp_name(dest: &Path) -> PathBuf {
         .unwrap_or_else(|| "output".into());
     let parent = dest.parent().filter(|p| !p.as_os_str().is_empty());
     let tmp = format!(".{name}.tmp-{}", std::process::id());
-    parent.map(|p| p.join(&tmp)).unwrap_or_else(|| PathBuf::from(tmp))
+    parent
+        .map(|p| p.join(&tmp))
+        .unwrap_or_else(|| PathBuf::from(tmp))
 }
 
 /// A directory written under a temporary name and renamed on [`AtomicDir::commit`];

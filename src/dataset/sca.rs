@@ -379,14 +379,16 @@ impl ScaDataset {
                 if sub.is_empty() {
                     "not a tandem dataset (no meta.json)".to_string()
                 } else {
-                    format!("holds one dataset per arm pair; open one of: {}", sub.join(", "))
+                    format!(
+                        "not a dataset (no meta.json); datasets inside: {}",
+                        sub.join(", ")
+                    )
                 },
             ));
         }
         let text = std::fs::read_to_string(&meta_path).map_err(io(&meta_path))?;
-        let meta: ScaMeta = serde_json::from_str(&text).map_err(|e| {
-            invalid(&meta_path, format!("line {}: {e}", e.line()))
-        })?;
+        let meta: ScaMeta = serde_json::from_str(&text)
+            .map_err(|e| invalid(&meta_path, format!("line {}: {e}", e.line())))?;
         if meta.format != FORMAT || meta.format_version != FORMAT_VERSION {
             return Err(invalid(
                 &meta_path,
@@ -435,8 +437,14 @@ impl ScaDataset {
         let mut out = vec![0u8; r.rows as usize];
         r.next_raw(&mut out)?;
         let labels: Vec<i8> = out.into_iter().map(|b| b as i8).collect();
-        if let Some(i) = labels.iter().position(|l| BoundaryLabel::from_i8(*l).is_none()) {
-            return Err(invalid(&path, format!("row {i}: label {} is not -1 or +1", labels[i])));
+        if let Some(i) = labels
+            .iter()
+            .position(|l| BoundaryLabel::from_i8(*l).is_none())
+        {
+            return Err(invalid(
+                &path,
+                format!("row {i}: label {} is not -1 or +1", labels[i]),
+            ));
         }
         Ok(labels)
     }
@@ -476,7 +484,9 @@ impl ScaDataset {
     fn row_keys(&self, seed: u64) -> Result<Vec<u64>, DatasetError> {
         Ok(match self.pairs()? {
             Some(p) => p.iter().map(|[a, b]| pair_hash(seed, *a, *b)).collect(),
-            None => (0..self.meta.rows).map(|i| pair_hash(seed, u64::MAX, i)).collect(),
+            None => (0..self.meta.rows)
+                .map(|i| pair_hash(seed, u64::MAX, i))
+                .collect(),
         })
     }
 }
@@ -520,7 +530,10 @@ fn write_rows(
 /// Marks, per label, the `quota[label]` rows with the smallest keys.
 fn choose_by_key(labels: &[i8], keys: &[u64], quota: [u64; 2]) -> Vec<bool> {
     let mut chosen = vec![false; labels.len()];
-    for (li, label) in [BoundaryLabel::Collided, BoundaryLabel::Boundary].iter().enumerate() {
+    for (li, label) in [BoundaryLabel::Collided, BoundaryLabel::Boundary]
+        .iter()
+        .enumerate()
+    {
         let mut rows: Vec<(u64, usize)> = labels
             .iter()
             .enumerate()
@@ -618,7 +631,10 @@ pub fn subsample(
         )));
     }
     let collided = ((n as f64) * counts[0] as f64 / total as f64).round() as u64;
-    let quota = [collided.min(counts[0]), (n - collided.min(counts[0])).min(counts[1])];
+    let quota = [
+        collided.min(counts[0]),
+        (n - collided.min(counts[0])).min(counts[1]),
+    ];
     let keys = ds.row_keys(seed)?;
     let chosen = choose_by_key(&labels, &keys, quota);
     let meta = derived(
@@ -652,7 +668,10 @@ pub fn merge(shards: &[ScaDataset], dest: &Path, force: bool) -> Result<PathBuf,
             .shard
             .ok_or_else(|| invalid(&s.dir, "not a shard (no shard in meta.json)"))?;
         if sh.count != count {
-            return Err(invalid(&s.dir, format!("shard of {} parts, others have {count}", sh.count)));
+            return Err(invalid(
+                &s.dir,
+                format!("shard of {} parts, others have {count}", sh.count),
+            ));
         }
         if s.meta.merge_key() != first.meta.merge_key() {
             return Err(invalid(
@@ -666,7 +685,10 @@ pub fn merge(shards: &[ScaDataset], dest: &Path, force: bool) -> Result<PathBuf,
             ));
         }
         if ordered[sh.index - 1].replace(s).is_some() {
-            return Err(invalid(&s.dir, format!("shard {}/{count} given twice", sh.index)));
+            return Err(invalid(
+                &s.dir,
+                format!("shard {}/{count} given twice", sh.index),
+            ));
         }
     }
     if let Some(missing) = ordered.iter().position(Option::is_none) {
@@ -718,7 +740,10 @@ pub fn merge(shards: &[ScaDataset], dest: &Path, force: bool) -> Result<PathBuf,
                 kept.add(&s.meta.counts.kept);
             }
             (
-                ordered.iter().map(|s| vec![true; s.meta.rows as usize]).collect(),
+                ordered
+                    .iter()
+                    .map(|s| vec![true; s.meta.rows as usize])
+                    .collect(),
                 [kept.collided, kept.boundary],
             )
         }
@@ -836,7 +861,9 @@ pub fn sample_grid_to_dir(
     force: bool,
     progress: &mut dyn FnMut(usize, u64, u64),
 ) -> Result<Vec<WrittenDataset>, DatasetError> {
-    params.check().map_err(|e| DatasetError::Usage(e.to_string()))?;
+    params
+        .check()
+        .map_err(|e| DatasetError::Usage(e.to_string()))?;
     let out = AtomicDir::create(dest, force)?;
     let mut written = Vec::new();
     for pair in 0..setup.pairs.len() {
@@ -875,7 +902,9 @@ pub fn sample_random_to_dir(
     progress: &mut dyn FnMut(usize, u64, u64),
 ) -> Result<Vec<WrittenDataset>, DatasetError> {
     if count == 0 {
-        return Err(DatasetError::Usage("--random: expected at least 1 pair".into()));
+        return Err(DatasetError::Usage(
+            "--random: expected at least 1 pair".into(),
+        ));
     }
     let out = AtomicDir::create(dest, force)?;
     let mut written = Vec::new();
@@ -888,10 +917,11 @@ pub fn sample_random_to_dir(
         let meta = ScaMeta::new(setup, pair, sampling, true);
         let dir = pair_path(setup, pair, out.path());
         let mut writer = ScaWriter::create(&dir, &meta)?;
-        let summary = crate::sca::sample_random(setup, pair, count, seed, &mut writer, &mut |d, t| {
-            progress(pair, d, t)
-        })
-        .map_err(|e| sample_error(&dir, e))?;
+        let summary =
+            crate::sca::sample_random(setup, pair, count, seed, &mut writer, &mut |d, t| {
+                progress(pair, d, t)
+            })
+            .map_err(|e| sample_error(&dir, e))?;
         let mut meta = meta.with_summary(&summary, None);
         meta.sampling = Sampling::Random {
             drawn: count,

@@ -45,6 +45,9 @@ pub struct PairLabeler {
     points_second: usize,
     /// No pair with a point pair farther apart than this can be kept.
     reach: f64,
+    /// The collision distance when it is the same for every point pair (the usual
+    /// case), which lets the paper rule skip tracking the closest pair.
+    uniform_collision: Option<f64>,
 }
 
 impl PairLabeler {
@@ -60,7 +63,12 @@ impl PairLabeler {
             })
             .collect();
         let max_collision = collision.iter().cloned().fold(0.0, f64::max);
+        let uniform_collision = collision
+            .iter()
+            .all(|c| *c == collision[0])
+            .then(|| collision[0]);
         PairLabeler {
+            uniform_collision,
             rule: spec.rule,
             band: spec.boundary,
             reach: spec.boundary[1].max(max_collision),
@@ -92,8 +100,23 @@ impl PairLabeler {
         debug_assert_eq!(b.len(), 3 * mb);
         let (ax, ay, az) = (&a[..ma], &a[ma..2 * ma], &a[2 * ma..]);
         let (bx, by, bz) = (&b[..mb], &b[mb..2 * mb], &b[2 * mb..]);
-        match self.rule {
-            LabelRule::Paper => {
+        match (self.rule, self.uniform_collision) {
+            (LabelRule::Paper, Some(collision)) => {
+                let d2 = match (ma, mb) {
+                    (6, 6) => min_d2_fixed::<6, 6>(a, b),
+                    (7, 7) => min_d2_fixed::<7, 7>(a, b),
+                    _ => min_d2(a, b, ma, mb),
+                };
+                let d = d2.sqrt();
+                if d < collision {
+                    Some(BoundaryLabel::Collided)
+                } else if d >= self.band[0] && d <= self.band[1] {
+                    Some(BoundaryLabel::Boundary)
+                } else {
+                    None
+                }
+            }
+            (LabelRule::Paper, None) => {
                 // Paper eq. (27): the closest centres decide, against their own radii.
                 let mut best = f64::INFINITY;
                 let mut arg = 0;
@@ -117,7 +140,7 @@ impl PairLabeler {
                     None
                 }
             }
-            LabelRule::Reference => {
+            (LabelRule::Reference, _) => {
                 // SCA_data_construction: any overlapping pair collides; otherwise any pair
                 // strictly inside the band makes the configuration a boundary one.
                 let mut in_band = false;
@@ -137,6 +160,44 @@ impl PairLabeler {
             }
         }
     }
+}
+
+/// Smallest squared centre distance, for point counts known at compile time: the loops
+/// unroll and the per-column minima vectorise.
+#[inline(always)]
+fn min_d2_fixed<const MA: usize, const MB: usize>(a: &[f64], b: &[f64]) -> f64 {
+    // Fixed-size views: the length checks fold away and the loops unroll.
+    fn view<const M: usize>(s: &[f64], i: usize) -> &[f64; M] {
+        s[i * M..(i + 1) * M].try_into().expect("slice of length M")
+    }
+    let (ax, ay, az) = (view::<MA>(a, 0), view::<MA>(a, 1), view::<MA>(a, 2));
+    let (bx, by, bz) = (view::<MB>(b, 0), view::<MB>(b, 1), view::<MB>(b, 2));
+    let mut best = [f64::INFINITY; MB];
+    for k in 0..MA {
+        for l in 0..MB {
+            let (dx, dy, dz) = (ax[k] - bx[l], ay[k] - by[l], az[k] - bz[l]);
+            let d = dx * dx + dy * dy + dz * dz;
+            best[l] = if d < best[l] { d } else { best[l] };
+        }
+    }
+    best.iter()
+        .fold(f64::INFINITY, |m, &d| if d < m { d } else { m })
+}
+
+/// [`min_d2_fixed`] for any point counts.
+fn min_d2(a: &[f64], b: &[f64], ma: usize, mb: usize) -> f64 {
+    let mut best = f64::INFINITY;
+    for k in 0..ma {
+        for l in 0..mb {
+            let d = (a[k] - b[l]).powi(2)
+                + (a[ma + k] - b[mb + l]).powi(2)
+                + (a[2 * ma + k] - b[2 * mb + l]).powi(2);
+            if d < best {
+                best = d;
+            }
+        }
+    }
+    best
 }
 
 #[cfg(test)]

@@ -205,7 +205,10 @@ impl PointIndex {
             for k in 0..m {
                 let p = point(c, k);
                 let cell = cell_of(p);
-                entries[fill[cell] as usize] = IndexEntry { p, config: c as u32 };
+                entries[fill[cell] as usize] = IndexEntry {
+                    p,
+                    config: c as u32,
+                };
                 fill[cell] += 1;
             }
         }

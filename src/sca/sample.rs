@@ -81,9 +81,7 @@ pub struct GridSampleParams {
 impl GridSampleParams {
     pub fn check(&self) -> Result<(), SampleError> {
         match self.subsample {
-            Subsample::KeepFraction(f) if !(f > 0.0 && f <= 1.0) => {
-                Err(SampleError::Fraction(f))
-            }
+            Subsample::KeepFraction(f) if !(f > 0.0 && f <= 1.0) => Err(SampleError::Fraction(f)),
             Subsample::MaxPerLabel(0) => Err(SampleError::MaxPerLabel),
             _ => Ok(()),
         }
@@ -204,10 +202,7 @@ impl<'s> PreparedPair<'s> {
         params.check()?;
         let start = Instant::now();
         let [a, b] = &self.configs;
-        let range = params
-            .shard
-            .map(|s| s.range(a.len()))
-            .unwrap_or(0..a.len());
+        let range = params.shard.map(|s| s.range(a.len())).unwrap_or(0..a.len());
         let enumerator = PairEnumerator::new(a, b, &self.labeler, params.mode);
         let seed = params.seed;
         let hash = |x: usize, y: usize| pair_hash(seed, a.grid_index[x], b.grid_index[y]);
@@ -244,8 +239,7 @@ impl<'s> PreparedPair<'s> {
         let mut done = 0u64;
         for window in blocks.chunks(WINDOW) {
             let limits = bottom.as_ref().map(|h| h.each_ref().map(BottomK::limit));
-            let keep = |x: usize, y: usize, label: BoundaryLabel| match (params.subsample, limits)
-            {
+            let keep = |x: usize, y: usize, label: BoundaryLabel| match (params.subsample, limits) {
                 (Subsample::All, _) => true,
                 (Subsample::KeepFraction(f), _) => {
                     (hash(x, y) as f64) < f * 18_446_744_073_709_551_616.0
@@ -271,7 +265,8 @@ impl<'s> PreparedPair<'s> {
                     }
                     Some(heaps) => {
                         for p in &r.kept {
-                            heaps[p.label.index()].offer(hash(p.first as usize, p.second as usize), p);
+                            heaps[p.label.index()]
+                                .offer(hash(p.first as usize, p.second as usize), p);
                         }
                     }
                 }
@@ -280,7 +275,8 @@ impl<'s> PreparedPair<'s> {
             progress(done * b.len() as u64, summary.decided);
         }
         if let Some(heaps) = bottom {
-            let mut chosen: Vec<KeptPair> = heaps.into_iter().flat_map(BottomK::into_pairs).collect();
+            let mut chosen: Vec<KeptPair> =
+                heaps.into_iter().flat_map(BottomK::into_pairs).collect();
             chosen.sort_unstable_by_key(|p| (p.first, p.second));
             for p in &chosen {
                 self.emit(p, sink)?;
@@ -341,11 +337,13 @@ impl BottomK {
 
     fn into_pairs(self) -> impl Iterator<Item = KeptPair> {
         let label = self.label;
-        self.heap.into_iter().map(move |(_, first, second)| KeptPair {
-            first,
-            second,
-            label,
-        })
+        self.heap
+            .into_iter()
+            .map(move |(_, first, second)| KeptPair {
+                first,
+                second,
+                label,
+            })
     }
 }
 
@@ -356,7 +354,9 @@ fn axis_span(axis: &GridAxisSpec) -> (f64, f64) {
         GridAxisSpec::Range { from, to, .. } => (*from, *to),
         GridAxisSpec::Values(v) => v
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(*x), hi.max(*x))),
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                (lo.min(*x), hi.max(*x))
+            }),
     }
 }
 
@@ -416,7 +416,11 @@ pub fn sample_random(
                     let mut pass = true;
                     for s in 0..2 {
                         for (v, (lo, hi)) in q[s].iter_mut().zip(&spans[s]) {
-                            *v = if lo < hi { rng.random_range(*lo..=*hi) } else { *lo };
+                            *v = if lo < hi {
+                                rng.random_range(*lo..=*hi)
+                            } else {
+                                *lo
+                            };
                         }
                         arms[s].arm.forward(&q[s], &mut states[s]);
                         let ok = arms[s].accepts(&states[s].end_effector());
@@ -438,7 +442,11 @@ pub fn sample_random(
                     if let Some(label) = labeler.label(&soa[0], &soa[1]) {
                         let features = states
                             .iter()
-                            .flat_map(|st| st.points.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]))
+                            .flat_map(|st| {
+                                st.points
+                                    .iter()
+                                    .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
+                            })
                             .collect();
                         let joints = q.iter().flatten().map(|&v| v as f32).collect();
                         kept.push(RandomPair {
@@ -453,9 +461,10 @@ pub fn sample_random(
             .collect();
         for (passing, accepted, kept) in results {
             summary.examined += passing;
-            *summary.drawn_passing_filters.as_mut().expect("set above") += passing;
-            for s in 0..2 {
-                summary.accepted_configurations[s] += accepted[s];
+            summary.drawn_passing_filters =
+                Some(summary.drawn_passing_filters.unwrap_or(0) + passing);
+            for (total, n) in summary.accepted_configurations.iter_mut().zip(accepted) {
+                *total += n;
             }
             for p in kept {
                 let split = 3 * arms[0].arm.point_count();

@@ -1,0 +1,538 @@
+//! `tandem sample sca` and `tandem dataset ...` end to end: byte-identical outputs
+//! across modes, shards and threads; split/subsample/export invariants; numpy reads the
+//! files; bad input is refused with one line and exit code 2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tandem(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("run tandem")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let out = tandem(args);
+    assert!(
+        out.status.success(),
+        "tandem {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Every file of a dataset directory, sorted, with contents.
+fn dir_bytes(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+const SETUP: &str = "kinematics/dual-iiwa.toml";
+
+#[test]
+fn pruned_brute_force_and_threads_give_identical_bytes() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b, c) = (d.path().join("a"), d.path().join("b"), d.path().join("c"));
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        SETUP,
+        "--step",
+        "40",
+        "--keep-joints",
+        "-o",
+        s(&a),
+        "--threads",
+        "2",
+    ]);
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        SETUP,
+        "--step",
+        "40",
+        "--keep-joints",
+        "-o",
+        s(&b),
+        "--brute-force",
+    ]);
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        SETUP,
+        "--step",
+        "40",
+        "--keep-joints",
+        "-o",
+        s(&c),
+        "--threads",
+        "1",
+    ]);
+    let want = dir_bytes(&a);
+    assert_eq!(want.len(), 5, "features, labels, pairs, joints, meta");
+    assert_eq!(want, dir_bytes(&b));
+    assert_eq!(want, dir_bytes(&c));
+}
+
+#[test]
+fn shards_merge_to_the_unsharded_bytes() {
+    let d = tempfile::tempdir().unwrap();
+    for extra in [
+        &[][..],
+        &["--max-per-label", "20000", "--seed", "3"][..],
+        &["--keep-fraction", "0.05", "--keep-joints"][..],
+    ] {
+        let whole = d.path().join("whole");
+        let mut args = vec![
+            "-q",
+            "sample",
+            "sca",
+            SETUP,
+            "--step",
+            "40",
+            "--force",
+            "-o",
+            s(&whole),
+        ];
+        args.extend(extra);
+        ok(&args);
+        let mut parts = Vec::new();
+        for i in 1..=3 {
+            let p = d.path().join(format!("part{i}"));
+            let shard = format!("{i}/3");
+            let mut args = vec![
+                "-q",
+                "sample",
+                "sca",
+                SETUP,
+                "--step",
+                "40",
+                "--force",
+                "--shard",
+                &shard,
+                "-o",
+                s(&p),
+            ];
+            args.extend(extra);
+            ok(&args);
+            parts.push(p);
+        }
+        let merged = d.path().join("merged");
+        // Shards may be given in any order.
+        ok(&[
+            "-q",
+            "dataset",
+            "merge",
+            s(&parts[2]),
+            s(&parts[0]),
+            s(&parts[1]),
+            "-o",
+            s(&merged),
+            "--force",
+        ]);
+        assert_eq!(dir_bytes(&whole), dir_bytes(&merged), "{extra:?}");
+    }
+}
+
+fn info(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&ok(&["dataset", "info", s(dir), "--json"]).stdout).unwrap()
+}
+
+#[test]
+fn split_subsample_and_export() {
+    let d = tempfile::tempdir().unwrap();
+    let ds = d.path().join("ds");
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        SETUP,
+        "--step",
+        "40",
+        "--max-per-label",
+        "3000",
+        "-o",
+        s(&ds),
+    ]);
+    let prefix = d.path().join("sp");
+    ok(&[
+        "-q",
+        "dataset",
+        "split",
+        s(&ds),
+        "--test-fraction",
+        "0.25",
+        "--seed",
+        "9",
+        "-o",
+        s(&prefix),
+    ]);
+    let (train, test) = (d.path().join("sp-train"), d.path().join("sp-test"));
+    let (tr, te) = (info(&train), info(&test));
+    assert_eq!(te["counts"]["kept"]["collided"], 750);
+    assert_eq!(te["counts"]["kept"]["boundary"], 750);
+    assert_eq!(tr["counts"]["kept"]["collided"], 2250);
+    assert_eq!(tr["rows"], 4500);
+    // Disjoint and complete: the pairs of both halves are the original pairs.
+    let pairs = |dir: &Path| {
+        let bytes = std::fs::read(dir.join("pairs.npy")).unwrap();
+        let data = &bytes[128..];
+        let mut v: Vec<[u8; 16]> = data.chunks(16).map(|c| c.try_into().unwrap()).collect();
+        v.sort();
+        v
+    };
+    let mut both = pairs(&train);
+    both.extend(pairs(&test));
+    both.sort();
+    assert_eq!(both, pairs(&ds));
+    // Deterministic.
+    let again = d.path().join("again");
+    ok(&[
+        "-q",
+        "dataset",
+        "split",
+        s(&ds),
+        "--test-fraction",
+        "0.25",
+        "--seed",
+        "9",
+        "-o",
+        s(&again),
+    ]);
+    assert_eq!(dir_bytes(&test), dir_bytes(&d.path().join("again-test")));
+
+    let sub = d.path().join("sub");
+    ok(&[
+        "-q",
+        "dataset",
+        "subsample",
+        s(&ds),
+        "-n",
+        "1001",
+        "--seed",
+        "1",
+        "-o",
+        s(&sub),
+    ]);
+    let v = info(&sub);
+    assert_eq!(v["rows"], 1001);
+    assert_eq!(v["counts"]["kept"]["collided"], 501);
+
+    let svm = d.path().join("sub.svm");
+    ok(&[
+        "-q",
+        "dataset",
+        "export",
+        s(&sub),
+        "--format",
+        "svmlight",
+        "-o",
+        s(&svm),
+    ]);
+    let text = std::fs::read_to_string(&svm).unwrap();
+    assert_eq!(text.lines().count(), 1001);
+    for line in text.lines() {
+        let mut it = line.split(' ');
+        assert!(matches!(it.next(), Some("+1") | Some("-1")));
+        let idx: Vec<usize> = it
+            .map(|f| f.split(':').next().unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(idx, (1..=36).collect::<Vec<_>>());
+    }
+    let csv = d.path().join("sub.csv");
+    ok(&[
+        "-q",
+        "dataset",
+        "export",
+        s(&sub),
+        "--format",
+        "csv",
+        "-o",
+        s(&csv),
+    ]);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(header.starts_with("left.P0.x,left.P0.y,left.P0.z,"));
+    assert!(header.ends_with("right.P5.z,label"));
+    assert_eq!(text.lines().count(), 1002);
+}
+
+#[test]
+fn random_off_grid_sets_are_deterministic_and_labelled_by_the_rule() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        SETUP,
+        "--random",
+        "200000",
+        "--seed",
+        "4",
+        "-o",
+        s(&a),
+        "--threads",
+        "1",
+    ]);
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        SETUP,
+        "--random",
+        "200000",
+        "--seed",
+        "4",
+        "-o",
+        s(&b),
+        "--threads",
+        "2",
+    ]);
+    assert_eq!(dir_bytes(&a), dir_bytes(&b));
+    let v = info(&a);
+    assert_eq!(v["sampling"]["drawn"], 200000);
+    let rows = v["rows"].as_u64().unwrap();
+    assert!(rows > 100, "only {rows} kept");
+    // Re-derive each label from the stored f32 features.
+    let feats = std::fs::read(a.join("features.npy")).unwrap();
+    let labels = std::fs::read(a.join("labels.npy")).unwrap();
+    let f: Vec<f32> = feats[128..]
+        .chunks(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
+    let joints = std::fs::read(a.join("joints.npy")).unwrap();
+    assert_eq!(joints.len() - 128, rows as usize * 14 * 4);
+    for (r, l) in labels[128..].iter().enumerate() {
+        let x = &f[r * 36..(r + 1) * 36];
+        let mut dmin = f64::INFINITY;
+        for k in 0..6 {
+            for m in 6..12 {
+                let d: f64 = (0..3)
+                    .map(|c| (x[3 * k + c] as f64 - x[3 * m + c] as f64).powi(2))
+                    .sum();
+                dmin = dmin.min(d.sqrt());
+            }
+        }
+        match *l as i8 {
+            -1 => assert!(dmin < 0.2 + 1e-6, "row {r}: {dmin}"),
+            1 => assert!(
+                (0.3 - 1e-6..=0.33 + 1e-6).contains(&dmin),
+                "row {r}: {dmin}"
+            ),
+            other => panic!("label {other}"),
+        }
+    }
+}
+
+#[test]
+fn numpy_opens_the_arrays() {
+    let probe = Command::new("python3")
+        .args(["-c", "import numpy"])
+        .output();
+    if !probe.map(|o| o.status.success()).unwrap_or(false) {
+        // CI installs numpy (.ci/run); elsewhere the check is optional.
+        assert!(std::env::var_os("CI").is_none(), "numpy is required in CI");
+        eprintln!("numpy not installed: skipping");
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let ds = d.path().join("ds");
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        SETUP,
+        "--step",
+        "40",
+        "--keep-fraction",
+        "0.01",
+        "--keep-joints",
+        "-o",
+        s(&ds),
+    ]);
+    let rows = info(&ds)["rows"].as_u64().unwrap();
+    let script = format!(
+        "import numpy as np, json, sys\n\
+         d = sys.argv[1]\n\
+         f = np.load(d + '/features.npy'); l = np.load(d + '/labels.npy')\n\
+         p = np.load(d + '/pairs.npy'); j = np.load(d + '/joints.npy')\n\
+         assert f.shape == ({rows}, 36) and f.dtype == np.float32, f.shape\n\
+         assert l.shape == ({rows},) and l.dtype == np.int8\n\
+         assert p.shape == ({rows}, 2) and p.dtype == np.uint64\n\
+         assert j.shape == ({rows}, 14)\n\
+         assert set(np.unique(l)) <= {{-1, 1}}\n\
+         m = json.load(open(d + '/meta.json'))\n\
+         assert m['counts']['kept']['collided'] == int((l == -1).sum())\n"
+    );
+    let out = Command::new("python3")
+        .args(["-c", &script, s(&ds)])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn assert_input_error(out: &Output, needles: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    for n in needles {
+        assert!(err.contains(n), "`{n}` missing from: {err}");
+    }
+}
+
+#[test]
+fn bad_input_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let ds = d.path().join("ds");
+    ok(&["-q", "sample", "sca", SETUP, "--step", "60", "-o", s(&ds)]);
+    assert_input_error(
+        &tandem(&["sample", "sca", SETUP, "--step", "60", "-o", s(&ds)]),
+        &["exists; pass --force"],
+    );
+    assert_input_error(
+        &tandem(&[
+            "sample",
+            "sca",
+            SETUP,
+            "--step",
+            "60",
+            "--shard",
+            "4/3",
+            "-o",
+            s(&d.path().join("x")),
+        ]),
+        &["--shard 4/3"],
+    );
+    assert_input_error(
+        &tandem(&[
+            "sample",
+            "sca",
+            SETUP,
+            "--shard",
+            "two",
+            "-o",
+            s(&d.path().join("x")),
+        ]),
+        &["--shard", "I/N"],
+    );
+    assert_input_error(
+        &tandem(&[
+            "sample",
+            "sca",
+            SETUP,
+            "--keep-fraction",
+            "1.5",
+            "-o",
+            s(&d.path().join("x")),
+        ]),
+        &["--keep-fraction"],
+    );
+    // An output below a regular file cannot be created.
+    let file = d.path().join("file");
+    std::fs::write(&file, "x").unwrap();
+    assert_input_error(
+        &tandem(&[
+            "sample",
+            "sca",
+            SETUP,
+            "--step",
+            "60",
+            "-o",
+            s(&file.join("sub")),
+        ]),
+        &["file"],
+    );
+    assert!(!d.path().join("x").exists());
+    // Shards of different setups are not merged.
+    let other = d.path().join("other.toml");
+    let text = std::fs::read_to_string(root().join(SETUP))
+        .unwrap()
+        .replace("max = 0.1", "max = 0.2");
+    std::fs::write(&other, text).unwrap();
+    std::fs::copy(
+        root().join("kinematics/iiwa7.toml"),
+        d.path().join("iiwa7.toml"),
+    )
+    .unwrap();
+    let (p1, p2) = (d.path().join("p1"), d.path().join("p2"));
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        SETUP,
+        "--step",
+        "60",
+        "--shard",
+        "1/2",
+        "-o",
+        s(&p1),
+    ]);
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        s(&other),
+        "--step",
+        "60",
+        "--shard",
+        "2/2",
+        "-o",
+        s(&p2),
+    ]);
+    assert_input_error(
+        &tandem(&[
+            "dataset",
+            "merge",
+            s(&p1),
+            s(&p2),
+            "-o",
+            s(&d.path().join("m")),
+        ]),
+        &["different setup"],
+    );
+    assert_input_error(
+        &tandem(&["dataset", "merge", s(&p1), "-o", s(&d.path().join("m"))]),
+        &["shard 2/2 is missing"],
+    );
+    assert_input_error(
+        &tandem(&["dataset", "info", s(d.path())]),
+        &["no meta.json"],
+    );
+    // A truncated array is refused on open.
+    let labels = ds.join("labels.npy");
+    let bytes = std::fs::read(&labels).unwrap();
+    std::fs::write(&labels, &bytes[..bytes.len() - 3]).unwrap();
+    assert_input_error(
+        &tandem(&["dataset", "info", s(&ds)]),
+        &["labels.npy", "expected"],
+    );
+}
