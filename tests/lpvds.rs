@@ -632,3 +632,115 @@ fn model_serde_round_trip_and_evaluation() {
     );
     let _ = Array1::<f64>::zeros(0);
 }
+
+/// A given P: the true system's P makes the LMI feasible, the fit keeps that P and
+/// its certificate is negative.
+#[test]
+fn second_order_with_given_p_keeps_it() {
+    let truth = synthetic::second_order_2d().unwrap();
+    let demos =
+        synthetic::demonstrations_2d(&truth, 0.001, 9, Recorded::PositionsVelocities).unwrap();
+    let p = truth.p_matrix();
+    let rows: Vec<Vec<f64>> = (0..4)
+        .map(|i| (0..4).map(|j| p[(i, j)]).collect())
+        .collect();
+    let params = LpvDsParams::second_order()
+        .scheduling(truth.gmm().clone())
+        .constraint(Constraint::GivenP(rows))
+        .reproduce(false);
+    let fitted = fit(&demos, &params, |_| {}).unwrap();
+    assert_eq!(fitted.model.constraint(), ConstraintKind::GivenP);
+    assert!((fitted.model.p_matrix() - &p).amax() < 1e-12);
+    assert!(fitted.model.certificate() <= -params.eps + 1e-6);
+    assert!(relative_error(&fitted.model.a_matrices(), &truth.a_matrices()) < 0.05);
+    // A wrongly sized P is a parameter error, not a panic.
+    let bad = params
+        .clone()
+        .constraint(Constraint::GivenP(vec![vec![1.0, 0.0], vec![0.0, 1.0]]));
+    assert!(matches!(
+        fit(&demos, &bad, |_| {}),
+        Err(LpvDsError::InvalidParameter { .. })
+    ));
+}
+
+/// Second-order data from a negatively damped oscillator: no stable fit reproduces it,
+/// the alternation still returns a certified model (and the unconstrained fit is not).
+#[test]
+fn second_order_unstable_data_is_fitted_under_the_shared_p() {
+    let single = GaussianMixture::new(
+        arr1(&[1.0]).view(),
+        arr2(&[[0.0, 0.0, 0.0, 0.0]]).view(),
+        Array3::from_shape_fn((1, 4, 4), |(_, i, j)| if i == j { 4.0 } else { 0.0 }).view(),
+    )
+    .unwrap();
+    #[rustfmt::skip]
+    let a = vec![
+        0.0, 0.0, 1.0, 0.0,
+        0.0, 0.0, 0.0, 1.0,
+        -4.0, 0.5, 0.2, 0.0,
+        0.5, -3.0, 0.0, 0.3,
+    ];
+    let unstable = LpvDs::new(
+        Order::Second,
+        single.clone(),
+        a,
+        DMatrix::<f64>::identity(4, 4).as_slice().to_vec(),
+        vec![0.0, 0.0],
+        1e-4,
+        ConstraintKind::Unconstrained,
+    )
+    .unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let demos: Vec<Demonstration> = [[0.5, 0.0], [0.0, -0.4], [-0.3, 0.3]]
+        .iter()
+        .map(|s| {
+            synthetic::simulate(
+                &unstable,
+                s,
+                0.01,
+                300,
+                0.0,
+                &mut rng,
+                Recorded::PositionsVelocities,
+            )
+            .unwrap()
+        })
+        .collect();
+    let params = LpvDsParams {
+        target: Some(vec![0.0, 0.0]),
+        ..LpvDsParams::second_order()
+            .scheduling(single)
+            .reproduce(false)
+    };
+    let free = fit(
+        &demos,
+        &params
+            .clone()
+            .constraint(Constraint::Unconstrained)
+            .allow_unstable(true),
+        |_| {},
+    )
+    .unwrap();
+    assert!(
+        free.model.certificate() > 0.0,
+        "{}",
+        free.model.certificate()
+    );
+    let fitted = fit(&demos, &params, |_| {}).unwrap();
+    println!(
+        "unstable second order: certificate {:.3e}, alternations {}, history {:?}",
+        fitted.model.certificate(),
+        fitted.report.alternations,
+        fitted.report.objective_history
+    );
+    assert!(fitted.model.certificate() <= -params.eps + 1e-6);
+    assert!(fitted.report.objective >= free.report.objective);
+    let history = &fitted.report.objective_history;
+    // The alternation ran (the unconstrained optimum is infeasible) and every accepted
+    // step improved the objective.
+    assert!(fitted.report.alternations > 2, "{history:?}");
+    assert!(
+        history.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-6)),
+        "{history:?}"
+    );
+}

@@ -117,6 +117,9 @@ pub fn evaluate(
     }
     let mut reproductions = Vec::with_capacity(prepared.demos.len());
     for demo in &prepared.demos {
+        if demo.time.is_empty() || demo.position.nrows() == 0 {
+            continue; // nothing to start from (only hand-built prepared sets can be empty)
+        }
         let mut start = vec![0.0; n];
         for c in 0..d {
             start[c] = demo.position[[0, c]];
