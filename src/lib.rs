@@ -6,5 +6,6 @@
 pub mod dataset;
 pub mod gmm;
 pub mod kinematics;
+pub mod lpvds;
 pub mod sca;
 pub mod svm;
