@@ -1,1 +1,132 @@
-fn main() {}
+//! Run-time cost of the self-collision boundary: `Gamma` and `dGamma/dq` of the default
+//! arm pair (36 features) with 3000 basis vectors, single thread — the paper's budget is
+//! 2 ms, ours 20 us.
+//!
+//! Run with `cargo bench --bench model`. `pair_gamma_grad_3000_f64` / `_f32` include
+//! forward kinematics of both arms and the pull-back to joint space;
+//! `feature_gamma_grad_3000_f64` is the feature-space kernel alone.
+//!
+//! The machine this runs on is shared, so times are the benchmark thread's CPU time
+//! (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)` on Linux, wall time elsewhere): time
+//! spent waiting for a core is not counted.
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use tandem::kinematics::Setup;
+use tandem::model::{BasisPrecision, PairBoundaryEvaluator, PairOptions, RbfBoundary};
+
+#[cfg(all(target_os = "linux", target_pointer_width = "64"))]
+mod cpu_clock {
+    #[repr(C)]
+    struct Timespec {
+        tv_sec: i64,
+        tv_nsec: i64,
+    }
+
+    extern "C" {
+        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+    }
+
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+
+    pub fn now_ns() -> Option<u64> {
+        let mut ts = Timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: `ts` is a valid, writable timespec for the duration of the call.
+        let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+        (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
+    }
+}
+
+/// Nanoseconds this thread has run on a CPU.
+fn thread_cpu_ns() -> Option<u64> {
+    #[cfg(all(target_os = "linux", target_pointer_width = "64"))]
+    return cpu_clock::now_ns();
+    #[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
+    None
+}
+
+/// Time of `iters` calls of `f`: CPU time when available, else wall time.
+fn cpu_time(iters: u64, mut f: impl FnMut()) -> Duration {
+    let (c0, w0) = (thread_cpu_ns(), Instant::now());
+    for _ in 0..iters {
+        f();
+    }
+    match (c0, thread_cpu_ns()) {
+        (Some(a), Some(b)) => Duration::from_nanos(b.saturating_sub(a)),
+        _ => w0.elapsed(),
+    }
+}
+
+fn bench(c: &mut Criterion) {
+    let setup = Setup::embedded_default().expect("embedded setup");
+    let pair = setup.arm_pair(0);
+    let d = pair.feature_dim();
+    let k = 3000;
+    let mut rng = ChaCha8Rng::seed_from_u64(3000);
+    let random_q = |rng: &mut ChaCha8Rng, arm: &tandem::kinematics::Arm| -> Vec<f64> {
+        arm.robot
+            .joints()
+            .iter()
+            .map(|j| rng.random_range(j.limits.lower..j.limits.upper))
+            .collect()
+    };
+    // Basis vectors at feature vectors of random configurations, as a trained model's.
+    let (mut si, mut sj) = (pair.first.new_state(), pair.second.new_state());
+    let mut f = vec![0.0; d];
+    let mut basis = Vec::with_capacity(k * d);
+    for _ in 0..k {
+        let (qi, qj) = (
+            random_q(&mut rng, &pair.first),
+            random_q(&mut rng, &pair.second),
+        );
+        pair.features(&qi, &qj, &mut si, &mut sj, &mut f);
+        basis.extend_from_slice(&f);
+    }
+    let weights = (0..k).map(|_| rng.random_range(-10.0..10.0)).collect();
+    let boundary = RbfBoundary::new(d, 0.7333, 0.0, basis, weights).expect("valid boundary");
+    let qi = random_q(&mut rng, &pair.first);
+    let qj = random_q(&mut rng, &pair.second);
+
+    let mut group = c.benchmark_group("model");
+    for precision in [BasisPrecision::F64, BasisPrecision::F32] {
+        let b = boundary.clone().with_precision(precision);
+        let mut eval = PairBoundaryEvaluator::new(pair.clone(), b, PairOptions::default())
+            .expect("matching dimension");
+        let (mut gi, mut gj) = ([0.0; 7], [0.0; 7]);
+        let name = format!("pair_gamma_grad_3000_{precision:?}").to_lowercase();
+        group.bench_function(name, |bench| {
+            bench.iter_custom(|iters| {
+                cpu_time(iters, || {
+                    black_box(
+                        eval.gamma_gradient(black_box(&qi), black_box(&qj), &mut gi, &mut gj)
+                            .expect("finite input"),
+                    );
+                })
+            })
+        });
+    }
+    let x: Vec<f64> = (0..d).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let mut g = vec![0.0; d];
+    group.bench_function("feature_gamma_grad_3000_f64", |bench| {
+        bench.iter_custom(|iters| {
+            cpu_time(iters, || {
+                black_box(
+                    boundary
+                        .gamma_gradient(black_box(&x), &mut g)
+                        .expect("finite input"),
+                );
+            })
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

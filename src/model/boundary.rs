@@ -32,8 +32,10 @@ pub enum BasisPrecision {
 
 #[derive(Debug, Clone, PartialEq)]
 enum Blocks {
-    F64(Vec<f64>),
-    F32(Vec<f32>),
+    /// `ceil(k / LANES) * dim` rows: row `block * dim + j` holds feature `j` of the
+    /// block's basis vectors.
+    F64(Vec<[f64; LANES]>),
+    F32(Vec<[f32; LANES]>),
 }
 
 /// A sparse RBF boundary `Gamma` over `dim` features.
@@ -63,8 +65,10 @@ pub struct RbfBoundary {
     exponent_scale: f64,
     /// Evaluation layout (see the module doc); the last block is padded with weight 0.
     blocks: Blocks,
-    /// `weights` padded to a multiple of [`LANES`].
-    padded_weights: Vec<f64>,
+    /// `weights` padded to a multiple of [`LANES`], one array per block.
+    padded_weights: Vec<[f64; LANES]>,
+    /// `||b_s||^2` of the evaluation copy, one array per block.
+    norms: Vec<[f64; LANES]>,
 }
 
 impl RbfBoundary {
@@ -121,14 +125,17 @@ impl RbfBoundary {
             ));
         }
         let k = weights.len();
-        let padded = k.div_ceil(LANES) * LANES;
-        let mut padded_weights = weights.clone();
-        padded_weights.resize(padded, 0.0);
-        let mut blocked = vec![0.0; padded * dim];
+        // Whole groups of blocks, so the kernel has no remainder loop.
+        let padded = k.div_ceil(LANES * GROUP) * LANES * GROUP;
+        let mut padded_weights = vec![[0.0; LANES]; padded / LANES];
+        for (s, &w) in weights.iter().enumerate() {
+            padded_weights[s / LANES][s % LANES] = w;
+        }
+        let mut blocked = vec![[0.0; LANES]; padded / LANES * dim];
         for s in 0..k {
             let (block, lane) = (s / LANES, s % LANES);
             for j in 0..dim {
-                blocked[block * dim * LANES + j * LANES + lane] = basis[s * dim + j];
+                blocked[block * dim + j][lane] = basis[s * dim + j];
             }
         }
         Ok(RbfBoundary {
@@ -138,6 +145,7 @@ impl RbfBoundary {
             basis,
             weights,
             exponent_scale,
+            norms: block_norms(&blocked, dim),
             blocks: Blocks::F64(blocked),
             padded_weights,
         })
@@ -150,7 +158,11 @@ impl RbfBoundary {
             return self;
         }
         self.blocks = match self.blocks {
-            Blocks::F64(b) => Blocks::F32(b.iter().map(|&v| v as f32).collect()),
+            Blocks::F64(b) => {
+                let rounded: Vec<[f32; LANES]> = b.iter().map(|r| r.map(|v| v as f32)).collect();
+                self.norms = block_norms(&rounded, self.dim);
+                Blocks::F32(rounded)
+            }
             Blocks::F32(_) => {
                 // Rebuild from the exact basis rather than widening the rounded copy.
                 return RbfBoundary::new(self.dim, self.sigma, self.bias, self.basis, self.weights)
@@ -225,44 +237,81 @@ impl RbfBoundary {
                 format!("expected {} values, got {}", self.dim, grad.len()),
             ));
         }
-        grad.fill(0.0);
         let sum = self.run_kernel(x, Some(grad));
-        // d/dx exp(-|x - b|^2 / (2 s^2)) = -(1 / s^2) K (x - b) = 2 * scale * K (x - b).
-        let factor = 2.0 * self.exponent_scale;
-        for g in grad.iter_mut() {
-            *g *= factor;
-        }
         Ok(self.bias + sum)
     }
 
-    /// Sum of `w_s K_s`; adds `sum_s w_s K_s (x - b_s)` into `grad` when given.
+    /// `sum_s w_s K_s`; writes `dGamma/dx` into `grad` when given.
     fn run_kernel(&self, x: &[f64], grad: Option<&mut [f64]>) -> f64 {
-        let w = &self.padded_weights;
-        let s = self.exponent_scale;
+        let (w, n, s) = (&self.padded_weights, &self.norms, self.exponent_scale);
         match &self.blocks {
-            Blocks::F64(b) => dispatch_f64(x, b, w, s, grad),
-            Blocks::F32(b) => dispatch_f32(x, b, w, s, grad),
+            Blocks::F64(b) => dispatch_f64(
+                x,
+                &Kernel {
+                    blocks: b,
+                    norms: n,
+                    weights: w,
+                    scale: s,
+                },
+                grad,
+            ),
+            Blocks::F32(b) => dispatch_f32(
+                x,
+                &Kernel {
+                    blocks: b,
+                    norms: n,
+                    weights: w,
+                    scale: s,
+                },
+                grad,
+            ),
         }
     }
+}
+
+/// `||b_s||^2` of the stored (possibly rounded) basis, per block.
+fn block_norms<T: Copy + Into<f64>>(blocks: &[[T; LANES]], dim: usize) -> Vec<[f64; LANES]> {
+    blocks
+        .chunks_exact(dim)
+        .map(|block| {
+            let mut n = [0.0; LANES];
+            for row in block {
+                for l in 0..LANES {
+                    let v: f64 = row[l].into();
+                    n[l] += v * v;
+                }
+            }
+            n
+        })
+        .collect()
+}
+
+/// What the kernel reads: the blocked basis, its squared norms, the padded weights and
+/// `-1 / (2 sigma^2)`.
+struct Kernel<'a, T> {
+    blocks: &'a [[T; LANES]],
+    norms: &'a [[f64; LANES]],
+    weights: &'a [[f64; LANES]],
+    scale: f64,
 }
 
 macro_rules! dispatch {
     ($name:ident, $avx:ident, $t:ty) => {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2,fma")]
-        unsafe fn $avx(x: &[f64], b: &[$t], w: &[f64], s: f64, g: Option<&mut [f64]>) -> f64 {
-            kernel(x, b, w, s, g)
+        unsafe fn $avx(x: &[f64], k: &Kernel<$t>, g: Option<&mut [f64]>) -> f64 {
+            kernel::<$t, Fused>(x, k, g)
         }
 
-        fn $name(x: &[f64], b: &[$t], w: &[f64], s: f64, g: Option<&mut [f64]>) -> f64 {
+        fn $name(x: &[f64], k: &Kernel<$t>, g: Option<&mut [f64]>) -> f64 {
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
                 // SAFETY: the CPU supports the features the function is compiled for.
-                return unsafe { $avx(x, b, w, s, g) };
+                return unsafe { $avx(x, k, g) };
             }
-            kernel(x, b, w, s, g)
+            kernel::<$t, Separate>(x, k, g)
         }
     };
 }
@@ -270,42 +319,130 @@ macro_rules! dispatch {
 dispatch!(dispatch_f64, kernel_avx2_f64, f64);
 dispatch!(dispatch_f32, kernel_avx2_f32, f32);
 
-/// The blocked kernel (see the module doc). `blocks` holds `w.len() / LANES` blocks of
-/// `x.len() * LANES` values.
+/// `a * b + c`, fused where the CPU has FMA (inside the AVX2 kernel) and as two
+/// operations elsewhere (a software `fma` would be slow).
+trait MulAdd {
+    fn mul_add(a: f64, b: f64, c: f64) -> f64;
+}
+
+struct Separate;
+struct Fused;
+
+impl MulAdd for Separate {
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
+}
+
+impl MulAdd for Fused {
+    #[inline(always)]
+    fn mul_add(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+}
+
+/// Blocks whose kernel values are computed before their gradient terms are added, so
+/// that each per-lane gradient accumulator is loaded and stored once per group.
+const GROUP: usize = 4;
+
+/// Largest feature dimension whose per-lane gradient sums are kept on the stack
+/// (8 KiB); above it each group's lanes are reduced as it is done (slower, still
+/// allocation-free).
+pub const STACK_DIM: usize = 128;
+
+/// The blocked kernel. Squared distances come from `||x||^2 - 2 x.b + ||b||^2` (one
+/// fused multiply-add per basis coordinate instead of a subtraction and a product; in
+/// f64 the cancellation costs at most about `4e-16 (||x||^2 + ||b||^2)` absolute, far
+/// below any kernel width in use), and the gradient from
+/// `sum_s c_s (x - b_s) = x sum_s c_s - sum_s c_s b_s` with `c_s = w_s K_s`.
 #[inline(always)]
-fn kernel<T: Copy + Into<f64>>(
+fn kernel<T: Copy + Into<f64>, A: MulAdd>(
     x: &[f64],
-    blocks: &[T],
-    w: &[f64],
-    scale: f64,
-    mut grad: Option<&mut [f64]>,
+    k: &Kernel<T>,
+    grad: Option<&mut [f64]>,
 ) -> f64 {
     let d = x.len();
+    let xx = x.iter().fold(0.0, |acc, &v| A::mul_add(v, v, acc));
     let mut total = [0.0f64; LANES];
-    for (block, wb) in blocks.chunks_exact(d * LANES).zip(w.chunks_exact(LANES)) {
-        let mut dist = [0.0f64; LANES];
-        for (row, &xj) in block.chunks_exact(LANES).zip(x) {
-            for l in 0..LANES {
-                let t = xj - row[l].into();
-                dist[l] += t * t;
+    // Per-lane sums of c_s b_s (only the first d rows are used).
+    let mut lane_grad = [[0.0f64; LANES]; STACK_DIM];
+    let mut grad = grad;
+    if let Some(g) = grad.as_deref_mut() {
+        g.fill(0.0);
+    }
+    let groups = k.blocks.chunks_exact(d * GROUP).zip(
+        k.norms
+            .chunks_exact(GROUP)
+            .zip(k.weights.chunks_exact(GROUP)),
+    );
+    for (group, (norms, weights)) in groups {
+        let blocks: [&[[T; LANES]]; GROUP] = std::array::from_fn(|g| &group[g * d..(g + 1) * d]);
+        // GROUP * LANES independent accumulators hide the multiply-add latency.
+        let mut dot = [[0.0f64; LANES]; GROUP];
+        for (j, &xj) in x.iter().enumerate() {
+            for (dg, b) in dot.iter_mut().zip(&blocks) {
+                let row = &b[j];
+                for l in 0..LANES {
+                    dg[l] = A::mul_add(xj, row[l].into(), dg[l]);
+                }
             }
         }
-        let mut c = [0.0f64; LANES];
-        for l in 0..LANES {
-            c[l] = wb[l] * exp_nonpositive(scale * dist[l]);
-            total[l] += c[l];
+        let mut c = [[0.0f64; LANES]; GROUP];
+        for g in 0..GROUP {
+            let mut e = [0.0f64; LANES];
+            for l in 0..LANES {
+                let dist = A::mul_add(-2.0, dot[g][l], xx + norms[g][l]).max(0.0);
+                e[l] = k.scale * dist;
+            }
+            exp_lanes::<A>(&mut e);
+            for l in 0..LANES {
+                c[g][l] = weights[g][l] * e[l];
+                total[l] += c[g][l];
+            }
         }
-        if let Some(g) = grad.as_deref_mut() {
-            for ((row, &xj), gj) in block.chunks_exact(LANES).zip(x).zip(g.iter_mut()) {
-                let mut p = [0.0f64; LANES];
-                for l in 0..LANES {
-                    p[l] = c[l] * (xj - row[l].into());
+        match grad.as_deref_mut() {
+            None => {}
+            Some(_) if d <= STACK_DIM => {
+                for (j, acc) in lane_grad[..d].iter_mut().enumerate() {
+                    let mut a = *acc;
+                    for (cg, b) in c.iter().zip(&blocks) {
+                        let row = &b[j];
+                        for l in 0..LANES {
+                            a[l] = A::mul_add(cg[l], row[l].into(), a[l]);
+                        }
+                    }
+                    *acc = a;
                 }
-                *gj += tree_sum(&p);
+            }
+            Some(out) => {
+                for (j, o) in out.iter_mut().enumerate() {
+                    let mut a = [0.0f64; LANES];
+                    for (cg, b) in c.iter().zip(&blocks) {
+                        let row = &b[j];
+                        for l in 0..LANES {
+                            a[l] = A::mul_add(cg[l], row[l].into(), a[l]);
+                        }
+                    }
+                    *o += tree_sum(&a);
+                }
             }
         }
     }
-    tree_sum(&total)
+    let sum = tree_sum(&total);
+    if let Some(g) = grad {
+        if d <= STACK_DIM {
+            for (gj, acc) in g.iter_mut().zip(&lane_grad) {
+                *gj = tree_sum(acc);
+            }
+        }
+        // d/dx K_s = 2 scale K_s (x - b_s), scale = -1 / (2 sigma^2).
+        let factor = 2.0 * k.scale;
+        for (gj, &xj) in g.iter_mut().zip(x) {
+            *gj = factor * (xj * sum - *gj);
+        }
+    }
+    sum
 }
 
 #[inline(always)]
@@ -313,45 +450,59 @@ fn tree_sum(p: &[f64; LANES]) -> f64 {
     ((p[0] + p[1]) + (p[2] + p[3])) + ((p[4] + p[5]) + (p[6] + p[7]))
 }
 
-/// `exp(v)` for `v <= 0` (a squared distance times `-1/(2 sigma^2)`), branch-free so
-/// that it vectorises: `v = n ln 2 + r` with `|r| <= ln 2 / 2`, a degree-13 Taylor
-/// polynomial for `exp(r)` (truncation error below 2e-17), and `2^n` built from its bits.
-/// Below -708 the result is flushed to 0 (`exp(-708)` is about 3e-308: no basis
-/// vector that far away contributes).
+/// `exp(v)` on every lane for `v <= 0` (a squared distance times `-1/(2 sigma^2)`),
+/// branch-free and one stage at a time so that each stage is a vector operation:
+/// `v = n ln 2 + r` with `|r| <= ln 2 / 2`, a degree-13 Taylor polynomial for `exp(r)`
+/// (truncation error below 2e-17), and `2^n` built from its bits. Below -708 the
+/// result is flushed to 0 (`exp(-708)` is about 3e-308: no basis vector that far away
+/// contributes).
 #[inline(always)]
-pub(crate) fn exp_nonpositive(v: f64) -> f64 {
+fn exp_lanes<A: MulAdd>(v: &mut [f64; LANES]) {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+    const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     // Adding 1.5 * 2^52 rounds to an integer and leaves it in the low mantissa bits.
     const SHIFTER: f64 = 6_755_399_441_055_744.0;
-    let underflow = v < -708.0;
-    let v = if underflow { -708.0 } else { v };
-    let t = v * LOG2E + SHIFTER;
-    let n = t - SHIFTER;
-    let r = (v - n * LN2_HI) - n * LN2_LO;
-    // Horner on 1 + r + r^2/2! + ... + r^13/13!.
-    let mut p = 1.0 / 6_227_020_800.0;
-    p = p * r + 1.0 / 479_001_600.0;
-    p = p * r + 1.0 / 39_916_800.0;
-    p = p * r + 1.0 / 3_628_800.0;
-    p = p * r + 1.0 / 362_880.0;
-    p = p * r + 1.0 / 40_320.0;
-    p = p * r + 1.0 / 5_040.0;
-    p = p * r + 1.0 / 720.0;
-    p = p * r + 1.0 / 120.0;
-    p = p * r + 1.0 / 24.0;
-    p = p * r + 1.0 / 6.0;
-    p = p * r + 0.5;
-    p = p * r + 1.0;
-    p = p * r + 1.0;
-    // n is in [-1022, 0], so n + 1023 is a valid biased exponent.
-    let ni = (t.to_bits() as i64).wrapping_sub(SHIFTER.to_bits() as i64);
-    let two_n = f64::from_bits(((ni + 1023) as u64) << 52);
-    if underflow {
-        0.0
-    } else {
-        p * two_n
+    const COEFFS: [f64; 14] = [
+        1.0 / 6_227_020_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 39_916_800.0,
+        1.0 / 3_628_800.0,
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ];
+    let mut keep = [0.0f64; LANES];
+    let mut t = [0.0f64; LANES];
+    let mut r = [0.0f64; LANES];
+    for l in 0..LANES {
+        keep[l] = if v[l] < -708.0 { 0.0 } else { 1.0 };
+        let x = if v[l] < -708.0 { -708.0 } else { v[l] };
+        t[l] = A::mul_add(x, LOG2E, SHIFTER);
+        let n = t[l] - SHIFTER;
+        r[l] = A::mul_add(-n, LN2_LO, A::mul_add(-n, LN2_HI, x));
+    }
+    let mut p = [COEFFS[0]; LANES];
+    for &c in &COEFFS[1..] {
+        for l in 0..LANES {
+            p[l] = A::mul_add(p[l], r[l], c);
+        }
+    }
+    for l in 0..LANES {
+        // n is in [-1022, 0], so n + 1023 is a valid biased exponent.
+        let bits = t[l]
+            .to_bits()
+            .wrapping_sub(SHIFTER.to_bits())
+            .wrapping_add(1023)
+            << 52;
+        v[l] = p[l] * f64::from_bits(bits) * keep[l];
     }
 }
 
@@ -535,13 +686,19 @@ mod tests {
         let mut v: f64 = 0.0;
         while v > -700.0 {
             let e = v.exp();
-            worst = worst.max(((exp_nonpositive(v) - e) / e).abs());
+            let (mut a, mut b) = ([v; LANES], [v; LANES]);
+            exp_lanes::<Separate>(&mut a);
+            exp_lanes::<Fused>(&mut b);
+            worst = worst
+                .max(((a[3] - e) / e).abs())
+                .max(((b[5] - e) / e).abs());
             v -= 0.0137;
         }
         assert!(worst < 1e-15, "worst relative error {worst}");
-        assert_eq!(exp_nonpositive(-800.0), 0.0);
-        assert_eq!(exp_nonpositive(0.0), 1.0);
-        assert_eq!(exp_nonpositive(-0.0), 1.0);
+        let mut a = [-800.0, 0.0, -0.0, -708.5, -707.9, -1e300, -1.0, -2.0];
+        exp_lanes::<Separate>(&mut a);
+        assert_eq!(&a[..4], &[0.0, 1.0, 1.0, 0.0]);
+        assert!((a[4] / (-707.9f64).exp() - 1.0).abs() < 1e-15 && a[5] == 0.0);
     }
 
     #[test]
