@@ -2,10 +2,11 @@
 //!
 //! Modules follow the data flow: [`kinematics`] (robots, setups, FK, Jacobians) ->
 //! [`sca`] (grids, labels, pairing) -> [`dataset`] (files, splits) -> learners
-//! ([`svm`], [`gmm`]) -> model files and reports.
+//! ([`svm`], [`gmm`], [`lpvds`]) -> [`model`] (files, exports, runtime evaluation).
 pub mod dataset;
 pub mod gmm;
 pub mod kinematics;
 pub mod lpvds;
+pub mod model;
 pub mod sca;
 pub mod svm;
