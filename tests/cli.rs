@@ -146,20 +146,44 @@ fn setup_check_counts_match_reference_section_8() {
 }
 
 #[test]
-fn run_uses_the_embedded_default_setup() {
-    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(["run", "--json"])
-        .current_dir(std::env::temp_dir())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+fn run_uses_the_embedded_default_setup_and_skips_current_stages() {
+    let out_dir = tempfile::tempdir().unwrap();
+    let out_arg = out_dir.path().join("run");
+    let run = || {
+        let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+            .args(["run", "--json", "--step", "60", "--out"])
+            .arg(&out_arg)
+            .current_dir(out_dir.path())
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let v = run();
     assert_eq!(v["setup"], "dual-iiwa");
-    assert_eq!(v["arms"][1]["accepted"], 133_328);
+    assert_eq!(v["sca_sampled"], true);
+    let check = tandem(&[
+        "setup",
+        "check",
+        "kinematics/dual-iiwa.toml",
+        "--step",
+        "60",
+        "--json",
+    ]);
+    let c: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
+    assert_eq!(v["arms"], c["arms"]);
+    let ds = out_arg.join("datasets/sca-60deg/meta.json");
+    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(&ds).unwrap()).unwrap();
+    assert_eq!(
+        meta["counts"]["accepted_configurations"][0],
+        c["arms"][0]["accepted"]
+    );
+    // Inputs unchanged: the dataset is current and not sampled again.
+    assert_eq!(run()["sca_sampled"], false);
 }
 
 #[test]
