@@ -2,11 +2,13 @@
 //!
 //! Modules follow the data flow: [`kinematics`] (robots, setups, FK, Jacobians) ->
 //! [`sca`] (grids, labels, pairing) -> [`dataset`] (files, splits) -> learners
-//! ([`svm`], [`gmm`], [`lpvds`]) -> [`model`] (files, exports, runtime evaluation).
+//! ([`svm`], [`gmm`], [`lpvds`]) -> [`model`] (files, exports, runtime evaluation) ->
+//! [`report`] (metrics, gates, plots).
 pub mod dataset;
 pub mod gmm;
 pub mod kinematics;
 pub mod lpvds;
 pub mod model;
+pub mod report;
 pub mod sca;
 pub mod svm;

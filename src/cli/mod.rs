@@ -7,6 +7,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 mod dataset;
+mod eval;
 mod robot;
 mod run;
 mod sample;
@@ -48,6 +49,11 @@ pub enum Command {
     /// Inspect, split, subsample, export and merge datasets.
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
+    /// Evaluate a boundary on a dataset: metrics, CI gates (exit 1 on failure), reports.
+    Eval(eval::EvalArgs),
+    /// Reports over several models.
+    #[command(subcommand)]
+    Report(eval::ReportCommand),
     /// The main job: run the pipeline on a setup (default: the embedded dual-iiwa).
     Run(run::RunArgs),
 }
@@ -56,7 +62,6 @@ pub enum Command {
 pub enum Outcome {
     Success,
     /// A quality gate failed (exit code 1).
-    #[allow(dead_code)]
     GateFailed,
 }
 
@@ -88,6 +93,8 @@ fn dispatch(cli: Cli) -> Result<Outcome> {
         Command::Setup(c) => setup::run(c, &cli.global),
         Command::Sample(c) => sample::run(c, &cli.global),
         Command::Dataset(c) => dataset::run(c, &cli.global),
+        Command::Eval(a) => eval::run(a, &cli.global),
+        Command::Report(c) => eval::run_report(c, &cli.global),
         Command::Run(a) => run::run(a, &cli.global),
     }
 }

@@ -1,0 +1,249 @@
+//! SVG plots (plotters, SVG backend, no system fonts): Gamma histograms per class,
+//! FPR/TPR as the decision threshold shifts, and a model comparison like the paper's
+//! Fig. 9.
+
+use plotters::prelude::*;
+
+use super::BoundaryEvaluation;
+
+/// Why a plot could not be drawn.
+#[derive(Debug, thiserror::Error)]
+#[error("plot: {0}")]
+pub struct PlotError(String);
+
+fn err<E: std::fmt::Debug>(e: E) -> PlotError {
+    PlotError(format!("{e:?}"))
+}
+
+const SIZE: (u32, u32) = (720, 440);
+const COLLIDED: RGBColor = RGBColor(200, 40, 40);
+const FREE: RGBColor = RGBColor(30, 100, 200);
+
+fn span(e: &BoundaryEvaluation) -> (f64, f64) {
+    let lo = e
+        .gamma
+        .iter()
+        .filter_map(|v| v.first())
+        .fold(f32::INFINITY, |a, &b| a.min(b));
+    let hi = e
+        .gamma
+        .iter()
+        .filter_map(|v| v.last())
+        .fold(f32::NEG_INFINITY, |a, &b| a.max(b));
+    if lo.is_finite() && hi.is_finite() && lo < hi {
+        (lo as f64, hi as f64)
+    } else {
+        (-1.0, 1.0)
+    }
+}
+
+/// Histogram of Gamma for collided and boundary pairs (fraction of each class per bin).
+pub fn gamma_histogram(e: &BoundaryEvaluation, title: &str) -> Result<String, PlotError> {
+    let (lo, hi) = span(e);
+    const BINS: usize = 60;
+    let width = (hi - lo) / BINS as f64;
+    let hist = |v: &[f32]| {
+        let mut h = vec![0.0; BINS];
+        for g in v {
+            let b = (((*g as f64 - lo) / width) as usize).min(BINS - 1);
+            h[b] += 1.0 / v.len().max(1) as f64;
+        }
+        h
+    };
+    let (hn, hp) = (hist(&e.gamma[0]), hist(&e.gamma[1]));
+    let top = hn.iter().chain(&hp).cloned().fold(0.0, f64::max).max(1e-9) * 1.1;
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(lo..hi, 0.0..top)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("Gamma(x)")
+            .y_desc("fraction of class")
+            .draw()
+            .map_err(err)?;
+        for (h, color, name) in [
+            (&hn, COLLIDED, "collided (-1)"),
+            (&hp, FREE, "boundary (+1)"),
+        ] {
+            chart
+                .draw_series(h.iter().enumerate().map(|(i, v)| {
+                    let x0 = lo + i as f64 * width;
+                    Rectangle::new([(x0, 0.0), (x0 + width, *v)], color.mix(0.45).filled())
+                }))
+                .map_err(err)?
+                .label(name)
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
+                });
+        }
+        chart
+            .draw_series(LineSeries::new([(0.0, 0.0), (0.0, top)], BLACK))
+            .map_err(err)?;
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.9))
+            .draw()
+            .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    Ok(out)
+}
+
+/// FPR and TPR when pairs are called free above a shifted threshold.
+pub fn threshold_sweep(e: &BoundaryEvaluation, title: &str) -> Result<String, PlotError> {
+    let (lo, hi) = span(e);
+    let steps = 200;
+    let points: Vec<(f64, f64, f64)> = (0..=steps)
+        .map(|i| {
+            let t = lo + (hi - lo) * i as f64 / steps as f64;
+            let (fpr, tpr) = e.at_threshold(t);
+            (t, fpr, tpr)
+        })
+        .collect();
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(lo..hi, 0.0..1.0)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("decision threshold on Gamma")
+            .y_desc("rate")
+            .draw()
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().map(|p| (p.0, p.1)),
+                COLLIDED.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label("FPR (collided called free)")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 14, y)], COLLIDED));
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().map(|p| (p.0, p.2)),
+                FREE.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label("TPR")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 14, y)], FREE));
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.9))
+            .draw()
+            .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    Ok(out)
+}
+
+/// Grouped bars of ACC, F1, 1 - FPR and TPR per model, and N_sv per model, as in the
+/// paper's Fig. 9.
+pub fn compare(models: &[(String, &BoundaryEvaluation)], title: &str) -> Result<String, PlotError> {
+    let metrics = ["ACC", "F1", "1-FPR", "TPR"];
+    let palette = [
+        RGBColor(30, 100, 200),
+        RGBColor(200, 40, 40),
+        RGBColor(40, 150, 70),
+        RGBColor(220, 140, 20),
+        RGBColor(120, 60, 170),
+        RGBColor(90, 90, 90),
+    ];
+    let m = models.len().max(1);
+    let values = |e: &BoundaryEvaluation| [e.acc, e.f1, 1.0 - e.fpr, e.tpr];
+    let floor = models
+        .iter()
+        .flat_map(|(_, e)| values(e))
+        .filter(|v| v.is_finite())
+        .fold(1.0, f64::min);
+    // Zoom on the top of the scale, where these models differ.
+    let lo = ((floor - 0.02).max(0.0) * 50.0).floor() / 50.0;
+    let nsv_max = models.iter().map(|(_, e)| e.n_sv).max().unwrap_or(1).max(1) as f64 * 1.15;
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (900, 440)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let (left, right) = root.split_horizontally(620);
+        let mut chart = ChartBuilder::on(&left)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..metrics.len() as f64, lo..1.0)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(metrics.len() * 2 + 1)
+            .x_label_formatter(&|x| {
+                let i = (*x - 0.5).round();
+                if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < metrics.len() {
+                    metrics[i as usize].to_string()
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc("rate")
+            .draw()
+            .map_err(err)?;
+        let w = 0.8 / m as f64;
+        for (k, (name, e)) in models.iter().enumerate() {
+            let color = palette[k % palette.len()];
+            let v = values(e);
+            chart
+                .draw_series((0..metrics.len()).map(|i| {
+                    let x0 = i as f64 + 0.1 + k as f64 * w;
+                    Rectangle::new([(x0, lo), (x0 + w * 0.9, v[i].max(lo))], color.filled())
+                }))
+                .map_err(err)?
+                .label(name.as_str())
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerLeft)
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.9))
+            .draw()
+            .map_err(err)?;
+        let mut nsv = ChartBuilder::on(&right)
+            .caption("N_sv", ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..m as f64, 0.0..nsv_max)
+            .map_err(err)?;
+        nsv.configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .draw()
+            .map_err(err)?;
+        nsv.draw_series(models.iter().enumerate().map(|(k, (_, e))| {
+            Rectangle::new(
+                [(k as f64 + 0.15, 0.0), (k as f64 + 0.85, e.n_sv as f64)],
+                palette[k % palette.len()].filled(),
+            )
+        }))
+        .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    Ok(out)
+}

@@ -1,0 +1,201 @@
+//! `tandem eval` and `tandem report compare` on a small dataset with hand-made
+//! boundaries: metrics, gates and exit codes, JSON, markdown, SVG that parses.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use tandem::model::{Model, ModelFile, ModelMeta, RbfBoundary};
+
+fn tandem(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run tandem")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn save(path: &Path, b: RbfBoundary) {
+    ModelFile::new(ModelMeta::now(), Model::Boundary(b))
+        .save(path, true)
+        .unwrap();
+}
+
+/// A dataset of the 60 deg grid, a constant boundary and a Parzen-like one whose basis
+/// is every 10th row weighted by its label.
+fn fixtures(d: &Path) -> (PathBuf, [PathBuf; 3]) {
+    let ds = d.join("ds");
+    let out = tandem(&[
+        "-q",
+        "sample",
+        "sca",
+        "kinematics/dual-iiwa.toml",
+        "--step",
+        "60",
+        "--max-per-label",
+        "1500",
+        "-o",
+        s(&ds),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(ds.join("features.npy")).unwrap();
+    let f: Vec<f64> = bytes[128..]
+        .chunks(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()) as f64)
+        .collect();
+    let labels: Vec<f64> = std::fs::read(ds.join("labels.npy")).unwrap()[128..]
+        .iter()
+        .map(|&b| b as i8 as f64)
+        .collect();
+    let mut basis = Vec::new();
+    let mut weights = Vec::new();
+    for r in (0..labels.len()).step_by(10) {
+        basis.extend_from_slice(&f[r * 36..(r + 1) * 36]);
+        weights.push(labels[r]);
+    }
+    let paths = [
+        d.join("free.tndm"),
+        d.join("collided.tndm"),
+        d.join("parzen.tndm"),
+    ];
+    save(
+        &paths[0],
+        RbfBoundary::new(36, 0.5, 1.0, vec![0.0; 36], vec![0.0]).unwrap(),
+    );
+    save(
+        &paths[1],
+        RbfBoundary::new(36, 0.5, -1.0, vec![0.0; 36], vec![0.0]).unwrap(),
+    );
+    save(
+        &paths[2],
+        RbfBoundary::new(36, 0.1, 0.0, basis, weights).unwrap(),
+    );
+    (ds, paths)
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)))
+}
+
+#[test]
+fn gates_exit_codes_and_reports() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (ds, [free, collided, parzen]) = fixtures(d);
+
+    // Everything called free: TPR 1, FPR 1 (all 1500 collided pairs are false positives).
+    let out = tandem(&["eval", s(&free), s(&ds), "--json"]);
+    assert_eq!(out.status.code(), Some(0));
+    let v = json(&out);
+    assert_eq!(
+        (v["fpr"].as_f64(), v["tpr"].as_f64()),
+        (Some(1.0), Some(1.0))
+    );
+    assert_eq!(v["confusion"]["fp"], 1500);
+    assert_eq!(v["passed"], true);
+
+    let out = tandem(&["eval", s(&free), s(&ds), "--max-fpr", "0.01"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("gate failed: FPR 100.0000% is above the maximum 1.0000% (by 99.0000 points)"),
+        "{err}"
+    );
+
+    let out = tandem(&["eval", s(&collided), s(&ds), "--min-tpr", "0.5", "--json"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(json(&out)["passed"], false);
+
+    // The Parzen boundary separates this data well; its gates pass and reports are written.
+    let md = d.join("report.md");
+    let plots = d.join("plots");
+    let metrics = d.join("metrics.json");
+    let out = tandem(&[
+        "eval",
+        s(&parzen),
+        s(&ds),
+        "--max-fpr",
+        "0.2",
+        "--min-tpr",
+        "0.8",
+        "--markdown",
+        s(&md),
+        "--plots",
+        s(&plots),
+        "--json",
+        s(&metrics),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&metrics).unwrap()).unwrap();
+    assert!(v["acc"].as_f64().unwrap() > 0.8, "{v}");
+    assert_eq!(v["n_sv"], 300);
+    let text = std::fs::read_to_string(&md).unwrap();
+    assert!(text.contains("| FPR (collided called free) |") && text.contains("**PASS**"));
+    for name in ["gamma-histogram.svg", "threshold-sweep.svg"] {
+        let svg = std::fs::read_to_string(plots.join(name)).unwrap();
+        let doc = roxmltree::Document::parse(&svg).unwrap();
+        assert_eq!(doc.root_element().tag_name().name(), "svg");
+        assert!(
+            doc.descendants()
+                .filter(|n| n.has_tag_name("rect") || n.has_tag_name("polyline"))
+                .count()
+                > 3
+        );
+    }
+
+    let chart = d.join("compare.svg");
+    let out = tandem(&[
+        "report",
+        "compare",
+        s(&free),
+        s(&parzen),
+        "--data",
+        s(&ds),
+        "-o",
+        s(&chart),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = json(&out);
+    assert_eq!(v.as_array().unwrap().len(), 2);
+    let svg = std::fs::read_to_string(&chart).unwrap();
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    let texts: Vec<String> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .filter_map(|n| n.text().map(|t| t.trim().to_string()))
+        .collect();
+    assert!(
+        texts.iter().any(|t| t == "1-FPR") && texts.iter().any(|t| t == "parzen"),
+        "{texts:?}"
+    );
+
+    // Bad input: a fraction out of range, a dataset of the wrong dimension.
+    let out = tandem(&["eval", s(&parzen), s(&ds), "--max-fpr", "5"]);
+    assert_eq!(out.status.code(), Some(2));
+    let wrong = d.join("wrong.tndm");
+    save(
+        &wrong,
+        RbfBoundary::new(3, 0.5, 0.0, vec![0.0; 3], vec![1.0]).unwrap(),
+    );
+    let out = tandem(&["eval", s(&wrong), s(&ds)]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("takes 3 features, the dataset has 36"));
+}
