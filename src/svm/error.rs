@@ -5,6 +5,12 @@
 pub enum SvmError {
     #[error("k_max must be at least 1")]
     ZeroBasisBudget,
+    #[error("{name}: expected {expected}, got {got}")]
+    InvalidParameter {
+        name: &'static str,
+        expected: String,
+        got: String,
+    },
     #[error("k_max = {k_max} exceeds the number of training points n = {n}")]
     BasisBudgetExceedsPoints { k_max: usize, n: usize },
     #[error("C must be positive and finite, got {0}")]

@@ -11,9 +11,11 @@
 //! {-1, +1} (+1 boundary / non-collided, -1 collided). Dataset loading, CLI and file export live
 //! elsewhere.
 pub mod cpsp;
+pub mod cv;
 pub mod error;
 pub mod exact;
 mod kernel;
+pub mod metrics;
 pub mod model;
 pub mod params;
 pub mod qp;

@@ -1,0 +1,370 @@
+//! Hyper-parameter selection: stratified k-fold cross-validation of CPSP or the exact
+//! SVM over grids of C and sigma, and the safety-first choice among the settings.
+//!
+//! The default choice is the lowest FPR among the settings whose TPR meets a floor: the
+//! dangerous error is a collided pair called free. Ties go to fewer basis vectors.
+
+use ndarray::{ArrayView1, ArrayView2, Axis};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::metrics::Confusion;
+use super::{CpspParams, ExactParams, SparseRbfModel, SvmError};
+
+/// Which solver trains the boundary; its C and sigma are replaced per grid point.
+#[derive(Debug, Clone)]
+pub enum TrainMethod {
+    Cpsp(CpspParams),
+    Exact(ExactParams),
+}
+
+impl TrainMethod {
+    /// The same solver with another C and sigma.
+    pub fn with(&self, c: f64, sigma: f64) -> TrainMethod {
+        match self {
+            TrainMethod::Cpsp(p) => TrainMethod::Cpsp(CpspParams {
+                c,
+                sigma,
+                ..p.clone()
+            }),
+            TrainMethod::Exact(p) => TrainMethod::Exact(ExactParams {
+                c,
+                sigma,
+                ..p.clone()
+            }),
+        }
+    }
+
+    pub fn c(&self) -> f64 {
+        match self {
+            TrainMethod::Cpsp(p) => p.c,
+            TrainMethod::Exact(p) => p.c,
+        }
+    }
+
+    pub fn sigma(&self) -> f64 {
+        match self {
+            TrainMethod::Cpsp(p) => p.sigma,
+            TrainMethod::Exact(p) => p.sigma,
+        }
+    }
+
+    /// Trains on `x`, `y` (labels -1 / +1).
+    pub fn fit(&self, x: ArrayView2<f64>, y: ArrayView1<f64>) -> Result<SparseRbfModel, SvmError> {
+        match self {
+            TrainMethod::Cpsp(p) => super::fit(p, x, y).map(|(m, _)| m),
+            TrainMethod::Exact(p) => p.fit(x, y),
+        }
+    }
+}
+
+/// How the winning setting is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Selection {
+    /// Lowest FPR among settings with TPR >= the floor (fewer basis vectors on ties).
+    FprAtTpr(f64),
+    Accuracy,
+    F1,
+}
+
+impl std::str::FromStr for Selection {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "accuracy" => Ok(Selection::Accuracy),
+            "f1" => Ok(Selection::F1),
+            _ => match s.strip_prefix("fpr-at-tpr:").map(str::parse::<f64>) {
+                Some(Ok(t)) if (0.0..=1.0).contains(&t) => Ok(Selection::FprAtTpr(t)),
+                _ => Err(format!(
+                    "expected fpr-at-tpr:T (T a fraction), accuracy or f1, got `{s}`"
+                )),
+            },
+        }
+    }
+}
+
+/// Cross-validation settings.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CvParams {
+    pub folds: usize,
+    pub c_grid: Vec<f64>,
+    pub sigma_grid: Vec<f64>,
+    pub selection: Selection,
+    pub seed: u64,
+}
+
+impl CvParams {
+    pub fn check(&self, n: usize) -> Result<(), SvmError> {
+        let bad = |name: &'static str, expected: &str, got: String| SvmError::InvalidParameter {
+            name,
+            expected: expected.to_string(),
+            got,
+        };
+        if self.folds < 2 || self.folds > n {
+            return Err(bad(
+                "folds",
+                "2 <= folds <= training points",
+                self.folds.to_string(),
+            ));
+        }
+        for (name, g) in [("c_grid", &self.c_grid), ("sigma_grid", &self.sigma_grid)] {
+            if g.is_empty() || g.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(bad(
+                    name,
+                    "a non-empty list of positive numbers",
+                    format!("{g:?}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One setting's pooled result over all folds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CvRow {
+    pub c: f64,
+    pub sigma: f64,
+    pub confusion: Confusion,
+    pub fpr: f64,
+    pub tpr: f64,
+    pub acc: f64,
+    pub f1: f64,
+    /// Mean basis size of the fold models.
+    pub mean_basis: f64,
+}
+
+/// The CV table and the chosen row.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CvTable {
+    pub folds: usize,
+    pub selection: Selection,
+    pub rows: Vec<CvRow>,
+    pub best: usize,
+    /// False when no setting met the TPR floor (the highest TPR was chosen instead).
+    pub floor_met: bool,
+}
+
+/// Fold of every point: within each label, points ordered by a seeded hash and dealt
+/// round-robin, so every fold has the same class balance.
+pub fn stratified_folds(y: ArrayView1<f64>, folds: usize, seed: u64) -> Vec<usize> {
+    let mut out = vec![0; y.len()];
+    for class in [-1.0, 1.0] {
+        let mut idx: Vec<(u64, usize)> = y
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v == class)
+            .map(|(i, _)| (crate::sca::pair_hash(seed, u64::MAX - 1, i as u64), i))
+            .collect();
+        idx.sort_unstable();
+        for (rank, (_, i)) in idx.into_iter().enumerate() {
+            out[i] = rank % folds;
+        }
+    }
+    out
+}
+
+/// Runs k-fold CV of every (C, sigma) pair, in parallel over settings and folds.
+pub fn cross_validate(
+    x: ArrayView2<f64>,
+    y: ArrayView1<f64>,
+    method: &TrainMethod,
+    cv: &CvParams,
+) -> Result<CvTable, SvmError> {
+    super::validate_training_set(x, y)?;
+    cv.check(x.nrows())?;
+    let fold_of = stratified_folds(y, cv.folds, cv.seed);
+    let settings: Vec<(f64, f64)> = cv
+        .c_grid
+        .iter()
+        .flat_map(|&c| cv.sigma_grid.iter().map(move |&s| (c, s)))
+        .collect();
+    let tasks: Vec<(usize, usize)> = (0..settings.len())
+        .flat_map(|s| (0..cv.folds).map(move |f| (s, f)))
+        .collect();
+    let results: Vec<Result<(Confusion, usize), SvmError>> = tasks
+        .par_iter()
+        .map(|&(s, f)| {
+            let (train, test): (Vec<usize>, Vec<usize>) =
+                (0..x.nrows()).partition(|&i| fold_of[i] != f);
+            let xt = x.select(Axis(0), &train);
+            let yt = y.select(Axis(0), &train);
+            let (c, sigma) = settings[s];
+            let model = method.with(c, sigma).fit(xt.view(), yt.view())?;
+            let xv = x.select(Axis(0), &test);
+            let g = model.decision_batch(xv.view())?;
+            let mut conf = Confusion::default();
+            for (gi, &i) in g.iter().zip(&test) {
+                conf.add(y[i] as i8, *gi > 0.0);
+            }
+            Ok((conf, model.n_basis()))
+        })
+        .collect();
+    let mut rows = Vec::with_capacity(settings.len());
+    for (s, &(c, sigma)) in settings.iter().enumerate() {
+        let mut conf = Confusion::default();
+        let mut basis = 0usize;
+        for f in 0..cv.folds {
+            let (fc, nb) = results[s * cv.folds + f].clone()?;
+            conf.tp += fc.tp;
+            conf.fp += fc.fp;
+            conf.tn += fc.tn;
+            conf.fn_ += fc.fn_;
+            basis += nb;
+        }
+        rows.push(CvRow {
+            c,
+            sigma,
+            fpr: conf.fpr(),
+            tpr: conf.tpr(),
+            acc: conf.acc(),
+            f1: conf.f1(),
+            confusion: conf,
+            mean_basis: basis as f64 / cv.folds as f64,
+        });
+    }
+    let (best, floor_met) = choose(&rows, cv.selection);
+    Ok(CvTable {
+        folds: cv.folds,
+        selection: cv.selection,
+        rows,
+        best,
+        floor_met,
+    })
+}
+
+/// The index of the chosen row, and whether a TPR floor (if any) was met.
+pub fn choose(rows: &[CvRow], selection: Selection) -> (usize, bool) {
+    let key = |r: &CvRow| -> (f64, f64) {
+        match selection {
+            // Lower is better for both entries.
+            Selection::FprAtTpr(_) => (r.fpr, r.mean_basis),
+            Selection::Accuracy => (-r.acc, r.mean_basis),
+            Selection::F1 => (-r.f1, r.mean_basis),
+        }
+    };
+    let better =
+        |a: &CvRow, b: &CvRow| key(a).partial_cmp(&key(b)) == Some(std::cmp::Ordering::Less);
+    let candidates: Vec<usize> = match selection {
+        Selection::FprAtTpr(t) => (0..rows.len()).filter(|&i| rows[i].tpr >= t).collect(),
+        _ => (0..rows.len()).collect(),
+    };
+    if candidates.is_empty() {
+        // Nothing meets the floor: take the highest TPR (then the lowest FPR).
+        let mut best = 0;
+        for i in 1..rows.len() {
+            let (a, b) = (&rows[i], &rows[best]);
+            if a.tpr > b.tpr || (a.tpr == b.tpr && a.fpr < b.fpr) {
+                best = i;
+            }
+        }
+        return (best, false);
+    }
+    let mut best = candidates[0];
+    for &i in &candidates[1..] {
+        if better(&rows[i], &rows[best]) {
+            best = i;
+        }
+    }
+    (best, true)
+}
+
+/// `A:B:N` (N log-spaced values from A to B) or a comma-separated list.
+pub fn parse_grid(text: &str) -> Result<Vec<f64>, String> {
+    let parts: Vec<&str> = text.split(':').collect();
+    if parts.len() == 3 {
+        let (a, b, n) = (
+            parts[0].trim().parse::<f64>(),
+            parts[1].trim().parse::<f64>(),
+            parts[2].trim().parse::<usize>(),
+        );
+        return match (a, b, n) {
+            (Ok(a), Ok(b), Ok(n)) if a > 0.0 && b > 0.0 && n >= 1 => Ok((0..n)
+                .map(|i| {
+                    let t = if n == 1 {
+                        0.0
+                    } else {
+                        i as f64 / (n - 1) as f64
+                    };
+                    (a.ln() + t * (b.ln() - a.ln())).exp()
+                })
+                .collect()),
+            _ => Err(format!(
+                "expected A:B:N with A, B > 0 and N >= 1, got `{text}`"
+            )),
+        };
+    }
+    text.split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .ok_or_else(|| format!("`{s}` is not a positive number"))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(fpr: f64, tpr: f64, basis: f64) -> CvRow {
+        CvRow {
+            c: 1.0,
+            sigma: 1.0,
+            confusion: Confusion::default(),
+            fpr,
+            tpr,
+            acc: 1.0 - fpr,
+            f1: tpr,
+            mean_basis: basis,
+        }
+    }
+
+    #[test]
+    fn safety_first_choice() {
+        let rows = vec![
+            row(0.001, 0.96, 100.0), // lowest FPR but below the floor
+            row(0.010, 0.98, 300.0),
+            row(0.005, 0.975, 400.0),
+            row(0.005, 0.99, 200.0), // ties on FPR with row 2, fewer basis vectors
+        ];
+        assert_eq!(choose(&rows, Selection::FprAtTpr(0.97)), (3, true));
+        assert_eq!(choose(&rows, Selection::FprAtTpr(0.999)), (3, false));
+        assert_eq!(choose(&rows, Selection::Accuracy).0, 0);
+    }
+
+    #[test]
+    fn grids_and_selection_parse() {
+        let g = parse_grid("0.1:1000:5").unwrap();
+        assert_eq!(g.len(), 5);
+        assert!(
+            (g[0] - 0.1).abs() < 1e-12
+                && (g[4] - 1000.0).abs() < 1e-9
+                && (g[2] - 10.0).abs() < 1e-9
+        );
+        assert_eq!(parse_grid("1, 2,3").unwrap(), vec![1.0, 2.0, 3.0]);
+        assert!(parse_grid("1,-2").is_err());
+        assert_eq!(
+            "fpr-at-tpr:0.97".parse::<Selection>(),
+            Ok(Selection::FprAtTpr(0.97))
+        );
+        assert!("fpr-at-tpr:2".parse::<Selection>().is_err());
+    }
+
+    #[test]
+    fn folds_are_stratified() {
+        let y = ndarray::Array1::from_iter((0..103).map(|i| if i % 3 == 0 { -1.0 } else { 1.0 }));
+        let f = stratified_folds(y.view(), 5, 1);
+        for k in 0..5 {
+            let neg = (0..103).filter(|&i| f[i] == k && y[i] < 0.0).count();
+            let pos = (0..103).filter(|&i| f[i] == k && y[i] > 0.0).count();
+            assert!(
+                (6..=7).contains(&neg) && (13..=14).contains(&pos),
+                "{k}: {neg} {pos}"
+            );
+        }
+    }
+}
