@@ -7,10 +7,13 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 mod dataset;
+mod query;
 mod robot;
 mod run;
 mod sample;
 mod setup;
+mod train;
+mod workspace;
 
 /// Learns the models a coordinated multi-arm robot controller needs: self-collision
 /// boundaries, reachable-workspace GMMs and LPV dynamical systems.
@@ -48,6 +51,15 @@ pub enum Command {
     /// Inspect, split, subsample, export and merge datasets.
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
+    /// Train models from datasets.
+    #[command(subcommand)]
+    Train(train::TrainCommand),
+    /// Evaluate models at points.
+    #[command(subcommand)]
+    Query(query::QueryCommand),
+    /// Workspace GMMs: export to the controller's files.
+    #[command(subcommand)]
+    Workspace(workspace::WorkspaceCommand),
     /// The main job: run the pipeline on a setup (default: the embedded dual-iiwa).
     Run(run::RunArgs),
 }
@@ -88,6 +100,9 @@ fn dispatch(cli: Cli) -> Result<Outcome> {
         Command::Setup(c) => setup::run(c, &cli.global),
         Command::Sample(c) => sample::run(c, &cli.global),
         Command::Dataset(c) => dataset::run(c, &cli.global),
+        Command::Train(c) => train::run(c, &cli.global),
+        Command::Query(c) => query::run(c, &cli.global),
+        Command::Workspace(c) => workspace::run(c, &cli.global),
         Command::Run(a) => run::run(a, &cli.global),
     }
 }

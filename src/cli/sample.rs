@@ -1,4 +1,5 @@
-//! `tandem sample sca`: label configuration pairs of a setup and write SCA datasets.
+//! `tandem sample sca`: label configuration pairs of a setup and write SCA datasets
+//! (`tandem sample workspace` is in `workspace.rs`).
 
 use std::path::PathBuf;
 
@@ -15,6 +16,9 @@ pub enum SampleCommand {
     /// Self-collision datasets: every configured arm pair's grid configurations (or
     /// random off-grid configurations) labelled collided / boundary.
     Sca(ScaArgs),
+    /// Workspace datasets: one arm's end-effector positions in its base frame over a
+    /// joint grid (9 values per joint, last joint fixed, z > 0.17 by default).
+    Workspace(super::workspace::SampleWorkspaceArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -74,7 +78,10 @@ fn parse_shard(text: &str) -> Result<Shard> {
 }
 
 pub fn run(cmd: SampleCommand, global: &GlobalArgs) -> Result<Outcome> {
-    let SampleCommand::Sca(args) = cmd;
+    let args = match cmd {
+        SampleCommand::Sca(a) => a,
+        SampleCommand::Workspace(a) => return super::workspace::sample(a, global),
+    };
     let mut setup = Setup::from_file(&args.setup)?;
     if let Some(r) = args.rule {
         setup.labels.rule = match r {

@@ -11,7 +11,8 @@
 //!   YAML ([`yaml`]).
 //!
 //! The learning modules (`svm`, `lpv`) convert their models into these plain types;
-//! nothing here depends on them.
+//! nothing here depends on them. The GMM (`gmm`) is shared: [`fit_workspace_model`]
+//! fits a workspace model from points.
 
 pub mod boundary;
 pub mod error;
@@ -41,5 +42,8 @@ pub use svmgrad::{
     write_svmgrad_test_data, SvmGradTestData, TestDataComparison,
 };
 pub use text::{format_number, write_number};
-pub use workspace::{joint_feasibility, JointFeasibility, WorkspaceModel};
+pub use workspace::{
+    fit_workspace_model, joint_feasibility, JointFeasibility, WorkspaceFit, WorkspaceModel,
+    DEFAULT_THRESHOLD_QUANTILE,
+};
 pub use yaml::{format_lpvds_yaml, java_double, lpvds_model_yaml, write_lpvds_yaml, LpvDsYaml};

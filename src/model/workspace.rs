@@ -1,10 +1,17 @@
 //! The workspace model at run time: a GMM over an arm's end-effector positions in its
 //! base frame with the density threshold delta (REFERENCE.md §5), and the joint
-//! feasibility of several arms (product of densities against product of thresholds).
+//! feasibility of several arms (product of densities against product of thresholds);
+//! and [`fit_workspace_model`], which fits, selects and thresholds one.
+
+use std::ops::RangeInclusive;
 
 use nalgebra::{IsometryMatrix3, Point3};
+use ndarray::ArrayView2;
 
-use crate::gmm::GaussianMixture;
+use crate::gmm::{
+    select_components, threshold_quantile, Criterion, GaussianMixture, GmmError, GmmParams,
+    Selection, SelectionRow, Threshold,
+};
 
 use super::error::ValidationError;
 use super::text::check_finite;
@@ -154,5 +161,94 @@ pub fn joint_feasibility(
         log_pdf_product,
         log_threshold_product,
         feasible: log_pdf_product >= log_threshold_product,
+    })
+}
+
+/// The threshold quantile of the reference pipeline: delta is the 1% quantile of the
+/// training points' density, so 99% of them lie at or above it.
+pub const DEFAULT_THRESHOLD_QUANTILE: f64 = 0.01;
+
+/// Result of [`fit_workspace_model`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorkspaceFit {
+    /// The selected mixture with its threshold (linear pdf).
+    pub model: WorkspaceModel,
+    /// The model-selection table over K (with every fit).
+    pub selection: Selection,
+    /// The threshold, also as a log-density.
+    pub threshold: Threshold,
+}
+
+/// Fits a GMM for every K in `k_range` (with `base`'s regulariser, tolerance, restarts,
+/// seed), keeps the `criterion` minimiser, and thresholds it at the `quantile` of the
+/// training points' density (REFERENCE.md §5; use [`DEFAULT_THRESHOLD_QUANTILE`]).
+/// `progress(k_done, k_total)` is called before the first and after every K. The
+/// result is the same as [`select_components`] over the whole range, and bit-identical
+/// for any rayon thread count.
+///
+/// Errors: as [`select_components`] and [`threshold_quantile`], and a threshold whose
+/// linear density underflows to 0 (data far too spread for a linear pdf).
+pub fn fit_workspace_model(
+    points: ArrayView2<f64>,
+    base: &GmmParams,
+    k_range: RangeInclusive<usize>,
+    criterion: Criterion,
+    quantile: f64,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<WorkspaceFit, GmmError> {
+    let (start, end) = (*k_range.start(), *k_range.end());
+    if start == 0 || k_range.is_empty() {
+        return Err(GmmError::InvalidRange { start, end });
+    }
+    // Validates the parameters and the data for the largest K before any fit.
+    if !(quantile.is_finite() && (0.0..1.0).contains(&quantile)) {
+        return Err(GmmError::InvalidParameter {
+            name: "q",
+            expected: "a quantile in [0, 1)",
+            got: quantile.to_string(),
+        });
+    }
+    base.clone().n_components(start).check()?;
+    if points.nrows() < end {
+        return Err(GmmError::TooFewPoints {
+            n_points: points.nrows(),
+            n_components: end,
+        });
+    }
+    let total = end - start + 1;
+    progress(0, total);
+    let mut selection: Option<Selection> = None;
+    for (i, k) in k_range.enumerate() {
+        let one = select_components(points, k..=k, base, criterion)?;
+        selection = Some(match selection {
+            None => one,
+            Some(mut s) => {
+                let score = |r: &SelectionRow| match criterion {
+                    Criterion::Bic => r.bic,
+                    Criterion::Aic => r.aic,
+                };
+                if score(&one.rows[0]) < score(&s.rows[s.best_index]) {
+                    s.best_index = s.rows.len();
+                }
+                s.rows.extend(one.rows);
+                s.fits.extend(one.fits);
+                s
+            }
+        });
+        progress(i + 1, total);
+    }
+    let selection = selection.expect("non-empty range");
+    let gmm = selection.best_model().clone();
+    let threshold = threshold_quantile(&gmm, points, quantile)?;
+    let model = WorkspaceModel::new(gmm, threshold.pdf).map_err(|e| {
+        GmmError::InvalidModel(format!(
+            "threshold (log-density {}): {}",
+            threshold.log_density, e.message
+        ))
+    })?;
+    Ok(WorkspaceFit {
+        model,
+        selection,
+        threshold,
     })
 }

@@ -1,0 +1,244 @@
+//! `tandem train gmm`: fit workspace GMMs over a range of K, keep the BIC (or AIC)
+//! minimiser, threshold it at the 1% density quantile and save a `.tndm` model.
+//!
+//! The selection table is stored in the model's metadata (`params`, key `selection`, a
+//! JSON array of rows) and printed (or emitted with `--json`). With the environment
+//! variable `SOURCE_DATE_EPOCH` set, the creation time is taken from it and the
+//! training time recorded as 0, so that equal inputs give byte-identical files.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Subcommand;
+use tandem::dataset::load_points;
+use tandem::gmm::{Criterion, GmmParams};
+use tandem::model::{fit_workspace_model, Model, ModelFile, ModelMeta};
+
+use super::{table, GlobalArgs, Outcome, Progress};
+
+#[derive(Debug, Subcommand)]
+pub enum TrainCommand {
+    /// Workspace GMM from a workspace dataset (`tandem sample workspace`) or an n x 3
+    /// NPY file of base-frame positions.
+    Gmm(GmmArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct GmmArgs {
+    /// Workspace dataset directory or NPY file (n x d, f32 or f64).
+    pub data: PathBuf,
+    /// Output model file (.tndm).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Range of component counts LO..HI (inclusive), or one K.
+    #[arg(long, value_name = "LO..HI", default_value = "1..20")]
+    pub k: String,
+    /// Criterion that picks K.
+    #[arg(long, value_enum, default_value_t = SelectArg::Bic)]
+    pub select: SelectArg,
+    /// Independent restarts per K (the reference pipeline: 5).
+    #[arg(long, value_name = "R", default_value_t = 5)]
+    pub restarts: usize,
+    /// Added to every covariance diagonal (m^2; the reference pipeline: 1e-3).
+    #[arg(long, value_name = "R", default_value_t = 1e-3)]
+    pub reg: f64,
+    /// Convergence tolerance on the mean log-likelihood (nats per point).
+    #[arg(long, value_name = "T", default_value_t = tandem::gmm::params::DEFAULT_TOL)]
+    pub tol: f64,
+    /// Maximum EM iterations per restart.
+    #[arg(long, value_name = "M", default_value_t = tandem::gmm::params::DEFAULT_MAX_ITER)]
+    pub max_iter: usize,
+    /// Seed of the k-means++ seeding.
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    pub seed: u64,
+    /// Density quantile of the training points taken as the threshold delta.
+    #[arg(long, value_name = "Q", default_value_t = tandem::model::DEFAULT_THRESHOLD_QUANTILE)]
+    pub quantile: f64,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
+    /// Print the result (selection table, threshold) as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum SelectArg {
+    Bic,
+    Aic,
+}
+
+/// Parses `LO..HI`, `LO..=HI` or `K`.
+pub fn parse_k_range(text: &str) -> Result<std::ops::RangeInclusive<usize>> {
+    let bad =
+        || anyhow::anyhow!("--k: expected LO..HI with 1 <= LO <= HI (e.g. 1..20), got `{text}`");
+    let num = |s: &str| s.trim().parse::<usize>().map_err(|_| bad());
+    let (lo, hi) = match text.split_once("..") {
+        Some((a, b)) => (num(a)?, num(b.strip_prefix('=').unwrap_or(b))?),
+        None => {
+            let k = num(text)?;
+            (k, k)
+        }
+    };
+    if lo == 0 || lo > hi {
+        return Err(bad());
+    }
+    Ok(lo..=hi)
+}
+
+fn meta_now() -> ModelMeta {
+    let mut meta = ModelMeta::now();
+    if let Some(t) = std::env::var("SOURCE_DATE_EPOCH")
+        .ok()
+        .and_then(|s| s.trim().parse::<u64>().ok())
+    {
+        meta.created_unix_seconds = t;
+    }
+    meta
+}
+
+pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
+    let TrainCommand::Gmm(args) = cmd;
+    let t0 = Instant::now();
+    let k_range = parse_k_range(&args.k)?;
+    if args.output.exists() && !args.force {
+        anyhow::bail!(
+            "{}: already exists (use --force to overwrite)",
+            args.output.display()
+        );
+    }
+    let loaded =
+        load_points(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
+    let criterion = match args.select {
+        SelectArg::Bic => Criterion::Bic,
+        SelectArg::Aic => Criterion::Aic,
+    };
+    let base = GmmParams::new(*k_range.start())
+        .reg(args.reg)
+        .tol(args.tol)
+        .max_iter(args.max_iter)
+        .n_restarts(args.restarts)
+        .seed(args.seed);
+    let mut bar = Progress::new(global.quiet || args.json, "K fitted");
+    let mut k_seconds: Vec<f64> = Vec::new();
+    let mut last = Instant::now();
+    let fit = fit_workspace_model(
+        loaded.points.view(),
+        &base,
+        k_range.clone(),
+        criterion,
+        args.quantile,
+        &mut |d, t| {
+            if d > 0 {
+                k_seconds.push(last.elapsed().as_secs_f64());
+            }
+            last = Instant::now();
+            bar.update(d as u64, t as u64);
+        },
+    )
+    .with_context(|| format!("fitting {}", args.data.display()))?;
+    bar.finish();
+    let sel = &fit.selection;
+    let best_k = sel.best_n_components();
+    let reproducible = std::env::var_os("SOURCE_DATE_EPOCH").is_some();
+    let mut meta = meta_now();
+    meta.training_seconds = if reproducible {
+        0.0
+    } else {
+        t0.elapsed().as_secs_f64()
+    };
+    meta.dataset_hash = format!("sha256:{}", loaded.sha256);
+    let crit = match criterion {
+        Criterion::Bic => "bic",
+        Criterion::Aic => "aic",
+    };
+    let mut meta = meta
+        .with_param("data", args.data.display())
+        .with_param("n_points", loaded.points.nrows())
+        .with_param("k_range", format!("{}..{}", k_range.start(), k_range.end()))
+        .with_param("criterion", crit)
+        .with_param("selected_k", best_k)
+        .with_param("restarts", args.restarts)
+        .with_param("reg", args.reg)
+        .with_param("tol", args.tol)
+        .with_param("max_iter", args.max_iter)
+        .with_param("seed", args.seed)
+        .with_param("threshold_quantile", args.quantile)
+        .with_param("threshold_pdf", fit.threshold.pdf)
+        .with_param("threshold_log_pdf", fit.threshold.log_density)
+        .with_param("selection", serde_json::to_string(&sel.rows)?);
+    if let Some(m) = &loaded.meta {
+        meta = meta
+            .with_param("setup", &m.setup_name)
+            .with_param("setup_sha256", &m.setup.sha256)
+            .with_param("arm", &m.arm)
+            .with_param("frame", &m.frame);
+    }
+    let file = ModelFile::new(meta, Model::WorkspaceGmm(fit.model.clone()));
+    file.save(&args.output, args.force)?;
+
+    if args.json {
+        let rows: Vec<_> = sel
+            .rows
+            .iter()
+            .zip(&k_seconds)
+            .map(|(r, s)| {
+                let mut v = serde_json::to_value(r).expect("serialisable row");
+                v["seconds"] = serde_json::json!(s);
+                v
+            })
+            .collect();
+        let v = serde_json::json!({
+            "path": args.output,
+            "n_points": loaded.points.nrows(),
+            "criterion": crit,
+            "selected_k": best_k,
+            "threshold": fit.threshold,
+            "rows": rows,
+            "seconds": t0.elapsed().as_secs_f64(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else if !global.quiet {
+        let rows: Vec<Vec<String>> = sel
+            .rows
+            .iter()
+            .zip(&k_seconds)
+            .enumerate()
+            .map(|(i, (r, s))| {
+                vec![
+                    format!(
+                        "{}{}",
+                        r.n_components,
+                        if i == sel.best_index { " *" } else { "" }
+                    ),
+                    format!("{:.6}", r.mean_log_likelihood),
+                    format!("{:.2}", r.bic),
+                    format!("{:.2}", r.aic),
+                    r.iterations.to_string(),
+                    if r.converged { "yes" } else { "no" }.into(),
+                    format!("{s:.2}"),
+                ]
+            })
+            .collect();
+        print!(
+            "{}",
+            table(
+                &["K", "mean log-lik", "BIC", "AIC", "iters", "converged", "s"],
+                &rows
+            )
+        );
+        println!(
+            "{} points: K = {best_k} by {}, threshold delta = {:e} (log {:.6}, {} of {} points at or above) in {:.2} s -> {}",
+            loaded.points.nrows(),
+            crit.to_uppercase(),
+            fit.threshold.pdf,
+            fit.threshold.log_density,
+            fit.threshold.n_at_or_above,
+            fit.threshold.n_points,
+            t0.elapsed().as_secs_f64(),
+            args.output.display()
+        );
+    }
+    Ok(Outcome::Success)
+}

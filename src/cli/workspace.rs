@@ -1,0 +1,177 @@
+//! `tandem sample workspace` (end-effector positions of one arm in its base frame) and
+//! `tandem workspace export` (a workspace GMM as Multiarm_ds `readMatrix` files).
+//!
+//! The export lives under `tandem workspace` rather than `tandem export` so that the
+//! generic export command (other model kinds) stays in its own file.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Subcommand;
+use tandem::dataset::workspace::{find_arm, DEFAULT_MIN_Z, DEFAULT_VALUES_PER_JOINT};
+use tandem::dataset::{sample_workspace_to_dir, WorkspaceGridParams};
+use tandem::kinematics::Setup;
+use tandem::model::{export_workspace_gmm, Model, ModelFile, ModelKind, WORKSPACE_FILES};
+
+use super::{GlobalArgs, Outcome, Progress};
+
+#[derive(Debug, clap::Args)]
+pub struct SampleWorkspaceArgs {
+    /// Setup description (TOML).
+    pub setup: PathBuf,
+    /// The arm: its name in the setup or its 0-based index.
+    #[arg(long, value_name = "NAME|INDEX")]
+    pub arm: String,
+    /// Evenly spaced values over the limits of every joint but the last (fixed at 0).
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_VALUES_PER_JOINT)]
+    pub values_per_joint: usize,
+    /// Keep only positions with base-frame z above Z (m).
+    #[arg(long, value_name = "Z", default_value_t = DEFAULT_MIN_Z, allow_negative_numbers = true)]
+    pub min_z: f64,
+    /// Keep every position (no z filter).
+    #[arg(long, conflicts_with = "min_z")]
+    pub no_filter: bool,
+    /// Tool length (m) along the end-effector frame's z axis, added to the robot's
+    /// end effector.
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub tool_length: f64,
+    /// Also store the joint values (`joints.npy`).
+    #[arg(long)]
+    pub keep_joints: bool,
+    /// Output dataset directory.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn sample(args: SampleWorkspaceArgs, global: &GlobalArgs) -> Result<Outcome> {
+    let setup = Setup::from_file(&args.setup)?;
+    let arm = find_arm(&setup, &args.arm)?;
+    let params = WorkspaceGridParams {
+        values_per_joint: args.values_per_joint,
+        min_z: (!args.no_filter).then_some(args.min_z),
+        tool_length: args.tool_length,
+        keep_joints: args.keep_joints,
+    };
+    let mut bar = Progress::new(global.quiet || args.json, "configurations");
+    let w = sample_workspace_to_dir(
+        &setup,
+        arm,
+        &params,
+        &args.output,
+        args.force,
+        &mut |d, t| bar.update(d, t),
+    )
+    .with_context(|| format!("sampling the workspace of {}", args.setup.display()))?;
+    bar.finish();
+    if args.json {
+        let m = &w.meta;
+        let v = serde_json::json!({
+            "path": w.path,
+            "arm": m.arm,
+            "configurations": m.configurations,
+            "rows": m.rows,
+            "rejected": m.rejected,
+            "values_per_joint": m.grid.iter().map(Vec::len).collect::<Vec<_>>(),
+            "params": m.params,
+            "points_sha256": m.points_sha256,
+            "seconds": w.seconds,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else if !global.quiet {
+        let m = &w.meta;
+        println!(
+            "{}: {} configurations ({} values per joint), kept {} points, rejected {} in {:.2} s -> {}",
+            m.arm,
+            m.configurations,
+            m.grid
+                .iter()
+                .map(|a| a.len().to_string())
+                .collect::<Vec<_>>()
+                .join("x"),
+            m.rows,
+            m.rejected,
+            w.seconds,
+            w.path.display()
+        );
+    }
+    Ok(Outcome::Success)
+}
+
+#[derive(Debug, Subcommand)]
+pub enum WorkspaceCommand {
+    /// Write a workspace GMM as the Multiarm_ds readMatrix files (prior.txt, mu.txt,
+    /// Sigma.txt, threshold.txt).
+    Export(ExportArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ExportArgs {
+    /// A workspace GMM model file (.tndm).
+    pub model: PathBuf,
+    /// Only `multiarm-ds` (the default).
+    #[arg(long, value_enum, default_value_t = ExportFormat::MultiarmDs)]
+    pub format: ExportFormat,
+    /// Output directory.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
+    /// Print the written files as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum ExportFormat {
+    MultiarmDs,
+}
+
+/// Loads a workspace GMM (shared with `tandem query workspace`).
+pub fn load_workspace(path: &std::path::Path) -> Result<tandem::model::WorkspaceModel> {
+    let file = ModelFile::load_kind(path, ModelKind::WorkspaceGmm)?;
+    match file.model {
+        Model::WorkspaceGmm(ws) => Ok(ws),
+        _ => anyhow::bail!("{}: not a workspace GMM", path.display()),
+    }
+}
+
+pub fn run(cmd: WorkspaceCommand, global: &GlobalArgs) -> Result<Outcome> {
+    let WorkspaceCommand::Export(args) = cmd;
+    let ExportFormat::MultiarmDs = args.format;
+    let ws = load_workspace(&args.model)?;
+    export_workspace_gmm(&args.output, &ws, args.force)?;
+    let files: Vec<PathBuf> = WORKSPACE_FILES
+        .iter()
+        .map(|f| args.output.join(f))
+        .collect();
+    if args.json {
+        let v = serde_json::json!({
+            "path": args.output,
+            "files": files,
+            "components": ws.gmm().n_components(),
+            "threshold": ws.threshold(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else if !global.quiet {
+        println!(
+            "K = {}, threshold {:e}: wrote {} -> {}",
+            ws.gmm().n_components(),
+            ws.threshold(),
+            WORKSPACE_FILES.join(", "),
+            args.output.display()
+        );
+    }
+    Ok(Outcome::Success)
+}

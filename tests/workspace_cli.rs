@@ -1,0 +1,335 @@
+//! `tandem sample workspace`, `train gmm`, `query workspace` and `workspace export` end
+//! to end: a small grid, K = 1..4, reload, thread-count independence, readMatrix
+//! export, and bad input refused with one line and exit code 2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use tandem::dataset::load_points;
+use tandem::model::{read_matrix, Model, ModelFile, ModelKind, WORKSPACE_FILES};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn tandem(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args(args)
+        .current_dir(root())
+        .env("SOURCE_DATE_EPOCH", "1700000000")
+        .output()
+        .expect("run tandem")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let out = tandem(args);
+    assert!(
+        out.status.success(),
+        "tandem {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    serde_json::from_slice(&ok(args).stdout).expect("JSON output")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn fails_with_one_line(args: &[&str], needle: &str) {
+    let out = tandem(args);
+    assert_eq!(out.status.code(), Some(2), "tandem {args:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(err.starts_with("error: "), "{err}");
+    assert!(err.contains(needle), "`{needle}` in {err}");
+}
+
+const SETUP: &str = "kinematics/dual-iiwa.toml";
+
+fn sample(dir: &Path, threads: &str) -> PathBuf {
+    let out = dir.join(format!("ws-{threads}"));
+    ok(&[
+        "--threads",
+        threads,
+        "-q",
+        "sample",
+        "workspace",
+        SETUP,
+        "--arm",
+        "right",
+        "--values-per-joint",
+        "5",
+        "-o",
+        s(&out),
+    ]);
+    out
+}
+
+fn train(data: &Path, model: &Path, threads: &str) -> serde_json::Value {
+    json(&[
+        "--threads",
+        threads,
+        "train",
+        "gmm",
+        s(data),
+        "-o",
+        s(model),
+        "--k",
+        "1..4",
+        "--restarts",
+        "2",
+        "--seed",
+        "7",
+        "--json",
+    ])
+}
+
+#[test]
+fn sample_train_query_export() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = sample(tmp.path(), "1");
+
+    // Dataset: 5^6 configurations, points in the base frame above z = 0.17.
+    let loaded = load_points(&data).unwrap();
+    let meta = loaded.meta.as_ref().unwrap();
+    assert_eq!(meta.configurations, 5u64.pow(6));
+    assert_eq!(meta.rows as usize, loaded.points.nrows());
+    assert_eq!(meta.rows + meta.rejected, meta.configurations);
+    assert!(meta.rows > 100 && meta.rejected > 0);
+    assert_eq!(meta.frame, "base");
+    assert_eq!(meta.grid.len(), 7);
+    assert_eq!(meta.grid[6], vec![0.0]);
+    assert!(loaded.points.column(2).iter().all(|z| *z > 0.17));
+    // The right arm's base is at z = 0.144 in the world: base-frame points reach below
+    // world-frame z = 0.17 + 0.144 (i.e. the base offset was not applied).
+    assert!(loaded.points.column(2).iter().any(|z| *z < 0.17 + 0.144));
+    // The same grid on two threads: byte-identical files.
+    let data2 = sample(tmp.path(), "2");
+    for f in ["points.npy", "meta.json"] {
+        assert_eq!(
+            std::fs::read(data.join(f)).unwrap(),
+            std::fs::read(data2.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // Existing output refused without --force.
+    fails_with_one_line(
+        &[
+            "sample",
+            "workspace",
+            SETUP,
+            "--arm",
+            "1",
+            "--values-per-joint",
+            "3",
+            "-o",
+            s(&data),
+        ],
+        "exists",
+    );
+
+    // Train K = 1..4, twice on different thread counts: identical bytes.
+    let model = tmp.path().join("right.tndm");
+    let report = train(&data, &model, "1");
+    let model2 = tmp.path().join("right-2.tndm");
+    let report2 = train(&data, &model2, "2");
+    assert_eq!(
+        std::fs::read(&model).unwrap(),
+        std::fs::read(&model2).unwrap()
+    );
+    assert_eq!(report["rows"].as_array().unwrap().len(), 4);
+    assert_eq!(report["selected_k"], report2["selected_k"]);
+    let k = report["selected_k"].as_u64().unwrap() as usize;
+    assert!((1..=4).contains(&k));
+
+    // Reload: the table is in the metadata, the threshold agrees with the report.
+    let file = ModelFile::load_kind(&model, ModelKind::WorkspaceGmm).unwrap();
+    let Model::WorkspaceGmm(ws) = &file.model else {
+        panic!("not a workspace GMM")
+    };
+    assert_eq!(ws.gmm().n_components(), k);
+    assert_eq!(ws.threshold(), report["threshold"]["pdf"].as_f64().unwrap());
+    let table: serde_json::Value =
+        serde_json::from_str(file.meta.param("selection").unwrap()).unwrap();
+    assert_eq!(table.as_array().unwrap().len(), 4);
+    assert_eq!(file.meta.param("arm"), Some("right"));
+    assert_eq!(file.meta.dataset_hash, format!("sha256:{}", loaded.sha256));
+    // 99% of the training points at or above the threshold.
+    let above = loaded
+        .points
+        .rows()
+        .into_iter()
+        .filter(|p| ws.is_feasible(p.as_slice().unwrap()).unwrap())
+        .count();
+    assert!(above as f64 >= 0.99 * loaded.points.nrows() as f64);
+
+    // Query: far away is infeasible; a training point's pdf is reported.
+    let far = json(&[
+        "query",
+        "workspace",
+        s(&model),
+        "--point",
+        "5,5,5",
+        "--json",
+    ]);
+    assert_eq!(far["arms"][0]["feasible"], false);
+    assert_eq!(far["joint"]["feasible"], false);
+    let p = loaded.points.row(loaded.points.nrows() / 2).to_vec();
+    let text = format!("{},{},{}", p[0], p[1], p[2]);
+    let near = json(&["query", "workspace", s(&model), "--point", &text, "--json"]);
+    let pdf = near["arms"][0]["pdf"].as_f64().unwrap();
+    approx::assert_relative_eq!(pdf, ws.pdf(&p).unwrap(), max_relative = 1e-12);
+    assert!(pdf > 0.0);
+    // Two arms with bases: the point is taken relative to each base.
+    let world = format!("{},{},{}", p[0] + 1.0, p[1] - 2.0, p[2] + 0.5);
+    let two = json(&[
+        "query",
+        "workspace",
+        s(&model),
+        s(&model),
+        "--point",
+        &world,
+        "--base",
+        "1,-2,0.5",
+        "--base",
+        "1,-2,0.5",
+        "--json",
+    ]);
+    let pdf2 = two["arms"][1]["pdf"].as_f64().unwrap();
+    approx::assert_relative_eq!(pdf2, pdf, max_relative = 1e-9);
+    approx::assert_relative_eq!(
+        two["joint"]["log_pdf_product"].as_f64().unwrap(),
+        2.0 * pdf.ln(),
+        max_relative = 1e-9
+    );
+    approx::assert_relative_eq!(
+        two["joint"]["log_threshold_product"].as_f64().unwrap(),
+        2.0 * ws.threshold().ln(),
+        max_relative = 1e-12
+    );
+    let text_out =
+        String::from_utf8(ok(&["query", "workspace", s(&model), "--point", "5,5,5"]).stdout)
+            .unwrap();
+    assert!(text_out.contains("infeasible"), "{text_out}");
+
+    // Export: the four readMatrix files, read back with the strict parser.
+    let exp = tmp.path().join("export");
+    ok(&["workspace", "export", s(&model), "-o", s(&exp)]);
+    let m: Vec<_> = WORKSPACE_FILES
+        .iter()
+        .map(|f| read_matrix(&exp.join(f)).unwrap())
+        .collect();
+    assert_eq!(m[0].dim(), (1, k));
+    assert_eq!(m[1].dim(), (3, k));
+    assert_eq!(m[2].dim(), (3 * k, 3));
+    assert_eq!(m[3].dim(), (1, 1));
+    approx::assert_relative_eq!(m[3][[0, 0]], ws.threshold(), max_relative = 1e-12);
+    approx::assert_relative_eq!(m[0].sum(), 1.0, epsilon = 1e-9);
+    for c in 0..k {
+        for d in 0..3 {
+            approx::assert_relative_eq!(
+                m[1][[d, c]],
+                ws.gmm().mean(c).unwrap()[d],
+                max_relative = 1e-12
+            );
+        }
+    }
+    fails_with_one_line(&["workspace", "export", s(&model), "-o", s(&exp)], "exists");
+    ok(&["workspace", "export", s(&model), "-o", s(&exp), "--force"]);
+
+    // Bad input: inverted K range, existing model without --force.
+    fails_with_one_line(
+        &[
+            "train",
+            "gmm",
+            s(&data),
+            "-o",
+            s(&tmp.path().join("x.tndm")),
+            "--k",
+            "5..2",
+        ],
+        "--k",
+    );
+    fails_with_one_line(
+        &["train", "gmm", s(&data), "-o", s(&model), "--k", "1..2"],
+        "exists",
+    );
+    fails_with_one_line(
+        &["query", "workspace", s(&model), "--point", "1,2"],
+        "--point",
+    );
+    fails_with_one_line(
+        &[
+            "query",
+            "workspace",
+            s(&model),
+            "--point",
+            "1,2,3",
+            "--base",
+            "0,0,0",
+            "--base",
+            "0,0,0",
+        ],
+        "--base",
+    );
+}
+
+#[test]
+fn bad_input_exits_2_with_one_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    fails_with_one_line(
+        &[
+            "sample",
+            "workspace",
+            SETUP,
+            "--arm",
+            "middle",
+            "-o",
+            s(&tmp.path().join("ws")),
+        ],
+        "arm `middle`",
+    );
+    fails_with_one_line(
+        &[
+            "sample",
+            "workspace",
+            SETUP,
+            "--arm",
+            "left",
+            "--values-per-joint",
+            "0",
+            "-o",
+            s(&tmp.path().join("ws")),
+        ],
+        "values per joint",
+    );
+    let missing = tmp.path().join("missing.tndm");
+    fails_with_one_line(
+        &["query", "workspace", s(&missing), "--point", "0,0,0.5"],
+        "missing.tndm",
+    );
+    fails_with_one_line(
+        &[
+            "workspace",
+            "export",
+            s(&missing),
+            "-o",
+            s(&tmp.path().join("e")),
+        ],
+        "missing.tndm",
+    );
+    fails_with_one_line(
+        &[
+            "train",
+            "gmm",
+            s(&tmp.path().join("nodata")),
+            "-o",
+            s(&tmp.path().join("m.tndm")),
+        ],
+        "nodata",
+    );
+}
