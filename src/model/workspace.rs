@@ -252,3 +252,60 @@ pub fn fit_workspace_model(
         threshold,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::Array2;
+
+    fn blobs() -> Array2<f64> {
+        // Two deterministic clusters of 200 points each.
+        Array2::from_shape_fn((400, 3), |(i, j)| {
+            let c = if i < 200 { 0.0 } else { 1.0 };
+            let t = (i * 7 + j * 13) as f64;
+            c + 0.05 * (t * 0.37).sin() + 0.03 * (t * 1.91).cos()
+        })
+    }
+
+    #[test]
+    fn fit_matches_select_components_and_the_quantile() {
+        let x = blobs();
+        let base = GmmParams::new(1).seed(3).n_restarts(2).reg(1e-4);
+        let mut calls = Vec::new();
+        let fit = fit_workspace_model(x.view(), &base, 1..=3, Criterion::Bic, 0.01, &mut |d, t| {
+            calls.push((d, t))
+        })
+        .unwrap();
+        let sel = select_components(x.view(), 1..=3, &base, Criterion::Bic).unwrap();
+        assert_eq!(fit.selection, sel);
+        assert_eq!(calls, vec![(0, 3), (1, 3), (2, 3), (3, 3)]);
+        let th = threshold_quantile(sel.best_model(), x.view(), 0.01).unwrap();
+        assert_eq!(fit.threshold, th);
+        assert_eq!(fit.model.threshold(), th.pdf);
+        assert!(th.n_at_or_above >= 396);
+    }
+
+    #[test]
+    fn fit_rejects_bad_ranges_before_fitting() {
+        let x = blobs();
+        let base = GmmParams::new(1);
+        let mut p = |_, _| panic!("no fit expected");
+        let (hi, lo) = (2, 3);
+        assert!(matches!(
+            fit_workspace_model(x.view(), &base, lo..=hi, Criterion::Bic, 0.01, &mut p),
+            Err(GmmError::InvalidRange { .. })
+        ));
+        assert!(matches!(
+            fit_workspace_model(
+                x.slice(ndarray::s![..2, ..]),
+                &base,
+                1..=3,
+                Criterion::Aic,
+                0.01,
+                &mut p
+            ),
+            Err(GmmError::TooFewPoints { .. })
+        ));
+        assert!(fit_workspace_model(x.view(), &base, 1..=1, Criterion::Bic, 1.0, &mut p).is_err());
+    }
+}
