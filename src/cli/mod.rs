@@ -8,10 +8,13 @@ use clap::{Parser, Subcommand};
 
 mod dataset;
 mod eval;
+mod query;
 mod robot;
 mod run;
 mod sample;
 mod setup;
+mod train;
+mod workspace;
 
 /// Learns the models a coordinated multi-arm robot controller needs: self-collision
 /// boundaries, reachable-workspace GMMs and LPV dynamical systems.
@@ -54,6 +57,15 @@ pub enum Command {
     /// Reports over several models.
     #[command(subcommand)]
     Report(eval::ReportCommand),
+    /// Train models from datasets.
+    #[command(subcommand)]
+    Train(train::TrainCommand),
+    /// Evaluate models at points.
+    #[command(subcommand)]
+    Query(query::QueryCommand),
+    /// Workspace GMMs: export to the controller's files.
+    #[command(subcommand)]
+    Workspace(workspace::WorkspaceCommand),
     /// The main job: run the pipeline on a setup (default: the embedded dual-iiwa).
     Run(run::RunArgs),
 }
@@ -95,6 +107,9 @@ fn dispatch(cli: Cli) -> Result<Outcome> {
         Command::Dataset(c) => dataset::run(c, &cli.global),
         Command::Eval(a) => eval::run(a, &cli.global),
         Command::Report(c) => eval::run_report(c, &cli.global),
+        Command::Train(c) => train::run(c, &cli.global),
+        Command::Query(c) => query::run(c, &cli.global),
+        Command::Workspace(c) => workspace::run(c, &cli.global),
         Command::Run(a) => run::run(a, &cli.global),
     }
 }
