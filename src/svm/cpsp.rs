@@ -34,11 +34,11 @@ use super::qp::solve_cutting_plane_dual;
 use super::rng::SplitMix64;
 use super::{validate_training_set, SparseRbfModel, SvmError};
 
-/// Violators per parallel task in the pre-image sums (fixed, for determinism).
-const PREIMAGE_CHUNK: usize = 4096;
+/// Terms per parallel task in the pre-image sums (fixed, for determinism).
+const PREIMAGE_CHUNK: usize = 1024;
 /// Seeded candidate starting points scored per pre-image.
-const PREIMAGE_CANDIDATES: usize = 16;
-const PREIMAGE_MAX_STEPS: usize = 30;
+const PREIMAGE_CANDIDATES: usize = 8;
+const PREIMAGE_MAX_STEPS: usize = 20;
 /// Fixed-point iteration stops when a step is shorter than this fraction of sigma.
 const PREIMAGE_STEP_TOL: f64 = 1e-4;
 /// A plane counts as active while alpha_t > ACTIVE_TOL * C1.
@@ -164,11 +164,13 @@ pub fn fit_with_progress(
     let words = n.div_ceil(64);
     let (violation, primal, converged) = loop {
         iteration += 1;
-        // 1. Current w on the full training set and the most violated constraint.
+        // 1. Current w on the full training set, the most violated constraint and its products
+        // with the basis, in one pass over K(B, X).
         weights.resize(basis.len(), 0.0);
         let t = Instant::now();
-        let f = basis.decision_values(&problem, &weights, bias);
+        let pass = basis.pass(&problem, &weights, bias);
         kernel_time += t.elapsed();
+        let f = pass.f;
         let mut bits = vec![0u64; words];
         let (mut hinge_sum, mut count, mut signed) = (0.0, 0usize, 0.0);
         for (i, (&fi, &yi)) in f.iter().zip(&problem.y).enumerate() {
@@ -222,11 +224,8 @@ pub fn fit_with_progress(
         let plane_index = match existing {
             Some(index) => index,
             None => {
-                let t = Instant::now();
-                let products = basis.plane_products(&problem, &bits);
-                kernel_time += t.elapsed();
                 planes.push(Plane {
-                    whitened: forward_solve(&basis.chol, &products),
+                    whitened: forward_solve(&basis.chol, &pass.products),
                     bits,
                     hash,
                     offset: count as f64 * inv_n,
@@ -242,14 +241,19 @@ pub fn fit_with_progress(
         let mut grew = false;
         if basis.len() < params.k_max && count > 0 {
             let t = Instant::now();
+            let wanted = params
+                .basis_per_iteration
+                .max(1)
+                .min(params.k_max - basis.len());
             grew = grow_basis(
                 params,
                 &problem,
                 &mut basis,
                 &mut planes,
                 plane_index,
+                wanted,
                 &mut rng,
-            );
+            ) > 0;
             preimage_time += t.elapsed();
         }
         if !grew && (existing.is_some() || filling) {
@@ -360,21 +364,36 @@ impl Residual<'_, '_> {
     fn evaluate(&self, basis: &Basis, z: &[f64], numerator: bool) -> (f64, Vec<f64>) {
         let problem = self.problem;
         let d = problem.d;
-        let parts: Vec<(f64, Vec<f64>)> = self
-            .members
-            .par_chunks(PREIMAGE_CHUNK)
-            .map(|chunk| {
+        // Fixed tasks (member chunks, then basis chunks) summed in order: thread-count free.
+        let member_tasks = self.members.len().div_ceil(PREIMAGE_CHUNK);
+        let basis_tasks = self.basis_coefficients.len().div_ceil(PREIMAGE_CHUNK);
+        let parts: Vec<(f64, Vec<f64>)> = (0..member_tasks + basis_tasks)
+            .into_par_iter()
+            .map(|task| {
                 let mut value = 0.0;
                 let mut num = if numerator { vec![0.0; d] } else { Vec::new() };
-                for &i in chunk {
-                    let xi = problem.row(i);
-                    let d2: f64 = xi.iter().zip(z).map(|(a, b)| (a - b) * (a - b)).sum();
-                    let a = problem.y[i] * (-problem.gamma * d2).exp();
+                let mut term = |a: f64, point: &[f64]| {
                     value += a;
                     if numerator {
-                        for (nj, xj) in num.iter_mut().zip(xi) {
+                        for (nj, xj) in num.iter_mut().zip(point) {
                             *nj += a * xj;
                         }
+                    }
+                };
+                if task < member_tasks {
+                    let s = task * PREIMAGE_CHUNK;
+                    let e = (s + PREIMAGE_CHUNK).min(self.members.len());
+                    for &i in &self.members[s..e] {
+                        let xi = problem.row(i);
+                        let a = self.inv_n * problem.y[i] * problem.exact_kernel(xi, z);
+                        term(a, xi);
+                    }
+                } else {
+                    let s = (task - member_tasks) * PREIMAGE_CHUNK;
+                    let e = (s + PREIMAGE_CHUNK).min(self.basis_coefficients.len());
+                    for j in s..e {
+                        let bj = basis.point(j, d);
+                        term(self.basis_coefficients[j] * problem.exact_kernel(bj, z), bj);
                     }
                 }
                 (value, num)
@@ -388,42 +407,68 @@ impl Residual<'_, '_> {
                 *nj += pj;
             }
         }
-        value *= self.inv_n;
-        num.iter_mut().for_each(|v| *v *= self.inv_n);
-        for (j, &beta) in self.basis_coefficients.iter().enumerate() {
-            let bj = basis.point(j, d);
-            let a = beta * problem.exact_kernel(bj, z);
-            value += a;
-            if numerator {
-                for (nk, bk) in num.iter_mut().zip(bj) {
-                    *nk += a * bk;
-                }
-            }
-        }
         (value, num)
     }
 }
 
-/// Adds one basis vector for plane `plane_index`'s residual; false if none was independent enough.
+/// Adds up to `wanted` basis vectors for plane `plane_index`'s residual, re-projecting the plane
+/// after each so the next pre-image targets what the previous ones left; returns how many were
+/// independent enough to add.
 fn grow_basis(
     params: &CpspParams,
     problem: &Problem,
     basis: &mut Basis,
     planes: &mut [Plane],
     plane_index: usize,
+    wanted: usize,
+    rng: &mut SplitMix64,
+) -> usize {
+    // The pre-image only needs the residual's shape near its peaks: a seeded subsample of the
+    // plane's members (rescaled to the full sum) costs O(preimage_members) per step, not O(n).
+    let mut members: Vec<usize> = set_bits(&planes[plane_index].bits, 0, problem.n).collect();
+    let total = members.len();
+    if total == 0 {
+        return 0;
+    }
+    let keep = params.preimage_members.clamp(1, total);
+    if keep < total {
+        for i in 0..keep {
+            let j = i + rng.below(total - i);
+            members.swap(i, j);
+        }
+        members.truncate(keep);
+        members.sort_unstable();
+    }
+    let inv_n = total as f64 / (keep as f64 * problem.n as f64);
+    let mut added = 0;
+    while added < wanted && basis.len() < params.k_max {
+        let beta = backward_solve(&basis.chol, &planes[plane_index].whitened);
+        let residual = Residual {
+            members: std::mem::take(&mut members),
+            inv_n,
+            basis_coefficients: beta.iter().map(|b| -b).collect(),
+            problem,
+        };
+        let grew = add_preimage(params, problem, basis, planes, &residual, rng);
+        members = residual.members;
+        if !grew {
+            break;
+        }
+        added += 1;
+    }
+    added
+}
+
+/// Adds one basis vector for `residual`; false if none was independent enough.
+fn add_preimage(
+    params: &CpspParams,
+    problem: &Problem,
+    basis: &mut Basis,
+    planes: &mut [Plane],
+    residual: &Residual,
     rng: &mut SplitMix64,
 ) -> bool {
     let d = problem.d;
-    let plane = &planes[plane_index];
-    let members: Vec<usize> = set_bits(&plane.bits, 0, problem.n).collect();
-    let beta = backward_solve(&basis.chol, &plane.whitened);
-    let residual = Residual {
-        members,
-        inv_n: 1.0 / problem.n as f64,
-        basis_coefficients: beta.iter().map(|b| -b).collect(),
-        problem,
-    };
-
     // Seeded candidates among the plane's members, best |r(x)| first.
     let mut candidates: Vec<(f64, usize)> = (0..PREIMAGE_CANDIDATES.min(residual.members.len()))
         .map(|_| residual.members[rng.below(residual.members.len())])

@@ -10,6 +10,9 @@ use rayon::prelude::*;
 
 /// Points per parallel task; also the width of one recomputation block of K(B, X).
 pub(crate) const CHUNK_COLS: usize = 2048;
+/// Columns per tile of the fused pass: 3000 basis rows x 64 f32 = 768 KiB stay in L2 between
+/// the f and the plane-product sweeps.
+const PASS_TILE: usize = 64;
 /// A new basis vector must add at least this much squared RKHS norm outside the current span
 /// (its Schur complement in K_BB); otherwise K_BB would become numerically singular.
 pub(crate) const MIN_NEW_DIRECTION: f64 = 1e-6;
@@ -108,7 +111,13 @@ impl Basis {
             centered: Vec::new(),
             norms: Vec::new(),
             chol: Vec::new(),
-            cache: vec![Vec::new(); problem.chunks.len()],
+            // Reserved up front (pages are only touched when written), so growing the cache
+            // never reallocates and transiently doubles a multi-GB buffer.
+            cache: problem
+                .chunks
+                .iter()
+                .map(|&(s, e)| Vec::with_capacity(cache_capacity_rows * (e - s)))
+                .collect(),
             cached_rows: 0,
             cache_capacity_rows,
         }
@@ -148,76 +157,74 @@ impl Basis {
         out
     }
 
-    /// Calls `visit(j, K(b_j, X_chunk))` for every basis row, cached or recomputed.
-    fn for_each_row(&self, problem: &Problem, chunk: usize, mut visit: impl FnMut(usize, &[f32])) {
-        let (s, e) = problem.chunks[chunk];
-        let m = e - s;
-        let cached = &self.cache[chunk];
-        for j in 0..self.cached_rows {
-            visit(j, &cached[j * m..(j + 1) * m]);
-        }
-        if self.cached_rows < self.len() {
-            let block = self.kernel_block(problem, (self.cached_rows, self.len()), (s, e));
-            for (jr, row) in block.chunks_exact(m).enumerate() {
-                visit(self.cached_rows + jr, row);
-            }
-        }
-    }
-
-    /// f_i = sum_j w_j K(b_j, x_i) + bias for all training points.
-    pub(crate) fn decision_values(
-        &self,
-        problem: &Problem,
-        weights: &[f64],
-        bias: f64,
-    ) -> Vec<f64> {
-        let parts: Vec<Vec<f64>> = (0..problem.chunks.len())
+    /// One fused pass over K(B, X) for the current expansion: f_i = sum_j w_j K(b_j, x_i) + bias,
+    /// the most violated plane c_i = [y_i f_i < 1] and its products with the basis,
+    /// r_j = (1/n) sum_i c_i y_i K(b_j, x_i).
+    ///
+    /// c depends only on f of the same point, so both products are computed tile by tile while
+    /// the tile's rows of K are still in L2: one read of the (GB-sized) cache per iteration
+    /// instead of two.
+    pub(crate) fn pass(&self, problem: &Problem, weights: &[f64], bias: f64) -> Pass {
+        let k = self.len();
+        let parts: Vec<(Vec<f64>, Vec<f64>)> = (0..problem.chunks.len())
             .into_par_iter()
             .map(|chunk| {
                 let (s, e) = problem.chunks[chunk];
-                let mut acc = vec![bias; e - s];
-                self.for_each_row(problem, chunk, |j, row| {
-                    let w = weights[j];
-                    if w != 0.0 {
-                        for (a, &k) in acc.iter_mut().zip(row) {
-                            *a += w * k as f64;
+                let m = e - s;
+                let block = (self.cached_rows < k)
+                    .then(|| self.kernel_block(problem, (self.cached_rows, k), (s, e)));
+                let cached = &self.cache[chunk];
+                let row = |j: usize| -> &[f32] {
+                    if j < self.cached_rows {
+                        &cached[j * m..(j + 1) * m]
+                    } else {
+                        let r = j - self.cached_rows;
+                        &block.as_deref().unwrap_or(&[])[r * m..(r + 1) * m]
+                    }
+                };
+                let ys = &problem.y[s..e];
+                let mut f = vec![bias; m];
+                let mut products = vec![0.0; k];
+                let mut cy = [0.0f32; PASS_TILE];
+                for t0 in (0..m).step_by(PASS_TILE) {
+                    let t1 = (t0 + PASS_TILE).min(m);
+                    let ft = &mut f[t0..t1];
+                    for (j, &w) in weights.iter().enumerate().take(k) {
+                        if w != 0.0 {
+                            for (a, &kv) in ft.iter_mut().zip(&row(j)[t0..t1]) {
+                                *a += w * kv as f64;
+                            }
                         }
                     }
-                });
-                acc
-            })
-            .collect();
-        parts.concat()
-    }
-
-    /// r_j = (1/n) sum_{i in plane} y_i K(b_j, x_i): the plane's inner products with the basis.
-    pub(crate) fn plane_products(&self, problem: &Problem, bits: &[u64]) -> Vec<f64> {
-        let k = self.len();
-        let parts: Vec<Vec<f64>> = (0..problem.chunks.len())
-            .into_par_iter()
-            .map(|chunk| {
-                let (s, e) = problem.chunks[chunk];
-                let members: Vec<(usize, f64)> = set_bits(bits, s, e)
-                    .map(|i| (i - s, problem.y[i]))
-                    .collect();
-                let mut partial = vec![0.0; k];
-                if !members.is_empty() {
-                    self.for_each_row(problem, chunk, |j, row| {
-                        partial[j] = members.iter().map(|&(i, y)| y * row[i] as f64).sum();
-                    });
+                    let mut any = false;
+                    for ((c, &fi), &yi) in cy.iter_mut().zip(ft.iter()).zip(&ys[t0..t1]) {
+                        let violated = yi * fi < 1.0;
+                        *c = if violated { yi as f32 } else { 0.0 };
+                        any |= violated;
+                    }
+                    if any {
+                        let cyt = &cy[..t1 - t0];
+                        for (j, p) in products.iter_mut().enumerate() {
+                            let sum: f32 =
+                                cyt.iter().zip(&row(j)[t0..t1]).map(|(c, v)| c * v).sum();
+                            *p += sum as f64;
+                        }
+                    }
                 }
-                partial
+                (f, products)
             })
             .collect();
-        let mut total = vec![0.0; k];
-        for part in parts {
-            for (t, p) in total.iter_mut().zip(part) {
+        let mut f = Vec::with_capacity(problem.n);
+        let mut products = vec![0.0; k];
+        for (part_f, part_p) in parts {
+            f.extend_from_slice(&part_f);
+            for (t, p) in products.iter_mut().zip(part_p) {
                 *t += p;
             }
         }
         let inv_n = 1.0 / problem.n as f64;
-        total.iter_mut().for_each(|t| *t *= inv_n);
-        total
+        products.iter_mut().for_each(|t| *t *= inv_n);
+        Pass { f, products }
     }
 
     /// Tries to append `z`; returns `None` if z adds (almost) nothing outside span(B). On success
@@ -290,9 +297,33 @@ impl Basis {
     }
 }
 
-/// Indices i in [s, e) whose bit is set.
+/// Result of [`Basis::pass`].
+pub(crate) struct Pass {
+    pub f: Vec<f64>,
+    /// Products of the plane of margin violators of `f` with every basis row.
+    pub products: Vec<f64>,
+}
+
+/// Indices i in [s, e) whose bit is set, word by word (planes are often sparse).
 pub(crate) fn set_bits(bits: &[u64], s: usize, e: usize) -> impl Iterator<Item = usize> + '_ {
-    (s..e).filter(move |&i| bits[i / 64] >> (i % 64) & 1 == 1)
+    let words = if s < e { s / 64..e.div_ceil(64) } else { 0..0 };
+    words.flat_map(move |w| {
+        let mut word = bits[w];
+        let base = w * 64;
+        if base < s {
+            word &= !0u64 << (s - base);
+        }
+        if base + 64 > e {
+            word &= !0u64 >> (base + 64 - e);
+        }
+        std::iter::from_fn(move || {
+            (word != 0).then(|| {
+                let bit = word.trailing_zeros() as usize;
+                word &= word - 1;
+                base + bit
+            })
+        })
+    })
 }
 
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {

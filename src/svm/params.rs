@@ -55,6 +55,15 @@ pub struct CpspParams {
     pub drop_inactive_after: usize,
     /// Basis vector selection.
     pub basis_method: BasisMethod,
+    /// Basis vectors added per iteration while |B| < k_max (each a pre-image of the plane's
+    /// residual after the previous ones were projected out). SVM-perf adds 1; more cuts the
+    /// number of (full-data) iterations needed to fill the budget.
+    pub basis_per_iteration: usize,
+    /// Plane members (seeded subsample) the pre-image iteration sums over. Both counts are
+    /// treated as at least 1. Keep it large: once the basis is good, g and P_B g nearly cancel and
+    /// a small subsample's noise swamps the residual (4096 cost 9% primal on the bench); it only
+    /// pays on the huge, early planes of large n.
+    pub preimage_members: usize,
 }
 
 impl CpspParams {
@@ -67,12 +76,16 @@ impl CpspParams {
             epsilon: 1e-3,
             max_iterations: 100_000,
             seed: 0,
-            cache_bytes: 4 << 30,
+            // 8 GiB holds the full f32 K(B, X) of 540k points x 3000 basis vectors (6.5 GB)
+            // with room for the data on a 24 GiB machine.
+            cache_bytes: 8 << 30,
             bias: false,
             fill_basis: true,
             fill_patience: Some(50),
             drop_inactive_after: 50,
             basis_method: BasisMethod::FixedPointPreimage,
+            basis_per_iteration: 8,
+            preimage_members: 32_768,
         }
     }
 
@@ -106,6 +119,14 @@ impl CpspParams {
     }
     pub fn drop_inactive_after(mut self, iterations: usize) -> Self {
         self.drop_inactive_after = iterations;
+        self
+    }
+    pub fn basis_per_iteration(mut self, count: usize) -> Self {
+        self.basis_per_iteration = count;
+        self
+    }
+    pub fn preimage_members(mut self, count: usize) -> Self {
+        self.preimage_members = count;
         self
     }
     pub fn basis_method(mut self, basis_method: BasisMethod) -> Self {
