@@ -3,7 +3,7 @@
 //! ```text
 //! cargo run --release --example cpsp_sca -- TRAIN_DIR TEST_DIR [TEST_DIR2 ...]
 //!     [--kmax K] [--c C] [--sigma S] [--epsilon E] [--seed S] [--cache-gib G] [--exact]
-//!     [--progress]
+//!     [--drop-after N] [--per-iteration P] [--progress]
 //! ```
 //!
 //! Defaults are the published optimum on this data: C = 223, sigma = 0.733, k_max = 3000.
@@ -30,6 +30,8 @@ struct Args {
     cache_gib: Option<f64>,
     exact: bool,
     progress: bool,
+    drop_after: Option<usize>,
+    per_iteration: Option<usize>,
 }
 
 fn parse_args() -> Result<Args> {
@@ -45,6 +47,8 @@ fn parse_args() -> Result<Args> {
         cache_gib: None,
         exact: false,
         progress: false,
+        drop_after: None,
+        per_iteration: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(arg) = it.next() {
@@ -58,12 +62,22 @@ fn parse_args() -> Result<Args> {
             "--cache-gib" => {
                 args.cache_gib = Some(value("--cache-gib")?.parse().context("--cache-gib")?)
             }
+            "--drop-after" => {
+                args.drop_after = Some(value("--drop-after")?.parse().context("--drop-after")?)
+            }
+            "--per-iteration" => {
+                args.per_iteration = Some(
+                    value("--per-iteration")?
+                        .parse()
+                        .context("--per-iteration")?,
+                )
+            }
             "--exact" => args.exact = true,
             "--progress" => args.progress = true,
             "-h" | "--help" => {
                 println!(
                     "usage: cpsp_sca TRAIN_DIR TEST_DIR [TEST_DIR ...] [--kmax K] [--c C] \
-                     [--sigma S] [--epsilon E] [--seed S] [--cache-gib G] [--exact] [--progress]"
+                     [--sigma S] [--epsilon E] [--seed S] [--cache-gib G] [--drop-after N] [--per-iteration P] [--exact] [--progress]"
                 );
                 std::process::exit(0);
             }
@@ -157,6 +171,12 @@ fn main() -> Result<()> {
         let mut params = CpspParams::new(args.k_max, args.c, args.sigma).seed(args.seed);
         if let Some(e) = args.epsilon {
             params = params.epsilon(e);
+        }
+        if let Some(a) = args.drop_after {
+            params = params.drop_inactive_after(a);
+        }
+        if let Some(p) = args.per_iteration {
+            params = params.basis_per_iteration(p);
         }
         if let Some(g) = args.cache_gib {
             params = params.cache_bytes((g * (1u64 << 30) as f64) as usize);

@@ -30,7 +30,7 @@ use rayon::prelude::*;
 
 use super::kernel::{backward_solve, dot, forward_solve, set_bits, Basis, Problem, CHUNK_COLS};
 use super::params::{BasisMethod, CpspParams};
-use super::qp::solve_cutting_plane_dual;
+use super::qp::solve_cutting_plane_dual_warm;
 use super::rng::SplitMix64;
 use super::{validate_training_set, SparseRbfModel, SvmError};
 
@@ -140,6 +140,9 @@ pub fn fit_with_progress(
     let mut rng = SplitMix64::new(params.seed);
     let mut planes: Vec<Plane> = Vec::new();
     let mut alpha: Vec<f64> = Vec::new();
+    // Gram matrix of the working set's planes, valid for the first `gram_basis` basis vectors.
+    let mut gram_rows: Vec<Vec<f64>> = Vec::new();
+    let mut gram_basis = 0usize;
     let mut whitened_w: Vec<f64> = Vec::new();
     let mut weights: Vec<f64> = Vec::new();
     let mut bias = 0.0;
@@ -265,19 +268,45 @@ pub fn fit_with_progress(
         let t = Instant::now();
         let m = planes.len();
         max_working_set_size = max_working_set_size.max(m);
-        let mut gram = vec![0.0; m * m];
-        for a in 0..m {
-            for b in a..m {
-                let mut g = dot(&planes[a].whitened, &planes[b].whitened);
-                if params.bias {
-                    g += planes[a].bias_component * planes[b].bias_component;
+        // The Gram matrix is kept across iterations: new planes get a fresh row, and basis
+        // vectors added since the last solve only add their whitened coordinates' products
+        // (rebuilding it cost m^2 k per iteration, as much as the QP).
+        let grown = basis.len() > gram_basis;
+        for a in 0..gram_rows.len() {
+            for b in a..gram_rows.len() {
+                if grown {
+                    let extra = dot(
+                        &planes[a].whitened[gram_basis..],
+                        &planes[b].whitened[gram_basis..],
+                    );
+                    gram_rows[a][b] += extra;
+                    if a != b {
+                        gram_rows[b][a] += extra;
+                    }
                 }
-                gram[a * m + b] = g;
-                gram[b * m + a] = g;
             }
         }
+        gram_basis = basis.len();
+        while gram_rows.len() < m {
+            let a = gram_rows.len();
+            let row: Vec<f64> = planes
+                .iter()
+                .map(|p| {
+                    let mut g = dot(&planes[a].whitened, &p.whitened);
+                    if params.bias {
+                        g += planes[a].bias_component * p.bias_component;
+                    }
+                    g
+                })
+                .collect();
+            for (b, r) in gram_rows.iter_mut().enumerate() {
+                r.push(row[b]);
+            }
+            gram_rows.push(row);
+        }
+        let gram: Vec<f64> = gram_rows.concat();
         let offsets: Vec<f64> = planes.iter().map(|p| p.offset).collect();
-        alpha = solve_cutting_plane_dual(&gram, &offsets, c1)?;
+        alpha = solve_cutting_plane_dual_warm(&gram, &offsets, c1, &alpha)?;
         qp_time += t.elapsed();
         let mut quad = 0.0;
         for a in 0..m {
@@ -306,6 +335,18 @@ pub fn fit_with_progress(
                 index += 1;
                 keep[index - 1]
             });
+            let mut index = 0;
+            gram_rows.retain(|_| {
+                index += 1;
+                keep[index - 1]
+            });
+            for row in &mut gram_rows {
+                let mut index = 0;
+                row.retain(|_| {
+                    index += 1;
+                    keep[index - 1]
+                });
+            }
         }
         whitened_w = vec![0.0; basis.len()];
         bias = 0.0;

@@ -189,11 +189,28 @@ impl Basis {
                 for t0 in (0..m).step_by(PASS_TILE) {
                     let t1 = (t0 + PASS_TILE).min(m);
                     let ft = &mut f[t0..t1];
-                    for (j, &w) in weights.iter().enumerate().take(k) {
-                        if w != 0.0 {
-                            for (a, &kv) in ft.iter_mut().zip(&row(j)[t0..t1]) {
-                                *a += w * kv as f64;
-                            }
+                    // Four rows per sweep: a quarter of the accumulator loads and stores.
+                    let mut j = 0;
+                    while j + 4 <= k {
+                        let (w0, w1, w2, w3) =
+                            (weights[j], weights[j + 1], weights[j + 2], weights[j + 3]);
+                        let (r0, r1, r2, r3) = (
+                            &row(j)[t0..t1],
+                            &row(j + 1)[t0..t1],
+                            &row(j + 2)[t0..t1],
+                            &row(j + 3)[t0..t1],
+                        );
+                        for (i, a) in ft.iter_mut().enumerate() {
+                            *a += w0 * r0[i] as f64
+                                + w1 * r1[i] as f64
+                                + w2 * r2[i] as f64
+                                + w3 * r3[i] as f64;
+                        }
+                        j += 4;
+                    }
+                    for (jj, &w) in weights.iter().enumerate().take(k).skip(j) {
+                        for (a, &kv) in ft.iter_mut().zip(&row(jj)[t0..t1]) {
+                            *a += w * kv as f64;
                         }
                     }
                     let mut any = false;
@@ -205,9 +222,7 @@ impl Basis {
                     if any {
                         let cyt = &cy[..t1 - t0];
                         for (j, p) in products.iter_mut().enumerate() {
-                            let sum: f32 =
-                                cyt.iter().zip(&row(j)[t0..t1]).map(|(c, v)| c * v).sum();
-                            *p += sum as f64;
+                            *p += dot_f32(cyt, &row(j)[t0..t1]) as f64;
                         }
                     }
                 }
@@ -324,6 +339,25 @@ pub(crate) fn set_bits(bits: &[u64], s: usize, e: usize) -> impl Iterator<Item =
             })
         })
     })
+}
+
+/// f32 dot product with eight independent accumulators: a plain `.sum()` is one serial chain of
+/// additions (floating point is not reassociated), which made the plane products latency-bound.
+fn dot_f32(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (xa, xb) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += xa[l] * xb[l];
+        }
+    }
+    acc.iter().sum::<f32>() + tail
 }
 
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {

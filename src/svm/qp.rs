@@ -13,6 +13,110 @@ use clarabel::solver::{
 
 use super::SvmError;
 
+/// Steps of the pairwise solver per plane before it gives up and calls Clarabel.
+const PAIRWISE_STEPS_PER_PLANE: usize = 2000;
+/// KKT tolerance of the pairwise solver on the scaled gradient (units of delta, an average
+/// hinge loss; CPSP's epsilon is 1e-3 or larger).
+const PAIRWISE_TOL: f64 = 1e-10;
+
+/// Solves the cutting-plane dual, warm-started from `warm` (the previous alpha, 0 for new planes;
+/// any length, missing entries count as 0), by pairwise (SMO-style) steps on the simplex.
+///
+/// With a slack entry x_0 (zero row in G, delta_0 = 0) the scaled problem is a QP over the
+/// simplex {x >= 0, sum x = 1}; each step moves mass from the most to the least costly
+/// coordinate with an exact line search, O(m) per step, and needs no factorisation (G is often
+/// singular). Between cutting-plane iterations the optimum barely moves, so warm starts converge
+/// in few steps; if the step budget runs out, Clarabel's interior point method decides.
+pub fn solve_cutting_plane_dual_warm(
+    gram: &[f64],
+    offsets: &[f64],
+    c1: f64,
+    warm: &[f64],
+) -> Result<Vec<f64>, SvmError> {
+    let m = offsets.len();
+    if gram.len() != m * m {
+        return Err(SvmError::QpFailed(format!(
+            "Gram matrix has {} entries for {m} planes",
+            gram.len()
+        )));
+    }
+    if m == 0 {
+        return Ok(Vec::new());
+    }
+    if !(c1.is_finite() && c1 > 0.0) || gram.iter().chain(offsets).any(|v| !v.is_finite()) {
+        return Err(SvmError::QpFailed(
+            "non-finite or non-positive input".into(),
+        ));
+    }
+    match pairwise(gram, offsets, c1, warm) {
+        Some(alpha) => Ok(alpha),
+        None => solve_cutting_plane_dual(gram, offsets, c1),
+    }
+}
+
+/// The pairwise iteration; `None` when it runs out of steps.
+fn pairwise(gram: &[f64], offsets: &[f64], c1: f64, warm: &[f64]) -> Option<Vec<f64>> {
+    let m = offsets.len();
+    // x[0..m] are the planes (alpha / C1), x[m] the slack of sum x <= 1.
+    let mut x: Vec<f64> = (0..m)
+        .map(|i| (warm.get(i).copied().unwrap_or(0.0) / c1).max(0.0))
+        .collect();
+    let total: f64 = x.iter().sum();
+    if total > 1.0 {
+        x.iter_mut().for_each(|v| *v /= total);
+    }
+    x.push((1.0 - x[..m].iter().sum::<f64>()).max(0.0));
+    let q = |i: usize, j: usize| {
+        if i == m || j == m {
+            0.0
+        } else {
+            c1 * gram[i * m + j]
+        }
+    };
+    // Gradient of (1/2) x^T Q x - delta^T x.
+    let mut grad: Vec<f64> = (0..=m)
+        .map(|i| {
+            if i == m {
+                0.0
+            } else {
+                (0..m).map(|j| q(i, j) * x[j]).sum::<f64>() - offsets[i]
+            }
+        })
+        .collect();
+    let max_steps = PAIRWISE_STEPS_PER_PLANE * (m + 1);
+    for _ in 0..max_steps {
+        // up: smallest gradient anywhere; down: largest gradient where there is mass to move.
+        let (mut up, mut down) = (0, usize::MAX);
+        for i in 0..=m {
+            if grad[i] < grad[up] {
+                up = i;
+            }
+            if x[i] > 0.0 && (down == usize::MAX || grad[i] > grad[down]) {
+                down = i;
+            }
+        }
+        if down == usize::MAX || grad[down] - grad[up] <= PAIRWISE_TOL {
+            return Some(x[..m].iter().map(|v| v * c1).collect());
+        }
+        let gap = grad[down] - grad[up];
+        let curvature = q(up, up) + q(down, down) - 2.0 * q(up, down);
+        let step = if curvature > 0.0 {
+            (gap / curvature).min(x[down])
+        } else {
+            x[down]
+        };
+        if step <= 0.0 {
+            break;
+        }
+        x[up] += step;
+        x[down] = if step == x[down] { 0.0 } else { x[down] - step };
+        for (i, g) in grad.iter_mut().enumerate().take(m) {
+            *g += step * (q(i, up) - q(i, down));
+        }
+    }
+    None
+}
+
 /// Solves the cutting-plane dual. `gram` is m x m row-major (symmetric; only the upper triangle is
 /// read), `offsets` are the planes' delta_t, `c1` the 1-slack C. Returns alpha (>= 0, sum <= c1).
 pub fn solve_cutting_plane_dual(
@@ -110,8 +214,57 @@ mod tests {
         assert!((alpha[1] - 1.0).abs() < 1e-5, "{alpha:?}");
     }
 
+    /// Seeded random PSD problems, some with rank-deficient G: the warm pairwise solver and
+    /// Clarabel must agree on the dual objective.
+    #[test]
+    fn pairwise_solver_matches_clarabel() {
+        let mut state = 17u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for case in 0..30 {
+            let m = 2 + case % 25;
+            let r = if case % 3 == 0 { 1 + m / 3 } else { m + 2 };
+            let u: Vec<f64> = (0..m * r).map(|_| next() - 0.3).collect();
+            let mut gram = vec![0.0; m * m];
+            for a in 0..m {
+                for b in 0..m {
+                    gram[a * m + b] = (0..r).map(|t| u[a * r + t] * u[b * r + t]).sum::<f64>();
+                }
+            }
+            let offsets: Vec<f64> = (0..m).map(|_| next()).collect();
+            let c1 = [0.1, 1.0, 50.0, 1e4][case % 4];
+            let dual = |alpha: &[f64]| {
+                let mut quad = 0.0;
+                for a in 0..m {
+                    for b in 0..m {
+                        quad += alpha[a] * gram[a * m + b] * alpha[b];
+                    }
+                }
+                alpha.iter().zip(&offsets).map(|(a, d)| a * d).sum::<f64>() - 0.5 * quad
+            };
+            let reference = solve_cutting_plane_dual(&gram, &offsets, c1).unwrap();
+            let warm: Vec<f64> = (0..m / 2).map(|_| next() * c1 / m as f64).collect();
+            for start in [&[][..], &warm[..]] {
+                let alpha = pairwise(&gram, &offsets, c1, start)
+                    .unwrap_or_else(|| panic!("case {case}: no convergence"));
+                assert!(alpha.iter().all(|&a| a >= 0.0));
+                assert!(alpha.iter().sum::<f64>() <= c1 * (1.0 + 1e-12));
+                let (ours, theirs) = (dual(&alpha), dual(&reference));
+                assert!(
+                    ours >= theirs - 1e-6 * theirs.abs().max(1.0),
+                    "case {case}: pairwise {ours} vs Clarabel {theirs}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn shape_mismatch_is_an_error() {
+        assert!(solve_cutting_plane_dual_warm(&[1.0], &[1.0, 2.0], 1.0, &[]).is_err());
         assert!(solve_cutting_plane_dual(&[1.0], &[1.0, 2.0], 1.0).is_err());
     }
 }
