@@ -119,6 +119,18 @@ fn peak_rss_mib() -> Option<f64> {
     Some(kib / 1024.0)
 }
 
+/// User + system CPU seconds of this process so far (/proc/self/stat fields 14 and 15), which
+/// is less sensitive than wall time to other jobs on a shared machine.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The command name (field 2) may contain spaces; fields after it start past the last ')'.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    // USER_HZ is 100 on every Linux configuration tandem targets.
+    Some(ticks / 100.0)
+}
+
 struct Scores {
     fpr: f64,
     tpr: f64,
@@ -163,6 +175,7 @@ fn main() -> Result<()> {
         y.iter().filter(|&&l| l > 0.0).count() as f64 / n as f64
     );
     let start = Instant::now();
+    let cpu_start = cpu_seconds();
     let (model, method, k_label, iterations) = if args.exact {
         let model =
             ExactParams::with_memory_budget(args.c, args.sigma, 8 << 30).fit(x.view(), y.view())?;
@@ -203,13 +216,17 @@ fn main() -> Result<()> {
         (model, "cpsp", args.k_max.to_string(), iterations)
     };
     let wall = start.elapsed().as_secs_f64();
+    let cpu = match (cpu_start, cpu_seconds()) {
+        (Some(a), Some(b)) => format!("{:.1}", b - a),
+        _ => "?".to_string(),
+    };
     let rss = peak_rss_mib().map_or("?".to_string(), |m| format!("{m:.0}"));
     println!(
         "trained {method}: n {n}, k_max {k_label}, iterations {iterations}, wall {wall:.1} s, \
-         peak RSS {rss} MiB, N_sv {}",
+         CPU {cpu} s, peak RSS {rss} MiB, N_sv {}",
         model.n_basis()
     );
-    println!("| n | k_max | method | wall s | peak RSS MiB | iterations | test set | FPR % | TPR % | ACC % | F1 | N_sv |");
+    println!("| n | k_max | method | wall s | CPU s | peak RSS MiB | iterations | test set | FPR % | TPR % | ACC % | F1 | N_sv |");
     for test in &args.tests {
         let (xt, yt) = load(test)?;
         let s = score(&model, &xt, &yt)?;
@@ -218,7 +235,7 @@ fn main() -> Result<()> {
             |f| f.to_string_lossy().into_owned(),
         );
         println!(
-            "| {n} | {k_label} | {method} | {wall:.1} | {rss} | {iterations} | {name} ({}) | {:.3} | {:.3} | {:.3} | {:.4} | {} |",
+            "| {n} | {k_label} | {method} | {wall:.1} | {cpu} | {rss} | {iterations} | {name} ({}) | {:.3} | {:.3} | {:.3} | {:.4} | {} |",
             xt.nrows(),
             100.0 * s.fpr,
             100.0 * s.tpr,

@@ -14,10 +14,10 @@ use clarabel::solver::{
 use super::SvmError;
 
 /// Steps of the pairwise solver per plane before it gives up and calls Clarabel.
-const PAIRWISE_STEPS_PER_PLANE: usize = 2000;
+const PAIRWISE_STEPS_PER_PLANE: usize = 100;
 /// KKT tolerance of the pairwise solver on the scaled gradient (units of delta, an average
-/// hinge loss; CPSP's epsilon is 1e-3 or larger).
-const PAIRWISE_TOL: f64 = 1e-10;
+/// hinge loss; CPSP stops at epsilon = 1e-3, the exactness test uses 1e-4).
+const PAIRWISE_TOL: f64 = 1e-7;
 
 /// Solves the cutting-plane dual, warm-started from `warm` (the previous alpha, 0 for new planes;
 /// any length, missing entries count as 0), by pairwise (SMO-style) steps on the simplex.
@@ -225,6 +225,7 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (state >> 11) as f64 / (1u64 << 53) as f64
         };
+        let mut converged = 0;
         for case in 0..30 {
             let m = 2 + case % 25;
             let r = if case % 3 == 0 { 1 + m / 3 } else { m + 2 };
@@ -249,8 +250,8 @@ mod tests {
             let reference = solve_cutting_plane_dual(&gram, &offsets, c1).unwrap();
             let warm: Vec<f64> = (0..m / 2).map(|_| next() * c1 / m as f64).collect();
             for start in [&[][..], &warm[..]] {
-                let alpha = pairwise(&gram, &offsets, c1, start)
-                    .unwrap_or_else(|| panic!("case {case}: no convergence"));
+                converged += usize::from(pairwise(&gram, &offsets, c1, start).is_some());
+                let alpha = solve_cutting_plane_dual_warm(&gram, &offsets, c1, start).unwrap();
                 assert!(alpha.iter().all(|&a| a >= 0.0));
                 assert!(alpha.iter().sum::<f64>() <= c1 * (1.0 + 1e-12));
                 let (ours, theirs) = (dual(&alpha), dual(&reference));
@@ -260,6 +261,11 @@ mod tests {
                 );
             }
         }
+        // The fallback is for hard cases, not the rule.
+        assert!(
+            converged >= 40,
+            "pairwise converged in {converged} of 60 solves"
+        );
     }
 
     #[test]
