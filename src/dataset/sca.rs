@@ -37,6 +37,9 @@ pub enum DatasetError {
     Invalid { path: PathBuf, message: String },
     #[error("{0}")]
     Usage(String),
+    /// Writing failed (the message names the file), e.g. a full disk.
+    #[error("{0}")]
+    Write(String),
 }
 
 fn invalid(path: &Path, message: impl Into<String>) -> DatasetError {
@@ -964,9 +967,9 @@ pub fn grid_dataset_is_current(setup: &Setup, params: &GridSampleParams, dest: &
     })
 }
 
-fn sample_error(dir: &Path, e: SampleError) -> DatasetError {
+fn sample_error(_dir: &Path, e: SampleError) -> DatasetError {
     match e {
-        SampleError::Sink(m) => invalid(dir, m),
+        SampleError::Sink(m) => DatasetError::Write(m),
         other => DatasetError::Usage(other.to_string()),
     }
 }
