@@ -883,7 +883,7 @@ pub fn sample_grid_to_dir(
         let mut writer = ScaWriter::create(&dir, &meta)?;
         let summary = prep
             .sample_grid(params, &mut writer, &mut |d, t| progress(pair, d, t))
-            .map_err(|e| sample_error(&dir, e))?;
+            .map_err(sample_error)?;
         writer.finish(&meta.with_summary(&summary, params.shard))?;
         written.push(WrittenDataset {
             path: pair_path(setup, pair, dest),
@@ -924,7 +924,7 @@ pub fn sample_random_to_dir(
             crate::sca::sample_random(setup, pair, count, seed, &mut writer, &mut |d, t| {
                 progress(pair, d, t)
             })
-            .map_err(|e| sample_error(&dir, e))?;
+            .map_err(sample_error)?;
         let mut meta = meta.with_summary(&summary, None);
         meta.sampling = Sampling::Random {
             drawn: count,
@@ -967,7 +967,7 @@ pub fn grid_dataset_is_current(setup: &Setup, params: &GridSampleParams, dest: &
     })
 }
 
-fn sample_error(_dir: &Path, e: SampleError) -> DatasetError {
+fn sample_error(e: SampleError) -> DatasetError {
     match e {
         SampleError::Sink(m) => DatasetError::Write(m),
         other => DatasetError::Usage(other.to_string()),
