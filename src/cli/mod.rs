@@ -6,7 +6,12 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod check;
 mod dataset;
+mod export;
+mod fit;
+mod import;
+mod model;
 mod robot;
 mod run;
 mod sample;
@@ -50,6 +55,20 @@ pub enum Command {
     Dataset(dataset::DatasetCommand),
     /// The main job: run the pipeline on a setup (default: the embedded dual-iiwa).
     Run(run::RunArgs),
+    /// Fit models (LPV dynamical systems) from demonstrations.
+    #[command(subcommand)]
+    Fit(fit::FitCommand),
+    /// Inspect native model files.
+    #[command(subcommand)]
+    Model(model::ModelCommand),
+    /// Write a native model in a consumer's format (svmgrad, multiarm-ds, lpvds-yaml, json).
+    Export(export::ExportArgs),
+    /// Read a model from a consumer's format into a native file.
+    #[command(subcommand)]
+    Import(import::ImportCommand),
+    /// Check a model against reference data.
+    #[command(subcommand)]
+    Check(check::CheckCommand),
 }
 
 /// How a command ended when it did not fail with an error.
@@ -89,6 +108,11 @@ fn dispatch(cli: Cli) -> Result<Outcome> {
         Command::Sample(c) => sample::run(c, &cli.global),
         Command::Dataset(c) => dataset::run(c, &cli.global),
         Command::Run(a) => run::run(a, &cli.global),
+        Command::Fit(c) => fit::run(c, &cli.global),
+        Command::Model(c) => model::run(c, &cli.global),
+        Command::Export(a) => export::run(a, &cli.global),
+        Command::Import(c) => import::run(c, &cli.global),
+        Command::Check(c) => check::run(c, &cli.global),
     }
 }
 

@@ -44,7 +44,7 @@ pub enum ModelKind {
     Boundary = 1,
     /// Workspace GMM with its density threshold.
     WorkspaceGmm = 2,
-    /// First-order LPV dynamical system.
+    /// LPV dynamical system (first or second order).
     LpvDs = 3,
 }
 
@@ -203,6 +203,17 @@ struct LpvDsRepr {
     gmm: GmmRepr,
     a: Vec<f64>,
     attractor: Vec<f64>,
+    order: u8,
+    lyapunov: Option<LyapunovRepr>,
+}
+
+/// P, eps and the certificate as written; on load the certificate is recomputed from A
+/// and P and must agree with the stored one.
+#[derive(Serialize, Deserialize)]
+struct LyapunovRepr {
+    p: Vec<f64>,
+    eps: f64,
+    certificate: f64,
 }
 
 impl GmmRepr {
@@ -296,6 +307,12 @@ impl ModelFile {
                     gmm: GmmRepr::from_gmm(m.gmm()),
                     a: m.a_flat().to_vec(),
                     attractor: m.attractor().to_vec(),
+                    order: m.order() as u8,
+                    lyapunov: m.lyapunov().map(|l| LyapunovRepr {
+                        p: l.p.clone(),
+                        eps: l.eps,
+                        certificate: l.certificate,
+                    }),
                 },
             ),
         }
@@ -418,7 +435,19 @@ impl ModelFile {
             ModelKind::LpvDs => {
                 let p: Payload<LpvDsRepr> = decode(payload, path, kind)?;
                 let gmm = p.model.gmm.into_gmm("gmm").map_err(invalid)?;
-                let m = LpvDsModel::new(gmm, p.model.a, p.model.attractor).map_err(invalid)?;
+                let mut m =
+                    LpvDsModel::with_order(p.model.order.into(), gmm, p.model.a, p.model.attractor)
+                        .map_err(invalid)?;
+                if let Some(l) = p.model.lyapunov {
+                    m = m.with_lyapunov(l.p, l.eps).map_err(invalid)?;
+                    let computed = m.certificate().unwrap_or(f64::NAN);
+                    if !((computed - l.certificate).abs() <= 1e-9 * computed.abs().max(1.0)) {
+                        return Err(invalid(ValidationError::new(
+                            "lyapunov.certificate",
+                            format!("stored {} but A and P give {computed}", l.certificate),
+                        )));
+                    }
+                }
                 (p.meta, Model::LpvDs(m))
             }
         };
@@ -461,12 +490,21 @@ impl ModelFile {
                 "components",
                 vec![("threshold".to_string(), w.threshold().to_string())],
             ),
-            Model::LpvDs(m) => (
-                m.dim(),
-                m.n_components(),
-                "components",
-                vec![("attractor".to_string(), format!("{:?}", m.attractor()))],
-            ),
+            Model::LpvDs(m) => (m.dim(), m.n_components(), "components", {
+                let mut d = vec![
+                    ("order".to_string(), m.order().to_string()),
+                    ("attractor".to_string(), format!("{:?}", m.attractor())),
+                ];
+                match m.lyapunov() {
+                    Some(l) => {
+                        d.push(("eps".to_string(), l.eps.to_string()));
+                        d.push(("certificate".to_string(), l.certificate.to_string()));
+                        d.push(("certified".to_string(), (l.certificate < 0.0).to_string()));
+                    }
+                    None => d.push(("certificate".to_string(), "none (no P)".to_string())),
+                }
+                d
+            }),
         };
         ModelInfo {
             kind: self.kind(),

@@ -1,7 +1,12 @@
-//! The first-order LPV dynamical system at run time (REFERENCE.md §6):
-//! `x_dot = sum_k theta_k(x) A_k (x - x*)`, with `theta_k` the posteriors of a GMM
-//! (uniform `1/K` far from the data).
+//! The LPV dynamical system at run time (REFERENCE.md §6): first order
+//! `x_dot = sum_k theta_k(x) A_k (x - x*)`, or second order (SESODS) with state
+//! `z = [x - x*; x_dot]`, `z_dot = sum_k theta_k A_k z`, `A_k = [[0, I], [A1_k, A2_k]]`;
+//! `theta_k` the posteriors of a GMM over the absolute state (`x`, or `[x; x_dot]`),
+//! uniform `1/K` far from the data. An optional Lyapunov matrix P with its margin eps
+//! carries the stability certificate `max_k lambda_max(A_k^T P + P A_k)`, always
+//! recomputed here from A and P, never taken from a file.
 
+use nalgebra::DMatrix;
 use ndarray::ArrayView3;
 
 use crate::gmm::GaussianMixture;
@@ -24,10 +29,37 @@ use super::text::check_finite;
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct LpvDsModel {
+    /// 1 or 2.
+    order: usize,
     gmm: GaussianMixture,
-    /// `K x N x N`, row-major.
+    /// `K x N x N`, row-major (N = order * attractor length).
     a: Vec<f64>,
     attractor: Vec<f64>,
+    lyapunov: Option<Lyapunov>,
+}
+
+/// A quadratic Lyapunov function `V(s) = s^T P s` and what it certifies.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lyapunov {
+    /// `N x N`, row-major, symmetric positive definite.
+    pub p: Vec<f64>,
+    /// The stability margin the fit imposed (`A_k^T P + P A_k <= -eps I`).
+    pub eps: f64,
+    /// `max_k lambda_max(A_k^T P + P A_k)`, computed from A and P.
+    pub certificate: f64,
+}
+
+/// `lambda_max(A_k^T P + P A_k)` for every `A_k` (`a`: K matrices n x n row-major).
+pub fn lyapunov_certificates(n: usize, a: &[f64], p: &[f64]) -> Vec<f64> {
+    let pm = DMatrix::from_row_slice(n, n, p);
+    a.chunks(n * n)
+        .map(|m| {
+            let ak = DMatrix::from_row_slice(n, n, m);
+            let q = ak.transpose() * &pm + &pm * ak;
+            let sym = (&q + q.transpose()) * 0.5;
+            sym.symmetric_eigenvalues().max()
+        })
+        .collect()
 }
 
 impl LpvDsModel {
@@ -38,7 +70,31 @@ impl LpvDsModel {
         a: Vec<f64>,
         attractor: Vec<f64>,
     ) -> Result<Self, ValidationError> {
+        Self::with_order(1, gmm, a, attractor)
+    }
+
+    /// A first- (`order` 1) or second-order (`order` 2) model. For order 2 the GMM is over
+    /// `[x; x_dot]` (dimension N = 2d), `attractor` has d values and every `A_k` (N x N)
+    /// must have `[0, I]` as its top d rows.
+    pub fn with_order(
+        order: usize,
+        gmm: GaussianMixture,
+        a: Vec<f64>,
+        attractor: Vec<f64>,
+    ) -> Result<Self, ValidationError> {
+        if order != 1 && order != 2 {
+            return Err(ValidationError::new(
+                "order",
+                format!("expected 1 or 2, got {order}"),
+            ));
+        }
         let (k, n) = (gmm.n_components(), gmm.dim());
+        if n % order != 0 {
+            return Err(ValidationError::new(
+                "gmm",
+                format!("dimension {n} is not a multiple of the order {order}"),
+            ));
+        }
         if a.len() != k * n * n {
             return Err(ValidationError::new(
                 "a",
@@ -49,23 +105,103 @@ impl LpvDsModel {
                 ),
             ));
         }
-        if attractor.len() != n {
+        let d = n / order;
+        if attractor.len() != d {
             return Err(ValidationError::new(
                 "attractor",
-                format!("expected {n} values, got {}", attractor.len()),
+                format!("expected {d} values, got {}", attractor.len()),
             ));
         }
         check_finite("a", &a)?;
         check_finite("attractor", &attractor)?;
-        Ok(LpvDsModel { gmm, a, attractor })
+        if order == 2 {
+            for (kk, ak) in a.chunks(n * n).enumerate() {
+                for r in 0..d {
+                    for c in 0..n {
+                        let expected = if c == r + d { 1.0 } else { 0.0 };
+                        if ak[r * n + c] != expected {
+                            return Err(ValidationError::new(
+                                "a",
+                                format!("A_{kk} of a second-order model must have [0, I] as its top rows"),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        Ok(LpvDsModel {
+            order,
+            gmm,
+            a,
+            attractor,
+            lyapunov: None,
+        })
+    }
+
+    /// Attaches the Lyapunov matrix `p` (N x N row-major, symmetric positive definite)
+    /// and margin `eps` (finite, > 0) and computes the certificate from A and P.
+    pub fn with_lyapunov(mut self, p: Vec<f64>, eps: f64) -> Result<Self, ValidationError> {
+        let n = self.state_dim();
+        if p.len() != n * n {
+            return Err(ValidationError::new(
+                "p",
+                format!("expected {n} x {n} = {} values, got {}", n * n, p.len()),
+            ));
+        }
+        check_finite("p", &p)?;
+        if !(eps.is_finite() && eps > 0.0) {
+            return Err(ValidationError::new(
+                "eps",
+                format!("expected a finite value > 0, got {eps}"),
+            ));
+        }
+        let pm = DMatrix::from_row_slice(n, n, &p);
+        if (&pm - pm.transpose()).amax() > 1e-9 * pm.amax().max(1.0) || pm.cholesky().is_none() {
+            return Err(ValidationError::new("p", "not symmetric positive definite"));
+        }
+        let certificate = lyapunov_certificates(n, &self.a, &p)
+            .into_iter()
+            .fold(f64::NEG_INFINITY, f64::max);
+        self.lyapunov = Some(Lyapunov {
+            p,
+            eps,
+            certificate,
+        });
+        Ok(self)
+    }
+
+    /// 1 or 2.
+    pub fn order(&self) -> usize {
+        self.order
+    }
+
+    /// The state dimension N (= the GMM's; d or 2d).
+    pub fn state_dim(&self) -> usize {
+        self.gmm.dim()
+    }
+
+    /// P, eps and the certificate, when the model carries them.
+    pub fn lyapunov(&self) -> Option<&Lyapunov> {
+        self.lyapunov.as_ref()
+    }
+
+    /// The certificate, when the model carries P.
+    pub fn certificate(&self) -> Option<f64> {
+        self.lyapunov.as_ref().map(|l| l.certificate)
+    }
+
+    /// Whether P certifies stability (a negative certificate).
+    pub fn is_certified(&self) -> bool {
+        self.certificate().is_some_and(|c| c < 0.0)
     }
 
     pub fn gmm(&self) -> &GaussianMixture {
         &self.gmm
     }
 
+    /// The position dimension d (the attractor's length).
     pub fn dim(&self) -> usize {
-        self.gmm.dim()
+        self.attractor.len()
     }
 
     pub fn n_components(&self) -> usize {
@@ -74,7 +210,7 @@ impl LpvDsModel {
 
     /// The matrices, `K x N x N`.
     pub fn a(&self) -> ArrayView3<'_, f64> {
-        let n = self.dim();
+        let n = self.state_dim();
         ArrayView3::from_shape((self.n_components(), n, n), &self.a)
             .expect("shape validated on construction")
     }
@@ -89,13 +225,19 @@ impl LpvDsModel {
     }
 
     /// Writes `x_dot(x)` into `out` (length N); `theta` (length K) receives the
-    /// scheduling weights. Allocation-free.
+    /// scheduling weights. Allocation-free. First order only.
     pub fn velocity(
         &self,
         x: &[f64],
         theta: &mut [f64],
         out: &mut [f64],
     ) -> Result<(), ValidationError> {
+        if self.order != 1 {
+            return Err(ValidationError::new(
+                "order",
+                "a second-order model has no velocity field (use acceleration)",
+            ));
+        }
         let n = self.dim();
         if x.len() != n || out.len() != n || theta.len() != self.n_components() {
             return Err(ValidationError::new(
@@ -123,6 +265,63 @@ impl LpvDsModel {
                     .zip(x.iter().zip(&self.attractor))
                     .map(|(a, (x, s))| a * (x - s))
                     .sum();
+                *o += t * dot;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl LpvDsModel {
+    /// Second order: writes `x_ddot(x, x_dot)` into `out` (length d); `theta` (length K)
+    /// receives the scheduling weights; `z` (length 2d) is scratch. Allocation-free.
+    pub fn acceleration(
+        &self,
+        x: &[f64],
+        xdot: &[f64],
+        theta: &mut [f64],
+        z: &mut [f64],
+        out: &mut [f64],
+    ) -> Result<(), ValidationError> {
+        let d = self.dim();
+        let n = self.state_dim();
+        if self.order != 2 {
+            return Err(ValidationError::new(
+                "order",
+                "a first-order model has no acceleration field (use velocity)",
+            ));
+        }
+        if x.len() != d
+            || xdot.len() != d
+            || out.len() != d
+            || z.len() != n
+            || theta.len() != self.n_components()
+        {
+            return Err(ValidationError::new(
+                "x",
+                format!(
+                    "expected x, xdot and out of length {d}, z of length {n} and theta of length {}",
+                    self.n_components()
+                ),
+            ));
+        }
+        check_finite("x", x)?;
+        check_finite("xdot", xdot)?;
+        // Scheduling on the absolute state [x; x_dot].
+        z[..d].copy_from_slice(x);
+        z[d..].copy_from_slice(xdot);
+        self.gmm
+            .posteriors(z, theta)
+            .map_err(|e| ValidationError::new("x", e.to_string()))?;
+        for i in 0..d {
+            z[i] = x[i] - self.attractor[i];
+        }
+        out.fill(0.0);
+        for (k, &t) in theta.iter().enumerate() {
+            let a = &self.a[k * n * n..(k + 1) * n * n];
+            for (r, o) in out.iter_mut().enumerate() {
+                let row = &a[(d + r) * n..(d + r + 1) * n];
+                let dot: f64 = row.iter().zip(z.iter()).map(|(a, s)| a * s).sum();
                 *o += t * dot;
             }
         }

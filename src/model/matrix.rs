@@ -211,6 +211,12 @@ pub fn export_workspace_gmm(
 pub fn lpvds_matrix_files(
     model: &LpvDsModel,
 ) -> Result<Vec<(&'static str, String)>, ValidationError> {
+    if model.order() != 1 {
+        return Err(ValidationError::new(
+            "order",
+            "the readMatrix LPV runtime is first order; a second-order model has no such export",
+        ));
+    }
     let g = model.gmm();
     let (k, n) = (g.n_components(), g.dim());
     let a = stacked(k, n, model.a_flat());

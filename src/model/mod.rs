@@ -10,10 +10,11 @@
 //!   SVMGrad model and test data ([`svmgrad`]), `readMatrix` files ([`matrix`]), lpvDS
 //!   YAML ([`yaml`]).
 //!
-//! The learning modules (`svm`, `lpv`) convert their models into these plain types;
-//! nothing here depends on them.
+//! The learning modules' models (`svm`, `lpvds`) convert into these plain types through
+//! the `TryFrom` impls of [`convert`]; nothing else here depends on them.
 
 pub mod boundary;
+pub mod convert;
 pub mod error;
 pub mod file;
 pub mod lpv;
@@ -29,7 +30,7 @@ pub use file::{
     Model, ModelFile, ModelInfo, ModelKind, ModelMeta, FORMAT_VERSION, HEADER_LEN, MAGIC,
     TRAILER_LEN,
 };
-pub use lpv::LpvDsModel;
+pub use lpv::{lyapunov_certificates, LpvDsModel, Lyapunov};
 pub use matrix::{
     export_lpvds_matrices, export_workspace_gmm, format_matrix, lpvds_matrix_files, parse_matrix,
     read_matrix, workspace_gmm_files, write_matrix, LPVDS_FILES, MAX_MATRIX_NUMBERS,

@@ -236,6 +236,12 @@ pub fn lpvds_model_yaml(
     x0_all: ArrayView2<f64>,
     dt: f64,
 ) -> Result<String, ValidationError> {
+    if model.order() != 1 {
+        return Err(ValidationError::new(
+            "order",
+            "lpvDS YAML describes first-order models; a second-order model has no such export",
+        ));
+    }
     let mu = model.gmm().means().t().to_owned();
     let (sigma, a) = (model.gmm().covariances(), model.a());
     format_lpvds_yaml(&LpvDsYaml {
