@@ -195,4 +195,29 @@ mod tests {
         let mut vel = [0.0; 1];
         assert!(r.velocity(&[0.0], &mut theta, &mut vel).is_err());
     }
+
+    #[test]
+    fn certificate_is_recomputed_and_checked_on_load() {
+        use crate::model::{Model, ModelError, ModelFile, ModelMeta};
+        let a = vec![-1.0, 0.5, -0.5, -2.0, -3.0, 0.0, 0.2, -1.0];
+        let r = LpvDsModel::new(two_component_gmm(2), a, vec![0.3, -0.2])
+            .unwrap()
+            .with_lyapunov(vec![1.0, 0.0, 0.0, 1.0], 1e-3)
+            .unwrap();
+        let file = ModelFile::new(ModelMeta::default(), Model::LpvDs(r));
+        let mut bytes = file.to_bytes();
+        let path = std::path::Path::new("ds.tndm");
+        assert_eq!(ModelFile::from_bytes(&bytes, path).unwrap(), file);
+        // Change A_1[0][0] (-3.0 -> -3.5) and re-seal the checksum: the stored
+        // certificate no longer matches A and P.
+        let needle = (-3.0f64).to_le_bytes();
+        let at = bytes.windows(8).position(|w| w == needle).unwrap();
+        bytes[at..at + 8].copy_from_slice(&(-0.25f64).to_le_bytes());
+        let end = bytes.len() - 4;
+        let crc = crc32fast::hash(&bytes[..end]);
+        bytes[end..].copy_from_slice(&crc.to_le_bytes());
+        let err = ModelFile::from_bytes(&bytes, path).unwrap_err();
+        assert!(matches!(err, ModelError::Invalid { .. }), "{err}");
+        assert!(err.to_string().contains("certificate"), "{err}");
+    }
 }
