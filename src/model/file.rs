@@ -441,7 +441,9 @@ impl ModelFile {
                 if let Some(l) = p.model.lyapunov {
                     m = m.with_lyapunov(l.p, l.eps).map_err(invalid)?;
                     let computed = m.certificate().unwrap_or(f64::NAN);
-                    if !((computed - l.certificate).abs() <= 1e-9 * computed.abs().max(1.0)) {
+                    // False for a NaN on either side.
+                    let agrees = (computed - l.certificate).abs() <= 1e-9 * computed.abs().max(1.0);
+                    if !agrees {
                         return Err(invalid(ValidationError::new(
                             "lyapunov.certificate",
                             format!("stored {} but A and P give {computed}", l.certificate),
