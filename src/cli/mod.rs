@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 
 mod check;
 mod dataset;
+mod eval;
 mod export;
 mod fit;
 mod import;
@@ -53,6 +54,11 @@ pub enum Command {
     /// Inspect, split, subsample, export and merge datasets.
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
+    /// Evaluate a boundary on a dataset: metrics, CI gates (exit 1 on failure), reports.
+    Eval(eval::EvalArgs),
+    /// Reports over several models.
+    #[command(subcommand)]
+    Report(eval::ReportCommand),
     /// The main job: run the pipeline on a setup (default: the embedded dual-iiwa).
     Run(run::RunArgs),
     /// Fit models (LPV dynamical systems) from demonstrations.
@@ -75,7 +81,6 @@ pub enum Command {
 pub enum Outcome {
     Success,
     /// A quality gate failed (exit code 1).
-    #[allow(dead_code)]
     GateFailed,
 }
 
@@ -107,6 +112,8 @@ fn dispatch(cli: Cli) -> Result<Outcome> {
         Command::Setup(c) => setup::run(c, &cli.global),
         Command::Sample(c) => sample::run(c, &cli.global),
         Command::Dataset(c) => dataset::run(c, &cli.global),
+        Command::Eval(a) => eval::run(a, &cli.global),
+        Command::Report(c) => eval::run_report(c, &cli.global),
         Command::Run(a) => run::run(a, &cli.global),
         Command::Fit(c) => fit::run(c, &cli.global),
         Command::Model(c) => model::run(c, &cli.global),
