@@ -199,3 +199,122 @@ fn gates_exit_codes_and_reports() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("takes 3 features, the dataset has 36"));
 }
+
+#[test]
+fn train_svm_then_eval_and_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ds = d.join("ds");
+    let out = tandem(&[
+        "-q",
+        "sample",
+        "sca",
+        "kinematics/dual-iiwa.toml",
+        "--step",
+        "60",
+        "--max-per-label",
+        "800",
+        "-o",
+        s(&ds),
+    ]);
+    assert!(out.status.success());
+    let model = d.join("b.tndm");
+    let out = tandem(&[
+        "train",
+        "svm",
+        s(&ds),
+        "-o",
+        s(&model),
+        "--kmax",
+        "80",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = json(&out);
+    assert_eq!(v["n_basis"], 80);
+    let out = tandem(&["eval", s(&model), s(&ds), "--json"]);
+    let e = json(&out);
+    assert!(e["acc"].as_f64().unwrap() > 0.85, "{e}");
+    assert_eq!(e["n_sv"], 80);
+    let info = tandem(&["model", "info", s(&model), "--json"]);
+    assert!(info.status.success());
+    // CV picks a setting from the grid and records the table.
+    let cv_model = d.join("cv.tndm");
+    let out = tandem(&[
+        "train",
+        "svm",
+        s(&ds),
+        "-o",
+        s(&cv_model),
+        "--kmax",
+        "40",
+        "--cv",
+        "2",
+        "--c-grid",
+        "10,100",
+        "--sigma-grid",
+        "0.5",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = json(&out);
+    assert_eq!(v["cv"]["rows"].as_array().unwrap().len(), 2);
+    assert!([10.0, 100.0].contains(&v["c"].as_f64().unwrap()));
+    // Bad input: budget above the training set, a malformed memory size, an existing output.
+    for args in [
+        vec![
+            "train",
+            "svm",
+            s(&ds),
+            "-o",
+            s(&d.join("x.tndm")),
+            "--kmax",
+            "5000",
+        ],
+        vec![
+            "train",
+            "svm",
+            s(&ds),
+            "-o",
+            s(&d.join("x.tndm")),
+            "--memory",
+            "lots",
+        ],
+        vec!["train", "svm", s(&ds), "-o", s(&model)],
+        vec![
+            "train",
+            "svm",
+            s(&ds),
+            "-o",
+            s(&d.join("x.tndm")),
+            "--cv",
+            "2",
+            "--select",
+            "best",
+        ],
+    ] {
+        let out = tandem(&args);
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(
+            String::from_utf8_lossy(&out.stderr)
+                .trim_end()
+                .lines()
+                .count(),
+            1
+        );
+    }
+    assert!(!d.join("x.tndm").exists());
+}

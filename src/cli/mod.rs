@@ -19,6 +19,7 @@ mod run;
 mod sample;
 mod setup;
 mod train;
+mod train_svm;
 mod workspace;
 
 /// Learns the models a coordinated multi-arm robot controller needs: self-collision

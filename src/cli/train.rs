@@ -22,6 +22,9 @@ pub enum TrainCommand {
     /// Workspace GMM from a workspace dataset (`tandem sample workspace`) or an n x 3
     /// NPY file of base-frame positions.
     Gmm(GmmArgs),
+    /// Self-collision boundary: a sparse RBF SVM (CPSP, hard basis budget) or the exact
+    /// SVM on an SCA dataset, optionally with cross-validated C and sigma.
+    Svm(super::train_svm::SvmArgs),
 }
 
 #[derive(Debug, clap::Args)]
@@ -87,7 +90,8 @@ pub fn parse_k_range(text: &str) -> Result<std::ops::RangeInclusive<usize>> {
     Ok(lo..=hi)
 }
 
-fn meta_now() -> ModelMeta {
+/// Model metadata stamped now, or at `SOURCE_DATE_EPOCH` when set (reproducible files).
+pub fn meta_now() -> ModelMeta {
     let mut meta = ModelMeta::now();
     if let Some(t) = std::env::var("SOURCE_DATE_EPOCH")
         .ok()
@@ -99,7 +103,10 @@ fn meta_now() -> ModelMeta {
 }
 
 pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
-    let TrainCommand::Gmm(args) = cmd;
+    let args = match cmd {
+        TrainCommand::Gmm(a) => a,
+        TrainCommand::Svm(a) => return super::train_svm::run(a, global),
+    };
     let t0 = Instant::now();
     let k_range = parse_k_range(&args.k)?;
     if args.output.exists() && !args.force {

@@ -470,6 +470,29 @@ impl ScaDataset {
         Ok(Some(out))
     }
 
+    /// Features (n x D, f64) and labels (-1.0 / +1.0) for the learners.
+    pub fn load_xy(&self) -> Result<(ndarray::Array2<f64>, ndarray::Array1<f64>), DatasetError> {
+        let labels = self.labels()?;
+        let mut r = NpyReader::open(&self.features_path())?;
+        let mut buf = vec![0u8; r.row_len()];
+        let mut x = Vec::with_capacity(labels.len() * self.meta.feature_dim());
+        for _ in 0..labels.len() {
+            r.next_raw(&mut buf)?;
+            super::npy::decode_f64(r.dtype, &buf, &mut x);
+        }
+        let x = ndarray::Array2::from_shape_vec((labels.len(), self.meta.feature_dim()), x)
+            .map_err(|e| invalid(&self.features_path(), e.to_string()))?;
+        let y = labels.iter().map(|&l| l as f64).collect();
+        Ok((x, y))
+    }
+
+    /// SHA-256 of `meta.json`: the dataset's identity (it records the setup hash, the
+    /// sampling parameters, the counts and any split or subsample).
+    pub fn identity_hash(&self) -> Result<String, DatasetError> {
+        let p = self.dir.join(META);
+        Ok(sha256_hex(&std::fs::read(&p).map_err(io(&p))?))
+    }
+
     /// The arrays present, with their file names.
     fn arrays(&self) -> Vec<&'static str> {
         let mut a = vec![FEATURES, LABELS];
