@@ -1,34 +1,14 @@
 //! The `tandem` binary end to end: fixtures through the CLI, and bad input giving one
 //! line that names the file and field, exit code 2, never a panic.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::{assert_input_error, root, tandem};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn tandem(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("run tandem")
-}
+use std::path::Path;
+use std::process::Command;
 
 fn iiwa7_text() -> String {
     std::fs::read_to_string(root().join("kinematics/iiwa7.toml")).unwrap()
-}
-
-/// Asserts an input error: exit code 2, one line on stderr containing every `needle`.
-fn assert_input_error(out: &Output, needles: &[&str]) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
-    assert!(!err.contains("panicked"), "panic: {err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
-    for n in needles {
-        assert!(err.contains(n), "`{n}` missing from: {err}");
-    }
 }
 
 fn write(dir: &Path, name: &str, text: &str) -> String {

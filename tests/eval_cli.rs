@@ -1,22 +1,13 @@
 //! `tandem eval` and `tandem report compare` on a small dataset with hand-made
 //! boundaries: metrics, gates and exit codes, JSON, markdown, SVG that parses.
 
+mod common;
+use common::{s, tandem};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use tandem::model::{Model, ModelFile, ModelMeta, RbfBoundary};
-
-fn tandem(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run tandem")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 fn save(path: &Path, b: RbfBoundary) {
     ModelFile::new(ModelMeta::now(), Model::Boundary(b))

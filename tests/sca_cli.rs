@@ -2,34 +2,11 @@
 //! across modes, shards and threads; split/subsample/export invariants; numpy reads the
 //! files; bad input is refused with one line and exit code 2.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::{assert_input_error, ok, root, s, tandem};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn tandem(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("run tandem")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let out = tandem(args);
-    assert!(
-        out.status.success(),
-        "tandem {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use std::path::Path;
+use std::process::Command;
 
 /// Every file of a dataset directory, sorted, with contents.
 fn dir_bytes(dir: &Path) -> Vec<(String, Vec<u8>)> {
@@ -397,16 +374,6 @@ fn numpy_opens_the_arrays() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-}
-
-fn assert_input_error(out: &Output, needles: &[&str]) {
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-    for n in needles {
-        assert!(err.contains(n), "`{n}` missing from: {err}");
-    }
 }
 
 #[test]

@@ -192,7 +192,7 @@ pub fn run(cmd: FitCommand, global: &GlobalArgs) -> Result<Outcome> {
         .iter()
         .filter_map(|d| d.position.rows().into_iter().next().map(|r| r.to_vec()))
         .collect();
-    let dt = median_dt(&demos);
+    let dt = tandem::lpvds::metrics::median_interval(demos.iter().map(|d| &d.time[..]));
     let saved = certified;
     if saved {
         let meta = ModelMeta {
@@ -224,19 +224,6 @@ pub fn run(cmd: FitCommand, global: &GlobalArgs) -> Result<Outcome> {
         return Ok(Outcome::GateFailed);
     }
     Ok(Outcome::Success)
-}
-
-/// Median sample interval over all demonstrations (ds-opt's `dt`).
-fn median_dt(demos: &[tandem::lpvds::Demonstration]) -> f64 {
-    let mut dts: Vec<f64> = demos
-        .iter()
-        .flat_map(|d| d.time.windows(2).map(|w| w[1] - w[0]))
-        .collect();
-    if dts.is_empty() {
-        return 1e-2;
-    }
-    dts.sort_by(f64::total_cmp);
-    dts[dts.len() / 2]
 }
 
 fn print_summary(args: &LpvdsArgs, f: &LpvDsFit, seconds: f64, saved: bool) -> Result<()> {

@@ -57,10 +57,14 @@ pub struct Metrics {
 
 /// Median sample interval over all demonstrations (1e-2 if none has two samples).
 pub fn median_sample_interval(prepared: &PreparedDemonstrations) -> f64 {
-    let mut dts: Vec<f64> = prepared
-        .demos
-        .iter()
-        .flat_map(|d| d.time.windows(2).map(|w| w[1] - w[0]))
+    median_interval(prepared.demos.iter().map(|d| &d.time[..]))
+}
+
+/// Median interval between consecutive time stamps of all the given series (1e-2 if
+/// none has two samples): ds-opt's `dt`.
+pub fn median_interval<'a>(times: impl Iterator<Item = &'a [f64]>) -> f64 {
+    let mut dts: Vec<f64> = times
+        .flat_map(|t| t.windows(2).map(|w| w[1] - w[0]))
         .collect();
     if dts.is_empty() {
         return 1e-2;
