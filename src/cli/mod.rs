@@ -46,6 +46,8 @@ pub struct GlobalArgs {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// The main job: run the pipeline on a setup (default: the embedded dual-iiwa).
+    Run(run::RunArgs),
     /// Inspect robot description files.
     #[command(subcommand)]
     Robot(robot::RobotCommand),
@@ -58,25 +60,20 @@ pub enum Command {
     /// Inspect, split, subsample, export and merge datasets.
     #[command(subcommand)]
     Dataset(dataset::DatasetCommand),
+    /// Train models from datasets.
+    #[command(subcommand)]
+    Train(train::TrainCommand),
+    /// Fit models (LPV dynamical systems) from demonstrations.
+    #[command(subcommand)]
+    Fit(fit::FitCommand),
     /// Evaluate a boundary on a dataset: metrics, CI gates (exit 1 on failure), reports.
     Eval(eval::EvalArgs),
     /// Reports over several models.
     #[command(subcommand)]
     Report(eval::ReportCommand),
-    /// Train models from datasets.
-    #[command(subcommand)]
-    Train(train::TrainCommand),
     /// Evaluate models at points.
     #[command(subcommand)]
     Query(query::QueryCommand),
-    /// Workspace GMMs: export to the controller's files.
-    #[command(subcommand)]
-    Workspace(workspace::WorkspaceCommand),
-    /// The main job: run the pipeline on a setup (default: the embedded dual-iiwa).
-    Run(run::RunArgs),
-    /// Fit models (LPV dynamical systems) from demonstrations.
-    #[command(subcommand)]
-    Fit(fit::FitCommand),
     /// Inspect native model files.
     #[command(subcommand)]
     Model(model::ModelCommand),
@@ -88,6 +85,9 @@ pub enum Command {
     /// Check a model against reference data.
     #[command(subcommand)]
     Check(check::CheckCommand),
+    /// Workspace GMMs: export to the controller's files.
+    #[command(subcommand)]
+    Workspace(workspace::WorkspaceCommand),
 }
 
 /// How a command ended when it did not fail with an error.
