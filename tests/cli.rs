@@ -162,6 +162,24 @@ fn run_uses_the_embedded_default_setup_and_skips_current_stages() {
         meta["counts"]["accepted_configurations"][0],
         c["arms"][0]["accepted"]
     );
+    // The demonstration DS: a certified native model and the C++ runtime's files.
+    let ds_model = out_arg.join("models/ds.tndm");
+    assert_eq!(v["ds_model"].as_str(), ds_model.to_str());
+    let info = tandem(&["model", "info", ds_model.to_str().unwrap(), "--json"]);
+    assert!(
+        info.status.success(),
+        "{}",
+        String::from_utf8_lossy(&info.stderr)
+    );
+    for f in [
+        "export/ds/A.txt",
+        "export/ds/prior.txt",
+        "export/ds/mu.txt",
+        "export/ds/sigma.txt",
+        "export/ds.yml",
+    ] {
+        assert!(out_arg.join(f).is_file(), "{f} missing");
+    }
     // Inputs unchanged: the dataset is current and not sampled again.
     assert_eq!(run()["sca_sampled"], false);
 }

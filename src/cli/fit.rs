@@ -212,7 +212,9 @@ pub fn run(cmd: FitCommand, global: &GlobalArgs) -> Result<Outcome> {
             .save(&args.output, args.force)
             .context("saving the model")?;
     }
-    print_summary(&args, &fitted, seconds, saved)?;
+    if args.json || !global.quiet {
+        print_summary(&args, &fitted, seconds, saved)?;
+    }
     if !saved {
         if !args.json {
             eprintln!(

@@ -114,6 +114,7 @@ pub(crate) fn write_file_atomic(path: &Path, bytes: &[u8], force: bool) -> Resul
     if !force && exists(path) {
         return Err(ModelError::Exists { path: path.into() });
     }
+    create_parent(path)?;
     let tmp = sibling(path, "tmp");
     let result = (|| {
         let mut f = fs::OpenOptions::new()
@@ -152,6 +153,16 @@ pub(crate) fn write_file_atomic(path: &Path, bytes: &[u8], force: bool) -> Resul
     result
 }
 
+/// Creates the directories above an output path, as users expect of `-o a/b/c`.
+fn create_parent(path: &Path) -> Result<(), ModelError> {
+    match path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(parent) => {
+            fs::create_dir_all(parent).map_err(|e| ModelError::io(parent, "create a directory", e))
+        }
+        None => Ok(()),
+    }
+}
+
 /// Writes a directory of `(file name, contents)` atomically: the files go to a temporary
 /// directory beside `dir`, which is renamed to `dir` at the end. With `force` an
 /// existing `dir` is moved aside first and removed after the rename.
@@ -170,6 +181,7 @@ pub(crate) fn write_dir_atomic(
             message: "exists and is not a directory".into(),
         });
     }
+    create_parent(dir)?;
     let tmp = sibling(dir, "tmp");
     let result = (|| {
         fs::create_dir(&tmp).map_err(|e| ModelError::io(&tmp, "create a directory", e))?;
