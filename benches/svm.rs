@@ -4,40 +4,10 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use ndarray::{Array1, Array2};
+use ndarray::Array1;
 use tandem::svm::{self, CpspParams, SparseRbfModel};
 
-/// SplitMix64-based uniform numbers in [-2, 2), so the bench needs no extra dependencies.
-struct Uniform(u64);
-
-impl Uniform {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
-    }
-}
-
-/// 36-D points labelled by a curved (sine) surface.
-fn sine_surface(n: usize, d: usize, seed: u64) -> (Array2<f64>, Array1<f64>) {
-    let mut rng = Uniform(seed);
-    let x = Array2::from_shape_fn((n, d), |_| rng.next());
-    let y = x
-        .outer_iter()
-        .map(|row| {
-            let s: f64 = row.iter().skip(1).sum::<f64>() / (d as f64).sqrt();
-            if row[0] > (1.5 * s).sin() {
-                1.0
-            } else {
-                -1.0
-            }
-        })
-        .collect();
-    (x, y)
-}
+use tandem::svm::synthetic::sine_surface;
 
 fn cpsp_fit(c: &mut Criterion) {
     let (x, y) = sine_surface(20_000, 36, 1);
@@ -59,12 +29,12 @@ fn cpsp_fit(c: &mut Criterion) {
 }
 
 fn gamma_evaluation(c: &mut Criterion) {
-    let mut rng = Uniform(5);
+    // Uniform values in [-2, 2): the synthetic problem's points, labels unused.
     let (k, d) = (3000, 36);
-    let basis = Array2::from_shape_fn((k, d), |_| rng.next());
-    let weights = Array1::from_shape_fn(k, |_| rng.next());
+    let basis = sine_surface(k, d, 5).0;
+    let weights = sine_surface(k, 1, 6).0.column(0).to_owned();
     let model = SparseRbfModel::new(4.0, 0.1, basis, weights).expect("model");
-    let x = Array1::from_shape_fn(d, |_| rng.next());
+    let x = sine_surface(1, d, 7).0.row(0).to_owned();
     let mut grad = Array1::zeros(d);
     c.bench_function("decision_gradient_3000x36", |b| {
         b.iter(|| {

@@ -6,39 +6,9 @@
 
 use std::time::Instant;
 
-use ndarray::{Array1, Array2};
 use tandem::svm::{self, CpspParams};
 
-/// The bench's SplitMix64-based uniform numbers in [-2, 2).
-struct Uniform(u64);
-
-impl Uniform {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64 * 4.0 - 2.0
-    }
-}
-
-fn sine_surface(n: usize, d: usize, seed: u64) -> (Array2<f64>, Array1<f64>) {
-    let mut rng = Uniform(seed);
-    let x = Array2::from_shape_fn((n, d), |_| rng.next());
-    let y = x
-        .outer_iter()
-        .map(|row| {
-            let s: f64 = row.iter().skip(1).sum::<f64>() / (d as f64).sqrt();
-            if row[0] > (1.5 * s).sin() {
-                1.0
-            } else {
-                -1.0
-            }
-        })
-        .collect();
-    (x, y)
-}
+use tandem::svm::synthetic::sine_surface;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);

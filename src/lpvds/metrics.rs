@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::demos::PreparedDemonstrations;
 use super::error::LpvDsError;
-use super::model::LpvDs;
+use super::model::{LpvDs, LpvDsEvaluator};
 use super::params::Order;
 
 /// Hard cap on integration steps of one reproduction, whatever dt and the time limit.
@@ -188,29 +188,14 @@ pub fn reproduce(
     let min_steps = ((min_time / dt).round().max(0.0) as usize).min(max_steps);
     let mut eval = model.evaluator();
     let mut s = start.to_vec();
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-    );
+    let mut rk4 = Rk4::new(n);
     let mut path: Vec<f64> = Vec::with_capacity((max_steps + 1).min(100_000) * d);
     path.extend_from_slice(&s[..d]);
     let distance = |s: &[f64]| s[..d].iter().map(|v| v * v).sum::<f64>().sqrt();
     let mut converged = distance(&s) <= radius;
     let mut steps = 0;
     while (!converged || steps < min_steps) && steps < max_steps {
-        eval.state_derivative(&s, &mut k1)?;
-        axpy(&mut tmp, &s, 0.5 * dt, &k1);
-        eval.state_derivative(&tmp, &mut k2)?;
-        axpy(&mut tmp, &s, 0.5 * dt, &k2);
-        eval.state_derivative(&tmp, &mut k3)?;
-        axpy(&mut tmp, &s, dt, &k3);
-        eval.state_derivative(&tmp, &mut k4)?;
-        for i in 0..n {
-            s[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        rk4.step(&mut eval, &mut s, dt)?;
         steps += 1;
         path.extend_from_slice(&s[..d]);
         if s.iter().any(|v| !v.is_finite()) {
@@ -222,6 +207,44 @@ pub fn reproduce(
     let path = Array2::from_shape_vec((rows, d), path)
         .map_err(|e| LpvDsError::InvalidModel(e.to_string()))?;
     Ok((path, converged))
+}
+
+/// Scratch space of the classical Runge-Kutta step, so integration never allocates
+/// per step (reproductions here, synthetic demonstrations in `synthetic`).
+pub(crate) struct Rk4 {
+    k: [Vec<f64>; 4],
+    tmp: Vec<f64>,
+}
+
+impl Rk4 {
+    pub(crate) fn new(n: usize) -> Self {
+        Rk4 {
+            k: std::array::from_fn(|_| vec![0.0; n]),
+            tmp: vec![0.0; n],
+        }
+    }
+
+    /// Advances the state `s` by one step of length `h`, in place.
+    pub(crate) fn step(
+        &mut self,
+        eval: &mut LpvDsEvaluator<'_>,
+        s: &mut [f64],
+        h: f64,
+    ) -> Result<(), LpvDsError> {
+        let [k1, k2, k3, k4] = &mut self.k;
+        let tmp = &mut self.tmp;
+        eval.state_derivative(s, k1)?;
+        axpy(tmp, s, 0.5 * h, k1);
+        eval.state_derivative(tmp, k2)?;
+        axpy(tmp, s, 0.5 * h, k2);
+        eval.state_derivative(tmp, k3)?;
+        axpy(tmp, s, h, k3);
+        eval.state_derivative(tmp, k4)?;
+        for i in 0..s.len() {
+            s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        Ok(())
+    }
 }
 
 fn axpy(out: &mut [f64], base: &[f64], scale: f64, dir: &[f64]) {

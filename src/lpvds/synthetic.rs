@@ -14,6 +14,7 @@ use rand_chacha::ChaCha8Rng;
 use super::demos::{write_demonstration_csv, Demonstration};
 use super::error::LpvDsError;
 use super::fit::max_margin_p;
+use super::metrics::Rk4;
 use super::model::LpvDs;
 use super::params::{ConstraintKind, Order};
 use crate::gmm::GaussianMixture;
@@ -135,13 +136,8 @@ pub fn simulate(
     }
     let mut position = Array2::zeros((n_samples, d));
     let mut velocity = Array2::zeros((n_samples, d));
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-        vec![0.0; n],
-    );
+    let mut k1 = vec![0.0; n];
+    let mut rk4 = Rk4::new(n);
     let h = dt / SUBSTEPS as f64;
     for i in 0..n_samples {
         eval.state_derivative(&s, &mut k1)?;
@@ -150,16 +146,7 @@ pub fn simulate(
             velocity[[i, c]] = k1[c] + noise_std * gaussian(rng);
         }
         for _ in 0..SUBSTEPS {
-            eval.state_derivative(&s, &mut k1)?;
-            step(&mut tmp, &s, 0.5 * h, &k1);
-            eval.state_derivative(&tmp, &mut k2)?;
-            step(&mut tmp, &s, 0.5 * h, &k2);
-            eval.state_derivative(&tmp, &mut k3)?;
-            step(&mut tmp, &s, h, &k3);
-            eval.state_derivative(&tmp, &mut k4)?;
-            for j in 0..n {
-                s[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-            }
+            rk4.step(&mut eval, &mut s, h)?;
         }
     }
     Ok(Demonstration {
@@ -169,12 +156,6 @@ pub fn simulate(
         velocity: (recorded == Recorded::PositionsVelocities).then_some(velocity),
         acceleration: None,
     })
-}
-
-fn step(out: &mut [f64], base: &[f64], scale: f64, dir: &[f64]) {
-    for ((o, b), v) in out.iter_mut().zip(base).zip(dir) {
-        *o = b + scale * v;
-    }
 }
 
 /// One standard normal draw (Box-Muller).

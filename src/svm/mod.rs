@@ -20,6 +20,7 @@ pub mod model;
 pub mod params;
 pub mod qp;
 mod rng;
+pub mod synthetic;
 
 pub use cpsp::{fit, fit_with_progress, CpspReport, IterationInfo};
 pub use error::SvmError;
