@@ -125,27 +125,67 @@ fn setup_check_counts_match_reference_section_8() {
     assert_eq!(v["pairs"][0]["brute_force_pairs"], 17_776_355_584u64);
 }
 
+/// `tandem run` on tiny budgets (a 60 deg grid, 30 basis vectors, a 3-value workspace
+/// grid): every stage, its outputs, the skip-when-current logic and the failed-gate exit.
 #[test]
-fn run_uses_the_embedded_default_setup_and_skips_current_stages() {
-    let out_dir = tempfile::tempdir().unwrap();
-    let out_arg = out_dir.path().join("run");
-    let run = || {
+fn run_makes_every_model_and_skips_current_stages() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_arg = dir.path().join("run");
+    // A private copy of the demonstrations, so the test can change one.
+    let demos = dir.path().join("demos");
+    std::fs::create_dir(&demos).unwrap();
+    for e in std::fs::read_dir(root().join("datasets/demos/synthetic-2d")).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, demos.join(p.file_name().unwrap())).unwrap();
+    }
+    let run = |gates: [&str; 2]| {
         let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
-            .args(["run", "--json", "--step", "60", "--out"])
+            .args([
+                "run",
+                "--json",
+                "--step",
+                "60",
+                "--max-per-label",
+                "400",
+                "--kmax",
+                "30",
+                "--workspace-values",
+                "3",
+                "--gmm-k",
+                "1..2",
+                "--max-fpr",
+                gates[0],
+                "--min-tpr",
+                gates[1],
+                "--out",
+            ])
             .arg(&out_arg)
-            .current_dir(out_dir.path())
+            .arg("--demos")
+            .arg(&demos)
+            .env("SOURCE_DATE_EPOCH", "0")
+            // Outside the checkout: the embedded setup is written into the run.
+            .current_dir(dir.path())
             .output()
             .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+        let v = serde_json::from_slice::<serde_json::Value>(&out.stdout)
+            .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+        (out.status.code(), v)
     };
-    let v = run();
+    let ran = |v: &serde_json::Value| -> Vec<String> {
+        v["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|s| s["skipped"] == false)
+            .map(|s| s["name"].as_str().unwrap().to_string())
+            .collect()
+    };
+    const LOOSE: [&str; 2] = ["0.5", "0.5"];
+    let (code, v) = run(LOOSE);
+    assert_eq!(code, Some(0), "{v}");
     assert_eq!(v["setup"], "dual-iiwa");
-    assert_eq!(v["sca_sampled"], true);
+    assert_eq!(v["passed"], true);
+    assert_eq!(ran(&v).len(), 16, "{v}");
     let check = tandem(&[
         "setup",
         "check",
@@ -156,32 +196,67 @@ fn run_uses_the_embedded_default_setup_and_skips_current_stages() {
     ]);
     let c: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
     assert_eq!(v["arms"], c["arms"]);
-    let ds = out_arg.join("datasets/sca-60deg/meta.json");
-    let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(&ds).unwrap()).unwrap();
-    assert_eq!(
-        meta["counts"]["accepted_configurations"][0],
-        c["arms"][0]["accepted"]
-    );
-    // The demonstration DS: a certified native model and the C++ runtime's files.
-    let ds_model = out_arg.join("models/ds.tndm");
-    assert_eq!(v["ds_model"].as_str(), ds_model.to_str());
-    let info = tandem(&["model", "info", ds_model.to_str().unwrap(), "--json"]);
-    assert!(
-        info.status.success(),
-        "{}",
-        String::from_utf8_lossy(&info.stderr)
-    );
+    assert!(out_arg.join("kinematics/dual-iiwa.toml").is_file());
     for f in [
+        "datasets/sca-60deg/meta.json",
+        "datasets/sca-60deg-train/meta.json",
+        "datasets/sca-60deg-test/meta.json",
+        "datasets/workspace-left/meta.json",
+        "datasets/workspace-right-heldout/meta.json",
+        "models/boundary.tndm",
+        "models/workspace-left.tndm",
+        "models/workspace-right.tndm",
+        "models/ds.tndm",
+        "export/boundary-svmgrad.txt",
+        "export/workspace-left/prior.txt",
+        "export/workspace-right/Sigma.txt",
         "export/ds/A.txt",
-        "export/ds/prior.txt",
-        "export/ds/mu.txt",
-        "export/ds/sigma.txt",
         "export/ds.yml",
+        "report/boundary.json",
+        "report.md",
     ] {
         assert!(out_arg.join(f).is_file(), "{f} missing");
     }
-    // Inputs unchanged: the dataset is current and not sampled again.
-    assert_eq!(run()["sca_sampled"], false);
+    for m in ["boundary", "workspace-left", "ds"] {
+        let p = out_arg.join(format!("models/{m}.tndm"));
+        let info = tandem(&["model", "info", p.to_str().unwrap(), "--json"]);
+        assert!(
+            info.status.success(),
+            "{m}: {}",
+            String::from_utf8_lossy(&info.stderr)
+        );
+    }
+    let report = std::fs::read_to_string(out_arg.join("report.md")).unwrap();
+    assert!(
+        report.starts_with("# tandem run: dual-iiwa\n\n**PASS**"),
+        "{report}"
+    );
+    assert!(
+        report.contains("](report/boundary/gamma-histogram.svg)"),
+        "{report}"
+    );
+
+    // Nothing changed: every stage is current.
+    let (code, v) = run(LOOSE);
+    assert_eq!(code, Some(0));
+    assert!(ran(&v).is_empty(), "{v}");
+    // One demonstration changed: only the DS and its exports are redone.
+    let demo = demos.join("demo_0.csv");
+    let text = std::fs::read_to_string(&demo).unwrap();
+    std::fs::write(&demo, format!("{text}\n")).unwrap();
+    let (_, v) = run(LOOSE);
+    assert_eq!(ran(&v), ["ds", "ds-export", "ds-export-yaml"], "{v}");
+    // A gate the model cannot meet: only the evaluation reruns, the run exits 1 and
+    // the report says which gate failed.
+    let (code, v) = run(["0.0", "1.0"]);
+    assert_eq!(code, Some(1), "{v}");
+    assert_eq!(ran(&v), ["boundary-eval"], "{v}");
+    assert_eq!(v["failed_gates"], serde_json::json!(["boundary-eval"]));
+    let report = std::fs::read_to_string(out_arg.join("report.md")).unwrap();
+    assert!(
+        report.contains("**FAIL**: gates failed in boundary-eval"),
+        "{report}"
+    );
 }
 
 #[test]

@@ -120,23 +120,38 @@ fn dispatch(cli: Cli) -> Result<Outcome> {
             .build_global()
             .map_err(|e| anyhow::anyhow!("--threads: {e}"))?;
     }
-    match cli.command {
-        Command::Robot(c) => robot::run(c, &cli.global),
-        Command::Setup(c) => setup::run(c, &cli.global),
-        Command::Sample(c) => sample::run(c, &cli.global),
-        Command::Dataset(c) => dataset::run(c, &cli.global),
-        Command::Eval(a) => eval::run(a, &cli.global),
-        Command::Report(c) => eval::run_report(c, &cli.global),
-        Command::Train(c) => train::run(c, &cli.global),
-        Command::Query(c) => query::run(c, &cli.global),
-        Command::Workspace(c) => workspace::run(c, &cli.global),
-        Command::Run(a) => run::run(a, &cli.global),
-        Command::Fit(c) => fit::run(c, &cli.global),
-        Command::Model(c) => model::run(c, &cli.global),
-        Command::Export(a) => export::run(a, &cli.global),
-        Command::Import(c) => import::run(c, &cli.global),
-        Command::Check(c) => check::run(c, &cli.global),
+    run_command(cli.command, &cli.global)
+}
+
+/// Runs one subcommand (the thread pool is already set up).
+fn run_command(command: Command, global: &GlobalArgs) -> Result<Outcome> {
+    match command {
+        Command::Robot(c) => robot::run(c, global),
+        Command::Setup(c) => setup::run(c, global),
+        Command::Sample(c) => sample::run(c, global),
+        Command::Dataset(c) => dataset::run(c, global),
+        Command::Eval(a) => eval::run(a, global),
+        Command::Report(c) => eval::run_report(c, global),
+        Command::Train(c) => train::run(c, global),
+        Command::Query(c) => query::run(c, global),
+        Command::Workspace(c) => workspace::run(c, global),
+        Command::Run(a) => run::run(a, global),
+        Command::Fit(c) => fit::run(c, global),
+        Command::Model(c) => model::run(c, global),
+        Command::Export(a) => export::run(a, global),
+        Command::Import(c) => import::run(c, global),
+        Command::Check(c) => check::run(c, global),
     }
+}
+
+/// Runs a subcommand given as its command line (without the leading `tandem`), as the
+/// binary would, with the caller's global options. `tandem run` drives its stages this
+/// way so that every stage is exactly a command a user can run by hand.
+pub fn invoke(argv: &[String], global: &GlobalArgs) -> Result<Outcome> {
+    let cli =
+        Cli::try_parse_from(std::iter::once("tandem".to_string()).chain(argv.iter().cloned()))
+            .map_err(|e| anyhow::anyhow!("internal: tandem {}: {e}", argv.join(" ")))?;
+    run_command(cli.command, global)
 }
 
 /// Parses a comma-separated list of numbers (`--q 0.1,-0.2,...`).

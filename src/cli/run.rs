@@ -1,33 +1,82 @@
-//! `tandem run`: the main job. It validates the setup, prints its kinematic summary,
-//! samples the SCA dataset (30 deg grid by default, skipped when current), and fits the
-//! demonstration DS with its runtime exports; later stages extend it. Each stage is the
-//! subcommand of the same name run on the run's own output directory.
+//! `tandem run`: the main job. From one setup it samples the SCA dataset, splits it,
+//! trains the CPSP boundary and evaluates it against gates, samples and fits one
+//! workspace GMM per arm, fits the demonstration DS, exports every runtime file and
+//! writes one report (`<out>/report.md`, SVGs under `<out>/report/`).
+//!
+//! Every stage is a `tandem` subcommand run on the run's own output directory, and the
+//! run prints that command, so any stage can be repeated or tuned by hand. A stage is
+//! skipped when its stamp (`<out>/.stamps/<stage>`) holds the digest of its command line
+//! and of its inputs' contents and its outputs exist: a re-run after an interruption, or
+//! after changing one input, redoes only what depends on the change. A dataset directory
+//! is identified by its `meta.json` (what made it: setup text and hash, grid, rule,
+//! seeds, counts) and its files' sizes, so a 1 GB dataset is not hashed byte by byte;
+//! model files and demonstrations are hashed whole.
+//!
+//! A failed gate does not stop the run: every stage still runs, the report says which
+//! gate failed, and the run exits 1 at the end (so CI sees it, and the user sees why).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::{Context, Result};
-use tandem::dataset::grid_dataset_is_current;
+use sha2::{Digest, Sha256};
+use tandem::dataset::AtomicFile;
+use tandem::kinematics::setup::DEFAULT_SETUP_NAME;
 use tandem::kinematics::Setup;
-use tandem::sca::{grid_summary, GridSampleParams, PairingMode, Subsample};
+use tandem::sca::grid_summary;
 
-use super::{GlobalArgs, Outcome};
+use super::{invoke, GlobalArgs, Outcome};
 
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// Setup description (default: the embedded kinematics/dual-iiwa.toml).
+    /// Setup description (default: kinematics/dual-iiwa.toml if present, else the copy
+    /// embedded in tandem).
     #[arg(long)]
     setup: Option<PathBuf>,
     /// Output directory of the run.
     #[arg(long, default_value = "tandem-run")]
     out: PathBuf,
-    /// Grid step of the SCA dataset (degrees).
-    #[arg(long, default_value_t = 30.0, value_name = "DEG")]
-    step: f64,
+    /// Coarse grids and small budgets: the whole run in a few minutes (40 deg grid,
+    /// 6,000 pairs per label, 300 basis vectors, K = 1..6).
+    #[arg(long)]
+    quick: bool,
+    /// Grid step of the SCA dataset (degrees; default 30, quick 40).
+    #[arg(long, value_name = "DEG")]
+    step: Option<f64>,
+    /// Keep at most N pairs per label while sampling (default: all; quick 6000).
+    #[arg(long, value_name = "N")]
+    max_per_label: Option<u64>,
+    /// Train the boundary on a stratified subsample of N pairs of the training half
+    /// (default 100,000; quick: the whole training half).
+    #[arg(long, value_name = "N")]
+    train_points: Option<u64>,
+    /// Evaluate on a stratified subsample of N pairs of the test half (default
+    /// 1,000,000; quick: the whole test half).
+    #[arg(long, value_name = "N")]
+    test_points: Option<u64>,
+    /// Basis budget of the boundary (default 3000, the paper's; quick 300).
+    #[arg(long, value_name = "K")]
+    kmax: Option<usize>,
+    /// Gate: largest test FPR of the boundary (default 0.03; quick 0.06).
+    #[arg(long, value_name = "X")]
+    max_fpr: Option<f64>,
+    /// Gate: smallest test TPR of the boundary (default 0.95; quick 0.90).
+    #[arg(long, value_name = "Y")]
+    min_tpr: Option<f64>,
+    /// Workspace grid: values per joint (default 9, the reference's; quick 6).
+    #[arg(long, value_name = "N")]
+    workspace_values: Option<usize>,
+    /// Component counts tried for each workspace GMM (default 1..20; quick 1..6).
+    #[arg(long, value_name = "LO..HI")]
+    gmm_k: Option<String>,
     /// Demonstrations for the DS stage (default: datasets/demos/synthetic-2d if present,
     /// else the copy embedded in tandem).
     #[arg(long, value_name = "DIR")]
     demos: Option<PathBuf>,
-    /// Redo stages whose outputs are already current.
+    /// Seed of every random choice of the run (each stage derives its own).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Redo every stage, even those that are current.
     #[arg(long)]
     force: bool,
     /// Print a JSON summary.
@@ -35,54 +84,727 @@ pub struct RunArgs {
     json: bool,
 }
 
+/// What the run makes, after `--quick` and the overrides are applied.
+#[derive(Debug, Clone, serde::Serialize)]
+struct Plan {
+    step: f64,
+    max_per_label: Option<u64>,
+    test_fraction: f64,
+    train_points: Option<u64>,
+    test_points: Option<u64>,
+    kmax: usize,
+    max_fpr: f64,
+    min_tpr: f64,
+    workspace_values: usize,
+    /// Values per joint of the held-out workspace grid: a different grid, so its points
+    /// are not the training points.
+    workspace_heldout_values: usize,
+    gmm_k: String,
+    gmm_restarts: usize,
+}
+
+impl Plan {
+    fn from_args(a: &RunArgs) -> Self {
+        let q = a.quick;
+        let workspace_values = a.workspace_values.unwrap_or(if q { 6 } else { 9 });
+        Plan {
+            step: a.step.unwrap_or(if q { 40.0 } else { 30.0 }),
+            max_per_label: a.max_per_label.or(q.then_some(6000)),
+            test_fraction: 0.5,
+            train_points: a.train_points.or((!q).then_some(100_000)),
+            test_points: a.test_points.or((!q).then_some(1_000_000)),
+            kmax: a.kmax.unwrap_or(if q { 300 } else { 3000 }),
+            max_fpr: a.max_fpr.unwrap_or(if q { 0.06 } else { 0.03 }),
+            min_tpr: a.min_tpr.unwrap_or(if q { 0.90 } else { 0.95 }),
+            workspace_values,
+            workspace_heldout_values: workspace_values - 1,
+            gmm_k: a
+                .gmm_k
+                .clone()
+                .unwrap_or_else(|| if q { "1..6" } else { "1..20" }.to_string()),
+            gmm_restarts: if q { 2 } else { 5 },
+        }
+    }
+
+    fn check(&self) -> Result<()> {
+        if !(self.step.is_finite() && self.step > 0.0) {
+            anyhow::bail!("--step: expected a positive angle in degrees");
+        }
+        if self.workspace_values < 3 {
+            anyhow::bail!("--workspace-values: expected at least 3");
+        }
+        for (flag, v) in [("--max-fpr", self.max_fpr), ("--min-tpr", self.min_tpr)] {
+            if !(0.0..=1.0).contains(&v) {
+                anyhow::bail!("{flag}: expected a fraction in [0, 1], got {v}");
+            }
+        }
+        super::train::parse_k_range(&self.gmm_k).context("--gmm-k")?;
+        Ok(())
+    }
+}
+
+/// One stage as it ended.
+#[derive(Debug, serde::Serialize)]
+struct StageRecord {
+    name: String,
+    command: String,
+    skipped: bool,
+    /// How long the stage took (when skipped: when it last ran).
+    seconds: f64,
+    gate_failed: bool,
+}
+
+/// Runs stages, skipping those whose stamp is current.
+struct Runner<'a> {
+    out: PathBuf,
+    force: bool,
+    quiet: bool,
+    global: &'a GlobalArgs,
+    total: usize,
+    records: Vec<StageRecord>,
+}
+
+impl Runner<'_> {
+    fn stamp_path(&self, name: &str) -> PathBuf {
+        self.out.join(".stamps").join(name)
+    }
+
+    /// Runs `tandem <argv>` as stage `name` unless it is current. `inputs` are the
+    /// files and directories it reads; `outputs` what it writes.
+    fn stage(
+        &mut self,
+        name: &str,
+        argv: Vec<String>,
+        inputs: &[&Path],
+        outputs: &[&Path],
+    ) -> Result<()> {
+        let command = format!("tandem {}", argv.join(" "));
+        let key = stage_key(&argv, inputs)?;
+        let stamp = self.stamp_path(name);
+        let index = self.records.len() + 1;
+        let previous = std::fs::read_to_string(&stamp).ok();
+        let current = previous.as_deref().and_then(|s| s.strip_prefix(&key));
+        if let (false, Some(rest), true) = (self.force, current, outputs.iter().all(|p| p.exists()))
+        {
+            let mut fields = rest.split_whitespace();
+            let gate_failed = fields.next() == Some("gate-failed");
+            let seconds = fields.next().and_then(|t| t.parse().ok()).unwrap_or(0.0);
+            if !self.quiet {
+                println!("[{index}/{}] {name}: current, skipped", self.total);
+            }
+            self.records.push(StageRecord {
+                name: name.into(),
+                command,
+                skipped: true,
+                seconds,
+                gate_failed,
+            });
+            return Ok(());
+        }
+        if !self.quiet {
+            println!("\n[{index}/{}] {name}: {command}", self.total);
+        }
+        // No stamp while the stage runs: an interrupted stage is redone.
+        match std::fs::remove_file(&stamp) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(e).with_context(|| format!("{}", stamp.display())),
+        }
+        let t = Instant::now();
+        let outcome = invoke(&argv, self.global).with_context(|| format!("stage {name}"))?;
+        let gate_failed = matches!(outcome, Outcome::GateFailed);
+        let status = if gate_failed { "gate-failed" } else { "ok" };
+        let seconds = t.elapsed().as_secs_f64();
+        write_text(&stamp, &format!("{key} {status} {seconds:.3}\n"))?;
+        self.records.push(StageRecord {
+            name: name.into(),
+            command,
+            skipped: false,
+            seconds,
+            gate_failed,
+        });
+        Ok(())
+    }
+
+    /// Records a stage the plan did not need.
+    fn not_needed(&mut self, name: &str, why: &str) {
+        if !self.quiet {
+            println!("[{}/{}] {name}: {why}", self.records.len() + 1, self.total);
+        }
+        self.records.push(StageRecord {
+            name: name.into(),
+            command: String::new(),
+            skipped: true,
+            seconds: 0.0,
+            gate_failed: false,
+        });
+    }
+}
+
+/// Digest of a stage: the tool version, its command line and its inputs' contents.
+fn stage_key(argv: &[String], inputs: &[&Path]) -> Result<String> {
+    let mut h = Sha256::new();
+    h.update(env!("CARGO_PKG_VERSION").as_bytes());
+    for a in argv {
+        h.update(b"\0");
+        h.update(a.as_bytes());
+    }
+    for p in inputs {
+        h.update(b"\x01");
+        digest_path(&mut h, p)?;
+    }
+    Ok(hex(&h.finalize()))
+}
+
+fn digest_path(h: &mut Sha256, path: &Path) -> Result<()> {
+    let meta = std::fs::metadata(path).with_context(|| format!("{}", path.display()))?;
+    if meta.is_file() {
+        h.update(std::fs::read(path).with_context(|| format!("{}", path.display()))?);
+        return Ok(());
+    }
+    let mut entries: Vec<_> = std::fs::read_dir(path)
+        .with_context(|| format!("{}", path.display()))?
+        .collect::<std::io::Result<_>>()
+        .with_context(|| format!("{}", path.display()))?;
+    entries.sort_by_key(|e| e.file_name());
+    for e in entries {
+        let p = e.path();
+        let name = e.file_name();
+        h.update(name.as_encoded_bytes());
+        let m = e.metadata().with_context(|| format!("{}", p.display()))?;
+        let small_text = matches!(
+            p.extension().and_then(|x| x.to_str()),
+            Some("json" | "csv" | "txt" | "toml")
+        );
+        if m.is_dir() {
+            digest_path(h, &p)?;
+        } else if small_text {
+            h.update(std::fs::read(&p).with_context(|| format!("{}", p.display()))?);
+        } else {
+            h.update(m.len().to_le_bytes());
+        }
+    }
+    Ok(())
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn write_text(path: &Path, text: &str) -> Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
+    }
+    let ctx = || format!("{}", path.display());
+    let (atomic, mut f) = AtomicFile::create(path, true).with_context(ctx)?;
+    std::io::Write::write_all(&mut f, text.as_bytes()).with_context(ctx)?;
+    f.sync_all().with_context(ctx)?;
+    drop(f);
+    atomic.commit().with_context(ctx)?;
+    Ok(())
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+macro_rules! argv {
+    ($($x:expr),* $(,)?) => { vec![$($x.to_string()),*] };
+}
+
 pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
-    let setup = match &args.setup {
-        Some(p) => Setup::from_file(p)?,
-        None => Setup::embedded_default().context("embedded default setup")?,
-    };
+    let plan = Plan::from_args(&args);
+    plan.check()?;
     let quiet = global.quiet || args.json;
-    let summary = grid_summary(&setup, Some(args.step.to_radians())).context("grid")?;
+    let out = args.out.clone();
+    std::fs::create_dir_all(&out).with_context(|| format!("{}", out.display()))?;
+
+    let setup_path = resolve_setup(&args, &out)?;
+    let setup = Setup::from_file(&setup_path)?;
+    let summary = grid_summary(&setup, Some(plan.step.to_radians())).context("grid")?;
     super::setup::print_summary(&setup, &summary, false, quiet)?;
+    let demos = resolve_demos(&args, &out)?;
+    let arms: Vec<String> = setup.arms.iter().map(|a| a.arm.name.clone()).collect();
 
-    let params = GridSampleParams {
-        step: Some(args.step.to_radians()),
-        mode: PairingMode::Pruned,
-        keep_joints: false,
-        shard: None,
-        subsample: Subsample::All,
-        seed: 0,
+    let sub_global = GlobalArgs {
+        quiet,
+        threads: global.threads,
     };
-    let sca_dir = args
-        .out
-        .join("datasets")
-        .join(format!("sca-{}deg", args.step));
-    let sampled = if !args.force && grid_dataset_is_current(&setup, &params, &sca_dir) {
-        if !quiet {
-            println!("\nsca dataset: {} is current, skipped", sca_dir.display());
-        }
-        false
-    } else {
-        if !quiet {
-            println!("\nsampling the SCA dataset ({} deg grid)", args.step);
-        }
-        let written = super::sample::sample_grid(&setup, &params, &sca_dir, true, quiet)?;
-        super::sample::print_written(&written, false, quiet)?;
-        true
+    let mut r = Runner {
+        out: out.clone(),
+        force: args.force,
+        quiet,
+        global: &sub_global,
+        total: 5
+            + usize::from(plan.train_points.is_some())
+            + usize::from(plan.test_points.is_some())
+            + 4 * arms.len()
+            + 3,
+        records: Vec::new(),
     };
-    let ds_model = fit_demonstration_ds(&args, quiet)?;
+    let started = Instant::now();
+    let seed = |k: u64| args.seed.wrapping_mul(1000).wrapping_add(k).to_string();
+    let data = out.join("datasets");
+    let models = out.join("models");
+    let export = out.join("export");
+    let report = out.join("report");
+    for d in [&data, &models, &export, &report] {
+        std::fs::create_dir_all(d).with_context(|| format!("{}", d.display()))?;
+    }
 
+    // Self-collision boundary.
+    let sca = data.join(format!("sca-{}deg", plan.step));
+    let mut a = argv![
+        "sample",
+        "sca",
+        s(&setup_path),
+        "--step",
+        plan.step,
+        "--seed",
+        seed(1),
+        "-o",
+        s(&sca),
+        "--force"
+    ];
+    if let Some(n) = plan.max_per_label {
+        a.extend(argv!["--max-per-label", n]);
+    }
+    r.stage("sca-dataset", a, &[&setup_path], &[&sca])?;
+    let train_half = PathBuf::from(format!("{}-train", sca.display()));
+    let test_half = PathBuf::from(format!("{}-test", sca.display()));
+    r.stage(
+        "sca-split",
+        argv![
+            "dataset",
+            "split",
+            s(&sca),
+            "--test-fraction",
+            plan.test_fraction,
+            "--seed",
+            seed(2),
+            "-o",
+            s(&sca),
+            "--force"
+        ],
+        &[&sca],
+        &[&train_half, &test_half],
+    )?;
+    let train = subsample(&mut r, "sca-train", &train_half, plan.train_points, seed(3))?;
+    let test = subsample(&mut r, "sca-test", &test_half, plan.test_points, seed(4))?;
+    let boundary = models.join("boundary.tndm");
+    r.stage(
+        "boundary",
+        argv![
+            "train",
+            "svm",
+            s(&train),
+            "--kmax",
+            plan.kmax,
+            "--seed",
+            seed(5),
+            "-o",
+            s(&boundary),
+            "--force"
+        ],
+        &[&train],
+        &[&boundary],
+    )?;
+    let section = |name: &str| -> [PathBuf; 3] {
+        [
+            report.join(format!("{name}.md")),
+            report.join(format!("{name}.json")),
+            report.join(name),
+        ]
+    };
+    let [md, js, plots] = section("boundary");
+    r.stage(
+        "boundary-eval",
+        argv![
+            "eval",
+            s(&boundary),
+            s(&test),
+            "--max-fpr",
+            plan.max_fpr,
+            "--min-tpr",
+            plan.min_tpr,
+            "--markdown",
+            s(&md),
+            "--json",
+            s(&js),
+            "--plots",
+            s(&plots),
+            "--force"
+        ],
+        &[&boundary, &test],
+        &[&md, &js, &plots],
+    )?;
+    let svmgrad = export.join("boundary-svmgrad.txt");
+    r.stage(
+        "boundary-export",
+        argv![
+            "export",
+            s(&boundary),
+            "--format",
+            "svmgrad",
+            "-o",
+            s(&svmgrad),
+            "--force"
+        ],
+        &[&boundary],
+        &[&svmgrad],
+    )?;
+
+    // Reachable workspace, one GMM per arm.
+    let mut workspace_models = Vec::new();
+    for name in &arms {
+        let ws = data.join(format!("workspace-{name}"));
+        let heldout = data.join(format!("workspace-{name}-heldout"));
+        for (stage, dir, values) in [
+            ("dataset", &ws, plan.workspace_values),
+            ("heldout", &heldout, plan.workspace_heldout_values),
+        ] {
+            r.stage(
+                &format!("workspace-{name}-{stage}"),
+                argv![
+                    "sample",
+                    "workspace",
+                    s(&setup_path),
+                    "--arm",
+                    name,
+                    "--values-per-joint",
+                    values,
+                    "-o",
+                    s(dir),
+                    "--force"
+                ],
+                &[&setup_path],
+                &[dir],
+            )?;
+        }
+        let model = models.join(format!("workspace-{name}.tndm"));
+        r.stage(
+            &format!("workspace-{name}-gmm"),
+            argv![
+                "train",
+                "gmm",
+                s(&ws),
+                "--k",
+                plan.gmm_k,
+                "--restarts",
+                plan.gmm_restarts,
+                "--seed",
+                seed(6),
+                "-o",
+                s(&model),
+                "--force"
+            ],
+            &[&ws],
+            &[&model],
+        )?;
+        let dir = export.join(format!("workspace-{name}"));
+        r.stage(
+            &format!("workspace-{name}-export"),
+            argv![
+                "export",
+                s(&model),
+                "--format",
+                "multiarm-ds",
+                "-o",
+                s(&dir),
+                "--force"
+            ],
+            &[&model],
+            &[&dir],
+        )?;
+        workspace_models.push(model);
+    }
+
+    // The demonstration DS.
+    let ds = models.join("ds.tndm");
+    r.stage(
+        "ds",
+        argv![
+            "fit",
+            "lpvds",
+            s(&demos),
+            "--seed",
+            seed(7),
+            "-o",
+            s(&ds),
+            "--force"
+        ],
+        &[&demos],
+        &[&ds],
+    )?;
+    let ds_dir = export.join("ds");
+    let ds_yaml = export.join("ds.yml");
+    r.stage(
+        "ds-export",
+        argv![
+            "export",
+            s(&ds),
+            "--format",
+            "multiarm-ds",
+            "-o",
+            s(&ds_dir),
+            "--force"
+        ],
+        &[&ds],
+        &[&ds_dir],
+    )?;
+    r.stage(
+        "ds-export-yaml",
+        argv![
+            "export",
+            s(&ds),
+            "--format",
+            "lpvds-yaml",
+            "-o",
+            s(&ds_yaml),
+            "--force"
+        ],
+        &[&ds],
+        &[&ds_yaml],
+    )?;
+
+    // One report of everything the run trained.
+    let sections: Vec<(&str, PathBuf, PathBuf, PathBuf)> = ["boundary"]
+        .iter()
+        .map(|n| {
+            let [md, js, plots] = section(n);
+            (*n, md, js, plots)
+        })
+        .collect();
+    let report_md = out.join("report.md");
+    let passed = r.records.iter().all(|s| !s.gate_failed);
+    let text = assemble_report(&setup, &plan, &r.records, &sections, &out, passed)?;
+    write_text(&report_md, &text)?;
+
+    let failed: Vec<&str> = r
+        .records
+        .iter()
+        .filter(|s| s.gate_failed)
+        .map(|s| s.name.as_str())
+        .collect();
     if args.json {
-        let out = serde_json::json!({
-            "ds_model": ds_model,
+        let v = serde_json::json!({
             "setup": setup.name,
+            "setup_file": setup_path,
             "arms": summary.arms,
             "pairs": summary.pairs,
-            "sca_dataset": sca_dir,
-            "sca_sampled": sampled,
+            "plan": plan,
+            "stages": r.records,
+            "passed": passed,
+            "failed_gates": failed,
+            "outputs": {
+                "sca_dataset": sca,
+                "train": train,
+                "test": test,
+                "boundary": boundary,
+                "workspace_models": workspace_models,
+                "ds_model": ds,
+                "export": export,
+                "report": report_md,
+            },
+            "seconds": started.elapsed().as_secs_f64(),
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else if !quiet {
+        let ran = r.records.iter().filter(|s| !s.skipped).count();
+        println!(
+            "\n{} stages ({ran} run, {} current) in {:.1} s; report: {}",
+            r.records.len(),
+            r.records.len() - ran,
+            started.elapsed().as_secs_f64(),
+            report_md.display()
+        );
+        if failed.is_empty() {
+            println!("every gate passed");
+        } else {
+            println!("FAILED gates: {}", failed.join(", "));
+        }
     }
-    Ok(Outcome::Success)
+    Ok(if passed {
+        Outcome::Success
+    } else {
+        Outcome::GateFailed
+    })
+}
+
+/// A stratified subsample of `n` pairs of `full` as its own stage, or `full` itself when
+/// it has no more than `n` (or `n` is not set).
+fn subsample(
+    r: &mut Runner,
+    name: &str,
+    full: &Path,
+    n: Option<u64>,
+    seed: String,
+) -> Result<PathBuf> {
+    let Some(n) = n else {
+        return Ok(full.to_path_buf());
+    };
+    let rows = tandem::dataset::ScaDataset::open(full)
+        .with_context(|| format!("{}", full.display()))?
+        .meta
+        .rows;
+    if rows <= n {
+        r.not_needed(
+            name,
+            &format!("{} has {rows} <= {n} pairs, used whole", full.display()),
+        );
+        return Ok(full.to_path_buf());
+    }
+    let out = PathBuf::from(format!("{}-{n}", full.display()));
+    r.stage(
+        name,
+        argv![
+            "dataset",
+            "subsample",
+            s(full),
+            "-n",
+            n,
+            "--seed",
+            seed,
+            "-o",
+            s(&out),
+            "--force"
+        ],
+        &[full],
+        &[&out],
+    )?;
+    Ok(out)
+}
+
+/// The run's report: a verdict, the stages, then each evaluation's own section with
+/// its plots linked (paths relative to the report).
+fn assemble_report(
+    setup: &Setup,
+    plan: &Plan,
+    records: &[StageRecord],
+    sections: &[(&str, PathBuf, PathBuf, PathBuf)],
+    out: &Path,
+    passed: bool,
+) -> Result<String> {
+    use std::fmt::Write as _;
+    let mut t = String::new();
+    let verdict = if passed {
+        "**PASS**: every gate passed".to_string()
+    } else {
+        let failed: Vec<&str> = records
+            .iter()
+            .filter(|s| s.gate_failed)
+            .map(|s| s.name.as_str())
+            .collect();
+        format!("**FAIL**: gates failed in {}", failed.join(", "))
+    };
+    writeln!(t, "# tandem run: {}\n\n{verdict}\n", setup.name)?;
+    writeln!(
+        t,
+        "SCA grid {} deg, boundary k_max {}, gates FPR <= {} and TPR >= {}; workspace \
+         grid {} values per joint, K in {}.\n",
+        plan.step, plan.kmax, plan.max_fpr, plan.min_tpr, plan.workspace_values, plan.gmm_k
+    )?;
+    writeln!(
+        t,
+        "| stage | status | seconds (last run) | command |\n|---|---|---|---|"
+    )?;
+    for s in records {
+        let status = match (s.skipped, s.gate_failed) {
+            (_, true) => "gate failed",
+            (true, false) => "current",
+            (false, false) => "ran",
+        };
+        writeln!(
+            t,
+            "| {} | {status} | {:.1} | `{}` |",
+            s.name, s.seconds, s.command
+        )?;
+    }
+    for (name, md, _js, plots) in sections {
+        let body = std::fs::read_to_string(md).with_context(|| format!("{}", md.display()))?;
+        writeln!(t)?;
+        // Each evaluation's markdown is a document of its own: demote its headings.
+        for line in body.lines() {
+            if line.starts_with('#') {
+                writeln!(t, "#{line}")?;
+            } else {
+                writeln!(t, "{line}")?;
+            }
+        }
+        let mut svgs: Vec<PathBuf> = std::fs::read_dir(plots)
+            .with_context(|| format!("{}", plots.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "svg"))
+            .collect();
+        svgs.sort();
+        if !svgs.is_empty() {
+            writeln!(t)?;
+        }
+        for svg in svgs {
+            let rel = svg.strip_prefix(out).unwrap_or(&svg);
+            writeln!(t, "![{name}: {}]({})", stem(&svg), rel.display())?;
+        }
+    }
+    Ok(t)
+}
+
+fn stem(p: &Path) -> String {
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// The setup file the stages read: `--setup`, `kinematics/dual-iiwa.toml` when run from
+/// a checkout, else the embedded default written into the run directory.
+fn resolve_setup(args: &RunArgs, out: &Path) -> Result<PathBuf> {
+    if let Some(p) = &args.setup {
+        return Ok(p.clone());
+    }
+    let local = Path::new(DEFAULT_SETUP_NAME);
+    if local.is_file() {
+        return Ok(local.to_path_buf());
+    }
+    let setup = Setup::embedded_default().context("embedded default setup")?;
+    let dir = out.join("kinematics");
+    let path = dir.join(
+        local
+            .file_name()
+            .expect("the default setup name has a file name"),
+    );
+    write_if_changed(&path, &setup.text)?;
+    for arm in &setup.arms {
+        let name = arm
+            .robot_file
+            .file_name()
+            .context("embedded robot file without a name")?;
+        write_if_changed(&dir.join(name), &arm.robot_text)?;
+    }
+    Ok(path)
+}
+
+/// The demonstrations the DS stage fits: `--demos`, the checkout's shipped set, or its
+/// embedded copy written into the run directory.
+fn resolve_demos(args: &RunArgs, out: &Path) -> Result<PathBuf> {
+    if let Some(d) = &args.demos {
+        return Ok(d.clone());
+    }
+    let local = Path::new("datasets/demos/synthetic-2d");
+    if local.is_dir() {
+        return Ok(local.to_path_buf());
+    }
+    let dir = out.join("datasets/demos/synthetic-2d");
+    for (name, text) in EMBEDDED_DEMOS {
+        write_if_changed(&dir.join(name), text)?;
+    }
+    Ok(dir)
+}
+
+/// Writes `text` unless the file already holds it (its stage digests stay current).
+fn write_if_changed(path: &Path, text: &str) -> Result<()> {
+    if std::fs::read_to_string(path).ok().as_deref() == Some(text) {
+        return Ok(());
+    }
+    write_text(path, text)
 }
 
 /// The shipped demonstrations, embedded so `tandem run` works from any directory.
@@ -116,82 +838,3 @@ const EMBEDDED_DEMOS: [(&str, &str); 7] = [
         include_str!("../../datasets/demos/synthetic-2d/demo_6.csv"),
     ),
 ];
-
-/// Parses a subcommand's arguments as the CLI would.
-fn subcommand<T: clap::Subcommand>(argv: &[&str]) -> Result<T> {
-    #[derive(clap::Parser)]
-    struct Wrap<S: clap::Subcommand> {
-        #[command(subcommand)]
-        command: S,
-    }
-    use clap::Parser;
-    let mut full = vec!["tandem"];
-    full.extend_from_slice(argv);
-    Ok(Wrap::<T>::try_parse_from(full)
-        .map_err(|e| anyhow::anyhow!("internal: {argv:?}: {e}"))?
-        .command)
-}
-
-/// Fits the first-order LPV-DS of the demonstrations and writes its native model and
-/// the C++ runtime's files (readMatrix directory, lpvDS YAML) under `--out`.
-fn fit_demonstration_ds(args: &RunArgs, quiet: bool) -> Result<PathBuf> {
-    let demos = match &args.demos {
-        Some(d) => d.clone(),
-        None if std::path::Path::new("datasets/demos/synthetic-2d").is_dir() => {
-            PathBuf::from("datasets/demos/synthetic-2d")
-        }
-        None => {
-            let dir = args.out.join("datasets/demos/synthetic-2d");
-            std::fs::create_dir_all(&dir).with_context(|| format!("{}", dir.display()))?;
-            for (name, text) in EMBEDDED_DEMOS {
-                std::fs::write(dir.join(name), text)
-                    .with_context(|| format!("{}", dir.join(name).display()))?;
-            }
-            dir
-        }
-    };
-    if !quiet {
-        println!(
-            "
-fitting the demonstration DS ({})",
-            demos.display()
-        );
-    }
-    let model = args.out.join("models/ds.tndm");
-    let export = args.out.join("export");
-    std::fs::create_dir_all(model.parent().expect("has a parent"))
-        .with_context(|| format!("{}", model.display()))?;
-    let s = |p: &std::path::Path| p.display().to_string();
-    let global = GlobalArgs {
-        quiet,
-        threads: None,
-    };
-    let cmd: super::fit::FitCommand =
-        subcommand(&["lpvds", &s(&demos), "-o", &s(&model), "--force"])?;
-    if let Outcome::GateFailed = super::fit::run(cmd, &global)? {
-        anyhow::bail!("the demonstration DS is not certified stable; nothing was exported");
-    }
-    for (format, path) in [
-        ("multiarm-ds", export.join("ds")),
-        ("lpvds-yaml", export.join("ds.yml")),
-    ] {
-        let argv = [
-            "export",
-            &s(&model),
-            "--format",
-            format,
-            "-o",
-            &s(&path),
-            "--force",
-        ];
-        let a: ExportWrap = subcommand(&argv)?;
-        let ExportWrap::Export(a) = a;
-        super::export::run(a, &global)?;
-    }
-    Ok(model)
-}
-
-#[derive(Debug, clap::Subcommand)]
-enum ExportWrap {
-    Export(super::export::ExportArgs),
-}

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The main job as a new user runs it: `tandem run --quick` from outside the checkout
+# (embedded setup and demonstrations), then the same command again, which must find
+# every stage current. Leaves the run in OUT (default: target/ci-run).
+#   scripts/ci-run.sh [OUT]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out=$(realpath -m "${1:-target/ci-run}")
+cargo build --release -q
+t=$(realpath target/release/tandem)
+rm -rf "$out"
+mkdir -p "$out"
+(cd "$out" && "$t" run --quick --out run)
+(cd "$out" && "$t" run --quick --out run --json) > "$out/rerun.json"
+python3 - "$out/rerun.json" <<'PY'
+import json, sys
+v = json.load(open(sys.argv[1]))
+ran = [s["name"] for s in v["stages"] if not s["skipped"]]
+assert not ran, f"stages redone on an unchanged re-run: {ran}"
+assert v["passed"], v["failed_gates"]
+print(f"re-run: all {len(v['stages'])} stages current")
+PY
+if [ -n "${GITHUB_STEP_SUMMARY:-}" ]; then cat "$out/run/report.md" >> "$GITHUB_STEP_SUMMARY"; fi
