@@ -66,7 +66,8 @@ pub enum Command {
     /// Fit models (LPV dynamical systems) from demonstrations.
     #[command(subcommand)]
     Fit(fit::FitCommand),
-    /// Evaluate a boundary on a dataset: metrics, CI gates (exit 1 on failure), reports.
+    /// Evaluate a model on its data (boundary: SCA dataset; workspace GMM: workspace
+    /// dataset; LPV-DS: demonstrations): metrics, CI gates (exit 1 on failure), reports.
     Eval(eval::EvalArgs),
     /// Reports over several models.
     #[command(subcommand)]

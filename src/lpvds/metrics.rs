@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
-use super::demos::PreparedDemonstrations;
+use super::demos::{PreparedDemonstration, PreparedDemonstrations};
 use super::error::LpvDsError;
 use super::model::{LpvDs, LpvDsEvaluator};
 use super::params::Order;
@@ -121,27 +121,9 @@ pub fn evaluate(
     }
     let mut reproductions = Vec::with_capacity(prepared.demos.len());
     for demo in &prepared.demos {
-        if demo.time.is_empty() || demo.position.nrows() == 0 {
+        let Some((path, converged)) = reproduction_path(model, demo, opts)? else {
             continue; // nothing to start from (only hand-built prepared sets can be empty)
-        }
-        let mut start = vec![0.0; n];
-        for c in 0..d {
-            start[c] = demo.position[[0, c]];
-            if model.order() == Order::Second {
-                start[d + c] = demo.velocity[[0, c]];
-            }
-        }
-        let duration =
-            demo.time.last().copied().unwrap_or(0.0) - demo.time.first().copied().unwrap_or(0.0);
-        let initial = start[..d].iter().map(|v| v * v).sum::<f64>().sqrt();
-        let (path, converged) = reproduce(
-            model,
-            &start,
-            opts.dt,
-            duration,
-            opts.time_limit_factor.max(1.0) * duration,
-            opts.convergence_tol * initial,
-        )?;
+        };
         let last = path.row(path.nrows() - 1);
         reproductions.push(Reproduction {
             source: demo.source.clone(),
@@ -160,6 +142,41 @@ pub fn evaluate(
         all_converged: reproductions.iter().all(|r| r.converged),
         reproductions,
     })
+}
+
+/// The reproduction [`evaluate`] compares with `demo`: RK4 from the demonstration's
+/// first state (position, and velocity for order 2) for at least its duration, then
+/// until within `opts.convergence_tol` of its initial distance to the target, at most
+/// `opts.time_limit_factor` times its duration. Returns the relative positions visited
+/// and whether it converged; `None` for a demonstration without samples.
+pub fn reproduction_path(
+    model: &LpvDs,
+    demo: &PreparedDemonstration,
+    opts: &ReproductionOptions,
+) -> Result<Option<(Array2<f64>, bool)>, LpvDsError> {
+    let (d, n) = (model.dim(), model.state_dim());
+    if demo.time.is_empty() || demo.position.nrows() == 0 {
+        return Ok(None);
+    }
+    let mut start = vec![0.0; n];
+    for c in 0..d {
+        start[c] = demo.position[[0, c]];
+        if model.order() == Order::Second {
+            start[d + c] = demo.velocity[[0, c]];
+        }
+    }
+    let duration =
+        demo.time.last().copied().unwrap_or(0.0) - demo.time.first().copied().unwrap_or(0.0);
+    let initial = start[..d].iter().map(|v| v * v).sum::<f64>().sqrt();
+    reproduce(
+        model,
+        &start,
+        opts.dt,
+        duration,
+        opts.time_limit_factor.max(1.0) * duration,
+        opts.convergence_tol * initial,
+    )
+    .map(Some)
 }
 
 /// Integrates `model` with RK4 from the relative state `start` (length n) with step

@@ -29,7 +29,7 @@ pub use demos::{
 };
 pub use error::LpvDsError;
 pub use fit::{fit, fit_directory, fit_prepared, FitReport, LpvDsFit, Stage};
-pub use metrics::{dtw_distance, Metrics, Reproduction, ReproductionOptions};
+pub use metrics::{dtw_distance, reproduction_path, Metrics, Reproduction, ReproductionOptions};
 pub use model::{LpvDs, LpvDsEvaluator};
 pub use params::{ComponentCount, Constraint, ConstraintKind, LpvDsParams, Order};
 pub use savgol::SavitzkyGolay;

@@ -1,6 +1,7 @@
 //! Conversions from the learners' models to the runtime types (and back where useful).
 //! The model module sits after the learners in the data flow, so the conversions live
-//! here: [`svm::SparseRbfModel`] <-> [`RbfBoundary`], [`lpvds::LpvDs`] -> [`LpvDsModel`].
+//! here: [`svm::SparseRbfModel`] <-> [`RbfBoundary`], [`lpvds::LpvDs`] <-> [`LpvDsModel`]
+//! (back, so a saved model is evaluated with the learner's metrics).
 //!
 //! An [`lpvds::LpvDs`] schedules on the state relative to the attractor; the runtime
 //! model (like ds-opt and the readMatrix consumer) on the absolute state, so the GMM
@@ -70,6 +71,47 @@ impl TryFrom<&lpvds::LpvDs> for LpvDsModel {
         debug_assert_eq!(n, d * m.order().as_usize());
         LpvDsModel::with_order(m.order().as_usize(), gmm, a, m.attractor().to_vec())?
             .with_lyapunov(p, m.eps())
+    }
+}
+
+/// Back to the learner's type, for its reproduction metrics. The model must carry P
+/// (every saved fit does); the learner's constraint is not stored in a runtime model,
+/// so it is recorded as [`lpvds::ConstraintKind::GivenP`] (the model's own P).
+impl TryFrom<&LpvDsModel> for lpvds::LpvDs {
+    type Error = ValidationError;
+
+    fn try_from(m: &LpvDsModel) -> Result<Self, ValidationError> {
+        let l = m
+            .lyapunov()
+            .ok_or_else(|| ValidationError::new("p", "the model carries no Lyapunov matrix"))?;
+        let g = m.gmm();
+        let mut means = g.means().to_owned();
+        for mut row in means.outer_iter_mut() {
+            for (v, t) in row.iter_mut().zip(m.attractor()) {
+                *v -= t;
+            }
+        }
+        let gmm = GaussianMixture::new(
+            ndarray::ArrayView1::from(g.weights()),
+            means.view(),
+            g.covariances(),
+        )
+        .map_err(|e| ValidationError::new("gmm", e.to_string()))?;
+        let order = if m.order() == 2 {
+            lpvds::Order::Second
+        } else {
+            lpvds::Order::First
+        };
+        lpvds::LpvDs::new(
+            order,
+            gmm,
+            m.a_flat().to_vec(),
+            l.p.clone(),
+            m.attractor().to_vec(),
+            l.eps,
+            lpvds::ConstraintKind::GivenP,
+        )
+        .map_err(|e| ValidationError::new("lpvds", e.to_string()))
     }
 }
 
@@ -194,6 +236,19 @@ mod tests {
         }
         let mut vel = [0.0; 1];
         assert!(r.velocity(&[0.0], &mut theta, &mut vel).is_err());
+        // And back: the same accelerations, P and certificate.
+        let back = lpvds::LpvDs::try_from(&r).unwrap();
+        assert_eq!(back.order(), lpvds::Order::Second);
+        assert!((back.certificate() - m.certificate()).abs() <= 1e-12);
+        let mut eb = back.evaluator();
+        for (x, v) in [(0.0, 0.0), (1.0, -0.5), (-2.0, 0.7)] {
+            ev.acceleration(&[x], &[v], &mut acc).unwrap();
+            eb.acceleration(&[x], &[v], &mut acc2).unwrap();
+            assert!((acc[0] - acc2[0]).abs() <= 1e-12 * (1.0 + acc[0].abs()));
+        }
+        let bare =
+            LpvDsModel::with_order(2, r.gmm().clone(), r.a_flat().to_vec(), vec![0.25]).unwrap();
+        assert_eq!(lpvds::LpvDs::try_from(&bare).unwrap_err().field, "p");
     }
 
     #[test]

@@ -1,11 +1,26 @@
-//! Evaluation and reports: confusion matrices and FPR/TPR/ACC/F1 of a boundary on a
-//! dataset (REFERENCE.md §3, +1 boundary/free as the positive class), CI gates, a
-//! markdown summary, and SVG plots.
+//! Evaluation and reports of every model kind, with CI gates: a boundary's confusion
+//! matrix and FPR/TPR/ACC/F1 on an SCA dataset (REFERENCE.md §3, +1 boundary/free as
+//! the positive class; here); a workspace GMM on held-out reachable points and
+//! unreachable probes ([`workspace`]); an LPV-DS on demonstrations ([`lpv`]). Each
+//! kind gives a report [`Section`] (markdown table, verdict, SVG plots from [`plots`]);
+//! [`assemble`] joins sections into one document ([`section`]). [`detect_data`] tells
+//! which kind of data a path holds, so a caller can refuse a wrong pairing.
 //!
 //! A pair is predicted free (+1) when Gamma > 0 and collided (-1) otherwise: Gamma = 0
 //! is treated as collided, the safe side.
 
+pub mod lpv;
 pub mod plots;
+pub mod section;
+pub mod workspace;
+
+pub use lpv::{evaluate_lpvds, lpvds_section, LpvEvalOptions, LpvEvaluation, LpvGates};
+pub use plots::PlotError;
+pub use section::{assemble, overall, write_report, Section, Verdict};
+pub use workspace::{
+    evaluate_workspace, evaluate_workspace_dataset, workspace_section, ProbeParams,
+    WorkspaceEvaluation, WorkspaceGates,
+};
 
 use std::path::Path;
 use std::time::Instant;
@@ -34,6 +49,102 @@ pub enum ReportError {
         #[source]
         source: std::io::Error,
     },
+    /// A parameter out of range (the message names it).
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// What a data path holds, by its `meta.json` or its files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum DataKind {
+    /// An SCA dataset (or a directory of per-pair SCA datasets).
+    Sca,
+    /// A workspace dataset.
+    Workspace,
+    /// A directory of demonstration CSV files.
+    Demonstrations,
+    /// A bare NPY file (workspace points without metadata).
+    Npy,
+}
+
+impl DataKind {
+    pub fn describe(self) -> &'static str {
+        match self {
+            DataKind::Sca => "an SCA dataset",
+            DataKind::Workspace => "a workspace dataset",
+            DataKind::Demonstrations => "a directory of demonstrations",
+            DataKind::Npy => "a bare NPY file",
+        }
+    }
+}
+
+/// Tells what `path` holds: a dataset directory by the `format` of its `meta.json`, a
+/// directory of `*.csv` files, a directory of SCA datasets (per arm pair), an `.npy`
+/// file. Anything else is an error naming the path.
+pub fn detect_data(path: &Path) -> Result<DataKind, ReportError> {
+    let bad = |message: String| ReportError::Mismatch {
+        path: path.to_path_buf(),
+        message,
+    };
+    let io = |source| ReportError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    if path.is_file() {
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("npy"))
+        {
+            return Ok(DataKind::Npy);
+        }
+        return Err(bad(
+            "expected a dataset directory, a directory of demonstrations or an .npy file".into(),
+        ));
+    }
+    let meta = path.join("meta.json");
+    if meta.is_file() {
+        let text = std::fs::read_to_string(&meta).map_err(|source| ReportError::Io {
+            path: meta.clone(),
+            source,
+        })?;
+        let format = serde_json::from_str::<serde_json::Value>(&text)
+            .ok()
+            .and_then(|v| v.get("format")?.as_str().map(str::to_string));
+        return match format.as_deref() {
+            Some(crate::dataset::sca::FORMAT) => Ok(DataKind::Sca),
+            Some(crate::dataset::workspace::FORMAT) => Ok(DataKind::Workspace),
+            other => Err(ReportError::Mismatch {
+                path: meta,
+                message: format!(
+                    "format {}: not a tandem dataset",
+                    other.map_or("missing".to_string(), |f| format!("`{f}`"))
+                ),
+            }),
+        };
+    }
+    let mut csv = false;
+    let mut sub_sca = false;
+    for entry in std::fs::read_dir(path).map_err(io)? {
+        let p = entry.map_err(io)?.path();
+        if p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv")) {
+            csv = true;
+        }
+        // A directory of per-pair SCA datasets (`NAME/<first>-<second>`).
+        sub_sca |= p.is_dir()
+            && std::fs::read_to_string(p.join("meta.json"))
+                .ok()
+                .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+                .is_some_and(|v| v["format"] == crate::dataset::sca::FORMAT);
+    }
+    if csv {
+        Ok(DataKind::Demonstrations)
+    } else if sub_sca {
+        Ok(DataKind::Sca)
+    } else {
+        Err(bad(
+            "no meta.json and no *.csv: not a dataset nor a directory of demonstrations".into(),
+        ))
+    }
 }
 
 /// Metrics of one boundary on one dataset.
@@ -138,13 +249,8 @@ pub struct Gates {
     pub min_tpr: Option<f64>,
 }
 
-/// The verdict of [`Gates::check`].
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct GateVerdict {
-    pub passed: bool,
-    /// One sentence per failed gate, with the margin.
-    pub failures: Vec<String>,
-}
+/// The verdict of [`Gates::check`] (every kind's gates give a [`Verdict`]).
+pub type GateVerdict = Verdict;
 
 impl Gates {
     pub fn check(&self, e: &BoundaryEvaluation) -> GateVerdict {
@@ -170,26 +276,24 @@ impl Gates {
                 ));
             }
         }
-        GateVerdict {
-            passed: failures.is_empty(),
-            failures,
-        }
+        Verdict::from_failures(failures)
     }
 }
 
-/// A markdown report for a CI job summary: a table and a one-line verdict.
-pub fn markdown(model: &Path, data: &Path, e: &BoundaryEvaluation, gates: &Gates) -> String {
-    let v = gates.check(e);
+fn boundary_title(model: &Path, data: &Path) -> String {
+    format!(
+        "Self-collision boundary `{}` on `{}`",
+        model.display(),
+        data.display()
+    )
+}
+
+fn boundary_table(e: &BoundaryEvaluation, gates: &Gates) -> String {
     let gate = |g: Option<f64>, cmp: &str| {
         g.map(|x| format!("{cmp} {:.4}%", 100.0 * x))
             .unwrap_or_else(|| "-".into())
     };
     let mut s = String::new();
-    s.push_str(&format!(
-        "### Self-collision boundary `{}` on `{}`\n\n",
-        model.display(),
-        data.display()
-    ));
     s.push_str("| metric | value | gate |\n|---|---|---|\n");
     s.push_str(&format!(
         "| FPR (collided called free) | {:.4}% | {} |\n",
@@ -210,15 +314,48 @@ pub fn markdown(model: &Path, data: &Path, e: &BoundaryEvaluation, gates: &Gates
         e.rows, c.tp, c.fn_, c.fp, c.tn
     ));
     s.push_str(&format!(
-        "| throughput | {:.0} pairs/s | - |\n\n",
+        "| throughput | {:.0} pairs/s | - |\n",
         e.throughput
     ));
-    if v.passed {
-        s.push_str("**PASS**: every gate holds.\n");
-    } else {
-        s.push_str(&format!("**FAIL**: {}.\n", v.failures.join("; ")));
-    }
     s
+}
+
+/// The boundary section: the metrics table, the verdict, and the plots
+/// `gamma-histogram.svg` and `threshold-sweep.svg`.
+pub fn boundary_section(
+    model: &Path,
+    data: &Path,
+    e: &BoundaryEvaluation,
+    gates: &Gates,
+) -> Result<Section, PlotError> {
+    let name = model
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    Ok(Section::new(
+        boundary_title(model, data),
+        gates.check(e),
+        boundary_table(e, gates),
+    )
+    .with_plot(
+        "gamma-histogram.svg",
+        plots::gamma_histogram(e, &format!("Gamma per class: {name}"))?,
+    )
+    .with_plot(
+        "threshold-sweep.svg",
+        plots::threshold_sweep(e, &format!("FPR / TPR vs threshold: {name}"))?,
+    ))
+}
+
+/// A markdown report for a CI job summary: a table and a one-line verdict (the
+/// boundary section under a `###` heading, without plots).
+pub fn markdown(model: &Path, data: &Path, e: &BoundaryEvaluation, gates: &Gates) -> String {
+    Section::new(
+        boundary_title(model, data),
+        gates.check(e),
+        boundary_table(e, gates),
+    )
+    .to_markdown(3)
 }
 
 #[cfg(test)]

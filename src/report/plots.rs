@@ -1,10 +1,14 @@
 //! SVG plots (plotters, SVG backend, no system fonts): Gamma histograms per class,
-//! FPR/TPR as the decision threshold shifts, and a model comparison like the paper's
-//! Fig. 9.
+//! FPR/TPR as the decision threshold shifts, a model comparison like the paper's
+//! Fig. 9; the log-pdf histogram of a workspace model; LPV-DS demonstrations against
+//! their reproductions (with streamlines for a 2-D first-order model).
 
 use plotters::prelude::*;
 
+use super::lpv::LpvEvaluation;
+use super::workspace::WorkspaceEvaluation;
 use super::BoundaryEvaluation;
+use crate::model::LpvDsModel;
 
 /// Why a plot could not be drawn.
 #[derive(Debug, thiserror::Error)]
@@ -246,4 +250,338 @@ pub fn compare(models: &[(String, &BoundaryEvaluation)], title: &str) -> Result<
         root.present().map_err(err)?;
     }
     Ok(out)
+}
+
+/// Histogram of the log pdf of the held-out reachable points and of the unreachable
+/// probes (fraction of each group per bin), with the threshold log(delta). Far probes
+/// have log pdfs of -1e3 and below: values under the plotted range go in its first bin.
+pub fn log_pdf_histogram(e: &WorkspaceEvaluation, title: &str) -> Result<String, PlotError> {
+    let thr = e.threshold_log_pdf;
+    let all = e.log_pdf.iter().flatten().copied();
+    let (min, max) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let hi = if max.is_finite() {
+        max.max(thr)
+    } else {
+        thr + 1.0
+    };
+    let floor = thr - 2.0 * (hi - thr).max(1.0);
+    let lo = if min.is_finite() {
+        min.max(floor)
+    } else {
+        floor
+    };
+    let (lo, hi) = if lo < hi {
+        (lo, hi)
+    } else {
+        (lo - 1.0, hi + 1.0)
+    };
+    const BINS: usize = 60;
+    let width = (hi - lo) / BINS as f64;
+    let hist = |v: &[f64]| {
+        let mut h = vec![0.0; BINS];
+        for x in v {
+            let b = (((x - lo) / width).max(0.0) as usize).min(BINS - 1);
+            h[b] += 1.0 / v.len().max(1) as f64;
+        }
+        h
+    };
+    let (hr, hp) = (hist(&e.log_pdf[0]), hist(&e.log_pdf[1]));
+    let top = hr.iter().chain(&hp).cloned().fold(0.0, f64::max).max(1e-9) * 1.1;
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(lo..hi, 0.0..top)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(format!("log pdf (below {lo:.1}: first bin)"))
+            .y_desc("fraction of group")
+            .draw()
+            .map_err(err)?;
+        for (h, color, name) in [
+            (&hr, FREE, "held-out reachable"),
+            (&hp, COLLIDED, "unreachable probes"),
+        ] {
+            chart
+                .draw_series(h.iter().enumerate().map(|(i, v)| {
+                    let x0 = lo + i as f64 * width;
+                    Rectangle::new([(x0, 0.0), (x0 + width, *v)], color.mix(0.45).filled())
+                }))
+                .map_err(err)?
+                .label(name)
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
+                });
+        }
+        chart
+            .draw_series(LineSeries::new(
+                [(thr, 0.0), (thr, top)],
+                BLACK.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label("threshold log(delta)")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 14, y)], BLACK));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.9))
+            .draw()
+            .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    Ok(out)
+}
+
+const DEMO: RGBColor = RGBColor(30, 100, 200);
+const REPRO: RGBColor = RGBColor(200, 40, 40);
+const STREAM: RGBColor = RGBColor(170, 170, 170);
+
+/// Bounding box of the demonstrations and the target in dims `(i, j)`, padded.
+fn panel_box(e: &LpvEvaluation, i: usize, j: usize) -> ((f64, f64), (f64, f64)) {
+    let mut bx = (e.target[i], e.target[i]);
+    let mut by = (e.target[j], e.target[j]);
+    for p in &e.paths {
+        for r in p.demo.outer_iter() {
+            bx = (bx.0.min(r[i]), bx.1.max(r[i]));
+            by = (by.0.min(r[j]), by.1.max(r[j]));
+        }
+    }
+    let pad = |(a, b): (f64, f64)| {
+        let w = (b - a).max(1e-9);
+        (a - 0.1 * w, b + 0.1 * w)
+    };
+    (pad(bx), pad(by))
+}
+
+/// Points of a reproduction up to the first one far outside the box (a diverging
+/// reproduction would otherwise stretch the axes to nothing).
+fn clipped(
+    path: &ndarray::Array2<f64>,
+    i: usize,
+    j: usize,
+    bx: (f64, f64),
+    by: (f64, f64),
+) -> Vec<(f64, f64)> {
+    let (wx, wy) = (bx.1 - bx.0, by.1 - by.0);
+    path.outer_iter()
+        .map(|r| (r[i], r[j]))
+        .take_while(|&(x, y)| {
+            x.is_finite()
+                && y.is_finite()
+                && x >= bx.0 - wx
+                && x <= bx.1 + wx
+                && y >= by.0 - wy
+                && y <= by.1 + wy
+        })
+        .collect()
+}
+
+/// Streamlines of a 2-D first-order model over a 12 x 12 grid of starts: the
+/// normalised field integrated (midpoint rule) for a fixed arc length.
+fn streamlines(model: &LpvDsModel, bx: (f64, f64), by: (f64, f64)) -> Vec<Vec<(f64, f64)>> {
+    const GRID: usize = 12;
+    const STEPS: usize = 30;
+    let h = ((bx.1 - bx.0).powi(2) + (by.1 - by.0).powi(2)).sqrt() / (6.0 * STEPS as f64);
+    let mut theta = vec![0.0; model.n_components()];
+    let mut v = [0.0; 2];
+    let mut dir = |x: [f64; 2], theta: &mut [f64]| -> Option<[f64; 2]> {
+        model.velocity(&x, theta, &mut v).ok()?;
+        let n = (v[0] * v[0] + v[1] * v[1]).sqrt();
+        (n > 1e-12 && n.is_finite()).then(|| [v[0] / n, v[1] / n])
+    };
+    let mut lines = Vec::new();
+    for a in 0..GRID {
+        for b in 0..GRID {
+            let mut x = [
+                bx.0 + (a as f64 + 0.5) / GRID as f64 * (bx.1 - bx.0),
+                by.0 + (b as f64 + 0.5) / GRID as f64 * (by.1 - by.0),
+            ];
+            let mut line = vec![(x[0], x[1])];
+            for _ in 0..STEPS {
+                let Some(d1) = dir(x, &mut theta) else { break };
+                let mid = [x[0] + 0.5 * h * d1[0], x[1] + 0.5 * h * d1[1]];
+                let Some(d2) = dir(mid, &mut theta) else {
+                    break;
+                };
+                x = [x[0] + h * d2[0], x[1] + h * d2[1]];
+                line.push((x[0], x[1]));
+            }
+            if line.len() > 1 {
+                lines.push(line);
+            }
+        }
+    }
+    lines
+}
+
+/// Demonstrations (blue) against their reproductions from the same start (red), the
+/// target marked: one panel for d = 2 (with the streamlines of a first-order `model`),
+/// the x1-x2, x1-x3 and x2-x3 projections for d >= 3, position against time for d = 1.
+pub fn lpv_reproductions(
+    e: &LpvEvaluation,
+    model: Option<&LpvDsModel>,
+    title: &str,
+) -> Result<String, PlotError> {
+    let panels: Vec<(usize, usize)> = match e.dim {
+        0 | 1 => vec![],
+        2 => vec![(0, 1)],
+        _ => vec![(0, 1), (0, 2), (1, 2)],
+    };
+    let width = if panels.len() > 1 { 1200 } else { 720 };
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, (width, 520)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let root = root.titled(title, ("sans-serif", 18)).map_err(err)?;
+        if panels.is_empty() {
+            time_panel(&root, e)?;
+        } else {
+            let areas = root.split_evenly((1, panels.len()));
+            for (area, &(i, j)) in areas.iter().zip(&panels) {
+                let (bx, by) = panel_box(e, i, j);
+                let mut chart = ChartBuilder::on(area)
+                    .margin(12)
+                    .x_label_area_size(36)
+                    .y_label_area_size(56)
+                    .build_cartesian_2d(bx.0..bx.1, by.0..by.1)
+                    .map_err(err)?;
+                chart
+                    .configure_mesh()
+                    .x_desc(format!("x{}", i + 1))
+                    .y_desc(format!("x{}", j + 1))
+                    .draw()
+                    .map_err(err)?;
+                if let Some(m) = model.filter(|m| m.order() == 1 && e.dim == 2) {
+                    for line in streamlines(m, bx, by) {
+                        let head = *line.last().expect("two points");
+                        chart
+                            .draw_series(LineSeries::new(line, STREAM.stroke_width(1)))
+                            .map_err(err)?;
+                        chart
+                            .draw_series([Circle::new(head, 2, STREAM.filled())])
+                            .map_err(err)?;
+                    }
+                }
+                for (k, p) in e.paths.iter().enumerate() {
+                    let demo = chart
+                        .draw_series(LineSeries::new(
+                            p.demo.outer_iter().map(|r| (r[i], r[j])),
+                            DEMO.stroke_width(2),
+                        ))
+                        .map_err(err)?;
+                    if k == 0 {
+                        demo.label("demonstration").legend(|(x, y)| {
+                            PathElement::new([(x, y), (x + 14, y)], DEMO.stroke_width(2))
+                        });
+                    }
+                    let rep = chart
+                        .draw_series(LineSeries::new(
+                            clipped(&p.reproduction, i, j, bx, by),
+                            REPRO.stroke_width(1),
+                        ))
+                        .map_err(err)?;
+                    if k == 0 {
+                        rep.label("reproduction").legend(|(x, y)| {
+                            PathElement::new([(x, y), (x + 14, y)], REPRO.stroke_width(1))
+                        });
+                    }
+                }
+                chart
+                    .draw_series([Cross::new(
+                        (e.target[i], e.target[j]),
+                        7,
+                        BLACK.stroke_width(2),
+                    )])
+                    .map_err(err)?
+                    .label("target")
+                    .legend(|(x, y)| Cross::new((x + 7, y), 5, BLACK.stroke_width(2)));
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::UpperRight)
+                    .border_style(BLACK)
+                    .background_style(WHITE.mix(0.9))
+                    .draw()
+                    .map_err(err)?;
+            }
+        }
+        root.present().map_err(err)?;
+    }
+    Ok(out)
+}
+
+fn time_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    e: &LpvEvaluation,
+) -> Result<(), PlotError> {
+    type Curve = Vec<(f64, f64)>;
+    let series: Vec<(Curve, Curve)> = e
+        .paths
+        .iter()
+        .map(|p| {
+            let demo = p
+                .demo_time
+                .iter()
+                .zip(p.demo.column(0))
+                .map(|(t, x)| (*t, *x))
+                .collect();
+            let rep = p
+                .reproduction
+                .column(0)
+                .iter()
+                .enumerate()
+                .map(|(k, x)| (k as f64 * e.dt, *x))
+                .filter(|(_, x)| x.is_finite())
+                .collect();
+            (demo, rep)
+        })
+        .collect();
+    let (mut t1, mut lo, mut hi) = (1e-9f64, e.target[0], e.target[0]);
+    for (d, _) in &series {
+        for &(t, x) in d {
+            t1 = t1.max(t);
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+    }
+    let pad = (hi - lo).max(1e-9) * 0.1;
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..t1 * 1.5, lo - pad..hi + pad)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_desc("x1")
+        .draw()
+        .map_err(err)?;
+    for (demo, rep) in series {
+        chart
+            .draw_series(LineSeries::new(demo, DEMO.stroke_width(2)))
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                rep.into_iter()
+                    .take_while(|(t, x)| *t <= t1 * 1.5 && (lo - pad..=hi + pad).contains(x)),
+                REPRO.stroke_width(1),
+            ))
+            .map_err(err)?;
+    }
+    chart
+        .draw_series(LineSeries::new(
+            [(0.0, e.target[0]), (t1 * 1.5, e.target[0])],
+            BLACK,
+        ))
+        .map_err(err)?;
+    Ok(())
 }
