@@ -157,6 +157,8 @@ fn run_makes_every_model_and_skips_current_stages() {
                 gates[0],
                 "--min-tpr",
                 gates[1],
+                "--min-reachable-above",
+                "0.5",
                 "--out",
             ])
             .arg(&out_arg)
@@ -185,7 +187,7 @@ fn run_makes_every_model_and_skips_current_stages() {
     assert_eq!(code, Some(0), "{v}");
     assert_eq!(v["setup"], "dual-iiwa");
     assert_eq!(v["passed"], true);
-    assert_eq!(ran(&v).len(), 16, "{v}");
+    assert_eq!(ran(&v).len(), 19, "{v}");
     let check = tandem(&[
         "setup",
         "check",
@@ -213,6 +215,9 @@ fn run_makes_every_model_and_skips_current_stages() {
         "export/ds/A.txt",
         "export/ds.yml",
         "report/boundary.json",
+        "report/workspace-left.json",
+        "report/workspace-right/workspace-log-pdf.svg",
+        "report/ds.json",
         "report.md",
     ] {
         assert!(out_arg.join(f).is_file(), "{f} missing");
@@ -245,7 +250,11 @@ fn run_makes_every_model_and_skips_current_stages() {
     let text = std::fs::read_to_string(&demo).unwrap();
     std::fs::write(&demo, format!("{text}\n")).unwrap();
     let (_, v) = run(LOOSE);
-    assert_eq!(ran(&v), ["ds", "ds-export", "ds-export-yaml"], "{v}");
+    assert_eq!(
+        ran(&v),
+        ["ds", "ds-eval", "ds-export", "ds-export-yaml"],
+        "{v}"
+    );
     // A gate the model cannot meet: only the evaluation reruns, the run exits 1 and
     // the report says which gate failed.
     let (code, v) = run(["0.0", "1.0"]);

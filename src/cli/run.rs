@@ -66,6 +66,10 @@ pub struct RunArgs {
     /// Workspace grid: values per joint (default 9, the reference's; quick 6).
     #[arg(long, value_name = "N")]
     workspace_values: Option<usize>,
+    /// Gate: share of held-out reachable points above each workspace threshold
+    /// (default: `tandem eval`'s 0.98; quick 0.96).
+    #[arg(long, value_name = "F")]
+    min_reachable_above: Option<f64>,
     /// Component counts tried for each workspace GMM (default 1..20; quick 1..6).
     #[arg(long, value_name = "LO..HI")]
     gmm_k: Option<String>,
@@ -101,6 +105,9 @@ struct Plan {
     workspace_heldout_values: usize,
     gmm_k: String,
     gmm_restarts: usize,
+    /// Workspace gate: share of held-out reachable points above the threshold (None:
+    /// `tandem eval`'s default, 0.98, meant for the reference's 9-value grid).
+    min_reachable_above: Option<f64>,
 }
 
 impl Plan {
@@ -123,6 +130,9 @@ impl Plan {
                 .clone()
                 .unwrap_or_else(|| if q { "1..6" } else { "1..20" }.to_string()),
             gmm_restarts: if q { 2 } else { 5 },
+            // A 6-value grid leaves wide gaps between its nodes: about 97.5% of a
+            // held-out grid's points lie above delta (measured), not 98%.
+            min_reachable_above: a.min_reachable_above.or(q.then_some(0.96)),
         }
     }
 
@@ -338,8 +348,8 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
         total: 5
             + usize::from(plan.train_points.is_some())
             + usize::from(plan.test_points.is_some())
-            + 4 * arms.len()
-            + 3,
+            + 5 * arms.len()
+            + 4,
         records: Vec::new(),
     };
     let started = Instant::now();
@@ -501,6 +511,30 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
             &[&ws],
             &[&model],
         )?;
+        let [md, js, plots] = section(&format!("workspace-{name}"));
+        let mut a = argv![
+            "eval",
+            s(&model),
+            s(&heldout),
+            "--seed",
+            seed(8),
+            "--markdown",
+            s(&md),
+            "--json",
+            s(&js),
+            "--plots",
+            s(&plots),
+            "--force"
+        ];
+        if let Some(g) = plan.min_reachable_above {
+            a.extend(argv!["--min-reachable-above", g]);
+        }
+        r.stage(
+            &format!("workspace-{name}-eval"),
+            a,
+            &[&model, &heldout],
+            &[&md, &js, &plots],
+        )?;
         let dir = export.join(format!("workspace-{name}"));
         r.stage(
             &format!("workspace-{name}-export"),
@@ -536,6 +570,24 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
         &[&demos],
         &[&ds],
     )?;
+    let [md, js, plots] = section("ds");
+    r.stage(
+        "ds-eval",
+        argv![
+            "eval",
+            s(&ds),
+            s(&demos),
+            "--markdown",
+            s(&md),
+            "--json",
+            s(&js),
+            "--plots",
+            s(&plots),
+            "--force"
+        ],
+        &[&ds, &demos],
+        &[&md, &js, &plots],
+    )?;
     let ds_dir = export.join("ds");
     let ds_yaml = export.join("ds.yml");
     r.stage(
@@ -568,11 +620,15 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
     )?;
 
     // One report of everything the run trained.
-    let sections: Vec<(&str, PathBuf, PathBuf, PathBuf)> = ["boundary"]
+    let names: Vec<String> = std::iter::once("boundary".to_string())
+        .chain(arms.iter().map(|a| format!("workspace-{a}")))
+        .chain(std::iter::once("ds".to_string()))
+        .collect();
+    let sections: Vec<(&str, PathBuf, PathBuf, PathBuf)> = names
         .iter()
         .map(|n| {
             let [md, js, plots] = section(n);
-            (*n, md, js, plots)
+            (n.as_str(), md, js, plots)
         })
         .collect();
     let report_md = out.join("report.md");
@@ -676,7 +732,9 @@ fn subsample(
 }
 
 /// The run's report: a verdict, the stages, then each evaluation's own section with
-/// its plots linked (paths relative to the report).
+/// its plots linked (paths relative to the report). It is stitched from the files the
+/// stamped `tandem eval` stages wrote, not rebuilt with `report::assemble` from
+/// in-memory sections, so a resumed run reports stages it skipped without redoing them.
 fn assemble_report(
     setup: &Setup,
     plan: &Plan,
@@ -706,7 +764,7 @@ fn assemble_report(
     )?;
     writeln!(
         t,
-        "| stage | status | seconds (last run) | command |\n|---|---|---|---|"
+        "## Stages\n\n| stage | status | seconds (last run) | command |\n|---|---|---|---|"
     )?;
     for s in records {
         let status = match (s.skipped, s.gate_failed) {
@@ -720,17 +778,13 @@ fn assemble_report(
             s.name, s.seconds, s.command
         )?;
     }
+    writeln!(t, "\n## Evaluations")?;
     for (name, md, _js, plots) in sections {
         let body = std::fs::read_to_string(md).with_context(|| format!("{}", md.display()))?;
         writeln!(t)?;
-        // Each evaluation's markdown is a document of its own: demote its headings.
-        for line in body.lines() {
-            if line.starts_with('#') {
-                writeln!(t, "#{line}")?;
-            } else {
-                writeln!(t, "{line}")?;
-            }
-        }
+        // `tandem eval` writes its section at heading level 3, under the `##` above.
+        t.push_str(body.trim_end());
+        t.push('\n');
         let mut svgs: Vec<PathBuf> = std::fs::read_dir(plots)
             .with_context(|| format!("{}", plots.display()))?
             .filter_map(|e| e.ok().map(|e| e.path()))
