@@ -4,7 +4,8 @@
 //!
 //! Run with `cargo bench --bench model`. `pair_gamma_grad_3000_f64` / `_f32` include
 //! forward kinematics of both arms and the pull-back to joint space;
-//! `feature_gamma_grad_3000_f64` is the feature-space kernel alone.
+//! `feature_gamma_grad_3000_f64` / `_f32` are the feature-space kernels alone (at the
+//! features of the same configuration).
 //!
 //! The machine this runs on is shared, so times are the benchmark thread's CPU time
 //! (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)` on Linux, wall time elsewhere): time
@@ -96,7 +97,10 @@ fn bench(c: &mut Criterion) {
 
     let mut group = c.benchmark_group("model");
     for precision in [BasisPrecision::F64, BasisPrecision::F32] {
-        let b = boundary.clone().with_precision(precision);
+        let b = boundary
+            .clone()
+            .with_precision(precision)
+            .expect("fits f32");
         let mut eval = PairBoundaryEvaluator::new(pair.clone(), b, PairOptions::default())
             .expect("matching dimension");
         let (mut gi, mut gj) = ([0.0; 7], [0.0; 7]);
@@ -112,19 +116,28 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
-    let x: Vec<f64> = (0..d).map(|_| rng.random_range(-1.0..1.0)).collect();
+    // A feature vector of a random configuration, as the pair benchmark evaluates.
+    let (mut si, mut sj) = (pair.first.new_state(), pair.second.new_state());
+    let mut x = vec![0.0; d];
+    pair.features(&qi, &qj, &mut si, &mut sj, &mut x);
     let mut g = vec![0.0; d];
-    group.bench_function("feature_gamma_grad_3000_f64", |bench| {
-        bench.iter_custom(|iters| {
-            cpu_time(iters, || {
-                black_box(
-                    boundary
-                        .gamma_gradient(black_box(&x), &mut g)
-                        .expect("finite input"),
-                );
+    for precision in [BasisPrecision::F64, BasisPrecision::F32] {
+        let b = boundary
+            .clone()
+            .with_precision(precision)
+            .expect("fits f32");
+        let name = format!("feature_gamma_grad_3000_{precision:?}").to_lowercase();
+        group.bench_function(name, |bench| {
+            bench.iter_custom(|iters| {
+                cpu_time(iters, || {
+                    black_box(
+                        b.gamma_gradient(black_box(&x), &mut g)
+                            .expect("finite input"),
+                    );
+                })
             })
-        })
-    });
+        });
+    }
     group.finish();
 }
 

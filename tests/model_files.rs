@@ -7,7 +7,7 @@ use ndarray::{arr1, arr2, arr3};
 use tandem::gmm::GaussianMixture;
 use tandem::model::{
     LpvDsModel, Model, ModelError, ModelFile, ModelKind, ModelMeta, RbfBoundary, WorkspaceModel,
-    HEADER_LEN,
+    FORMAT_VERSION, HEADER_LEN,
 };
 
 fn gmm2() -> GaussianMixture {
@@ -183,6 +183,84 @@ fn wrong_magic_future_version_and_unknown_kind() {
     assert!(matches!(e, ModelError::UnknownKind { found: 9, .. }), "{e}");
 }
 
+/// Each kind carries its own layout version: LPV-DS is at 2 (the DS order and the
+/// Lyapunov data joined its payload), the others still at 1.
+#[test]
+fn versions_are_per_kind_and_old_lpv_files_are_refused_clearly() {
+    let files = all_kinds();
+    for f in &files {
+        let bytes = f.to_bytes();
+        let v = u16::from_le_bytes([bytes[4], bytes[5]]);
+        assert_eq!(v, f.kind().format_version(), "{}", f.kind());
+        assert_eq!(load(&bytes).unwrap(), *f);
+    }
+    assert_eq!(ModelKind::LpvDs.format_version(), FORMAT_VERSION);
+    assert_eq!(ModelKind::Boundary.format_version(), 1);
+    assert_eq!(ModelKind::WorkspaceGmm.format_version(), 1);
+
+    // A version-1 LPV-DS file as the first tandem wrote it: the same payload without
+    // the trailing `order` (u8) and `lyapunov` (an empty option) fields.
+    let lpv = files[2].to_bytes();
+    let payload_len = lpv.len() - HEADER_LEN - 4;
+    assert_eq!(
+        &lpv[HEADER_LEN + payload_len - 2..HEADER_LEN + payload_len],
+        [1, 0]
+    );
+    let mut old = lpv[..HEADER_LEN + payload_len - 2].to_vec();
+    old[4..6].copy_from_slice(&1u16.to_le_bytes());
+    old[7..15].copy_from_slice(&((payload_len - 2) as u64).to_le_bytes());
+    old.extend([0; 4]);
+    let old = with_crc(old);
+    let e = load(&old).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            ModelError::OutdatedVersion {
+                kind: ModelKind::LpvDs,
+                found: 1,
+                current: 2,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.starts_with("m.tndm: LPV-DS model of format version 1"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("older tandem") && msg.contains("tandem fit lpvds"),
+        "{msg}"
+    );
+    assert!(!msg.contains('\n'));
+    // Even with the new layout behind a version-1 header: the version decides.
+    let mut relabelled = lpv.clone();
+    relabelled[4] = 1;
+    assert!(matches!(
+        load(&with_crc(relabelled)).unwrap_err(),
+        ModelError::OutdatedVersion { found: 1, .. }
+    ));
+
+    // A version no kind has yet.
+    let mut future = lpv.clone();
+    future[4..6].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
+    assert!(matches!(
+        load(&with_crc(future)).unwrap_err(),
+        ModelError::UnsupportedVersion {
+            found: 3,
+            supported: 2,
+            ..
+        }
+    ));
+    let mut zero = lpv;
+    zero[4..6].copy_from_slice(&0u16.to_le_bytes());
+    assert!(matches!(
+        load(&with_crc(zero)).unwrap_err(),
+        ModelError::UnsupportedVersion { found: 0, .. }
+    ));
+}
+
 #[test]
 fn wrong_kind_is_rejected_when_a_kind_is_expected() {
     let dir = tempfile::tempdir().unwrap();
@@ -209,10 +287,11 @@ fn wrong_kind_is_rejected_when_a_kind_is_expected() {
 
 #[test]
 fn undecodable_and_invalid_payloads() {
-    // Kind says workspace GMM, payload is a boundary: the checksum is fine, decoding
-    // (or validation) must fail, never panic.
+    // Kind (and its version) say LPV-DS, payload is a boundary: the checksum is fine,
+    // decoding (or validation) must fail, never panic.
     let mut other = boundary_file().to_bytes();
     other[6] = ModelKind::LpvDs.as_byte();
+    other[4..6].copy_from_slice(&ModelKind::LpvDs.format_version().to_le_bytes());
     let e = load(&with_crc(other)).unwrap_err();
     assert!(
         matches!(e, ModelError::Decode { .. } | ModelError::Invalid { .. }),
@@ -265,4 +344,31 @@ fn existing_files_are_kept_unless_forced() {
     assert_eq!(ModelFile::load(&p).unwrap(), boundary_file());
     let e = ModelFile::load(&dir.path().join("missing.tndm")).unwrap_err();
     assert!(e.to_string().contains("missing.tndm: cannot read"), "{e}");
+}
+
+/// Found by fuzzing the loader (`fuzz/`, native_model; the fixture is its input with the
+/// length and checksum made to match): an LPV-DS file whose A and P are so large that
+/// `A_k^T P + P A_k` overflows loaded (its stored certificate "agreed" with the infinite
+/// computed one within a tolerance scaled by infinity), then its own re-encoding failed
+/// to load. Such models are refused on construction now.
+#[test]
+fn overflowing_lyapunov_certificates_are_refused() {
+    let bytes = include_bytes!("fixtures/fuzz-lpv-certificate-overflow.tndm");
+    let e = load(bytes).unwrap_err();
+    assert!(matches!(e, ModelError::Invalid { .. }), "{e}");
+    assert!(e.to_string().contains("lyapunov.certificate"), "{e}");
+
+    let p = vec![1e10, 0.0, 0.0, 1e10];
+    for big in [-1.7e308, 1.7e308] {
+        // The first component overflows to an infinite or NaN certificate.
+        let a = vec![big, 0.0, 0.0, -1.0, -1.0, 0.0, 0.0, -1.0];
+        let m = LpvDsModel::new(gmm2(), a, vec![0.0, 0.1]).unwrap();
+        let e = m.with_lyapunov(p.clone(), 1e-3).unwrap_err();
+        assert_eq!(e.field, "lyapunov.certificate", "{e}");
+    }
+    // The same shapes at sane sizes are fine.
+    let a = vec![-2.0, 0.0, 0.0, -1.0, -1.0, 0.0, 0.0, -1.0];
+    let m = LpvDsModel::new(gmm2(), a, vec![0.0, 0.1]).unwrap();
+    let m = m.with_lyapunov(p, 1e-3).unwrap();
+    assert!(m.certificate().unwrap() < 0.0);
 }

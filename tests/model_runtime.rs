@@ -135,9 +135,9 @@ fn f32_basis_stays_close_to_f64() {
     let mut rng = ChaCha8Rng::seed_from_u64(32);
     let pair = pair();
     let b = random_pair_boundary(&mut rng, &pair, 500);
-    let b32 = b.clone().with_precision(BasisPrecision::F32);
+    let b32 = b.clone().with_precision(BasisPrecision::F32).unwrap();
     assert_eq!(b32.precision(), BasisPrecision::F32);
-    assert_eq!(b32.clone().with_precision(BasisPrecision::F64), b);
+    assert_eq!(b32.clone().with_precision(BasisPrecision::F64).unwrap(), b);
     let (mut g64, mut g32) = ([0.0; 36], [0.0; 36]);
     for s in 0..20 {
         let x: Vec<f64> = b.basis_vector(s).unwrap().iter().map(|v| v + 0.1).collect();
@@ -147,6 +147,72 @@ fn f32_basis_stays_close_to_f64() {
         assert!((a - c).abs() < 1e-5 * wsum, "{a} vs {c}");
         for (p, q) in g64.iter().zip(&g32) {
             assert!((p - q).abs() < 1e-4 * wsum);
+        }
+    }
+}
+
+/// The f32 path of an arm pair at random configurations: Gamma and dGamma/dx within
+/// `f32_error_bound`, and dGamma/dq within that bound pushed through |J_f|.
+#[test]
+fn f32_pair_gradient_stays_within_its_bound() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3232);
+    let pair = pair();
+    let b = random_pair_boundary(&mut rng, &pair, 400);
+    let b32 = b.clone().with_precision(BasisPrecision::F32).unwrap();
+    let abs_weights = b.weights().iter().map(|w| w.abs()).collect();
+    let abs = RbfBoundary::new(36, b.sigma(), 0.0, b.basis().to_vec(), abs_weights).unwrap();
+    let opts = PairOptions::default();
+    let mut e64 = PairBoundaryEvaluator::new(pair.clone(), b.clone(), opts).unwrap();
+    let mut e32 = PairBoundaryEvaluator::new(pair.clone(), b32, opts).unwrap();
+    let (mut si, mut sj) = (pair.first.new_state(), pair.second.new_state());
+    let (mut ji, mut jj) = (pair.first.new_jacobians(), pair.second.new_jacobians());
+    let mut x = vec![0.0; 36];
+    let mut gb = vec![0.0; 36];
+    for t in 0..30 {
+        let (qi, qj) = (
+            random_q(&mut rng, &pair, true),
+            random_q(&mut rng, &pair, false),
+        );
+        let (mut a_i, mut a_j, mut c_i, mut c_j) = ([0.0; 7], [0.0; 7], [0.0; 7], [0.0; 7]);
+        let g64 = e64.gamma_gradient(&qi, &qj, &mut a_i, &mut a_j).unwrap();
+        let g32 = e32.gamma_gradient(&qi, &qj, &mut c_i, &mut c_j).unwrap();
+        pair.features(&qi, &qj, &mut si, &mut sj, &mut x);
+        let bound = b.f32_error_bound(&x, &mut gb).unwrap();
+        // Not vacuous: a small multiple of u = 6e-8 times A(x) = sum_s |w_s| K_s(x).
+        let a = abs.gamma(&x).unwrap();
+        assert!(
+            bound > 0.0 && bound < 1e-4 * a,
+            "t {t}: bound {bound}, A {a}"
+        );
+        // Both paths add the bias in f64: one rounding of |Gamma| each on top.
+        let rounding = 2.0 * f64::EPSILON * g64.abs();
+        assert!(
+            (g32 - g64).abs() <= bound * (1.0 + 1e-6) + rounding,
+            "t {t}: {g32} vs {g64}, bound {bound}"
+        );
+        for ((p, q), g) in e64
+            .feature_gradient()
+            .iter()
+            .zip(e32.feature_gradient())
+            .zip(&gb)
+        {
+            assert!((p - q).abs() <= g * (1.0 + 1e-6));
+        }
+        let jf = pair.feature_jacobian(&si, &sj, &mut ji, &mut jj);
+        // The f64 pull-back's own rounding, relative to the largest joint gradient (a
+        // joint whose axis passes through its points has a gradient of rounding noise).
+        let scale = a_i.iter().chain(&a_j).fold(0.0f64, |m, v| m.max(v.abs()));
+        for a in 0..14 {
+            let limit: f64 = (0..36).map(|r| jf[(r, a)].abs() * gb[r]).sum();
+            let (p, q) = if a < 7 {
+                (a_i[a], c_i[a])
+            } else {
+                (a_j[a - 7], c_j[a - 7])
+            };
+            assert!(
+                (p - q).abs() <= limit * (1.0 + 1e-6) + 1e-14 * scale,
+                "t {t} joint {a}: {p} vs {q}, bound {limit}"
+            );
         }
     }
 }

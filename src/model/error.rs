@@ -67,6 +67,14 @@ pub enum ModelError {
         found: u16,
         supported: u16,
     },
+    /// A file of an older layout of its kind, which this build no longer reads.
+    #[error("{}: {kind} model of format version {found}, written by an older tandem (this one reads version {current}); {}", path.display(), kind.upgrade_hint())]
+    OutdatedVersion {
+        path: PathBuf,
+        kind: ModelKind,
+        found: u16,
+        current: u16,
+    },
     /// A model-kind byte this build does not know.
     #[error("{}: unknown model kind byte {found}", path.display())]
     UnknownKind { path: PathBuf, found: u8 },

@@ -6,7 +6,7 @@
 //! ```text
 //! offset  size  field
 //! 0       4     magic "TNDM"
-//! 4       2     format version, u16 LE (= 1)
+//! 4       2     format version, u16 LE (per kind: 1 boundary and workspace, 2 LPV-DS)
 //! 6       1     model kind, u8 (1 boundary, 2 workspace GMM, 3 LPV-DS)
 //! 7       8     payload length P, u64 LE
 //! 15      P     payload: postcard encoding of (ModelMeta, model fields)
@@ -28,8 +28,10 @@ use super::workspace::WorkspaceModel;
 
 /// First four bytes of every native model file.
 pub const MAGIC: [u8; 4] = *b"TNDM";
-/// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 1;
+/// The newest format version of any kind (LPV-DS). Each kind has its own
+/// ([`ModelKind::format_version`]): a kind's version is bumped when its payload layout
+/// changes, so files of the other kinds stay readable by older builds.
+pub const FORMAT_VERSION: u16 = 2;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 15;
 /// Bytes after the payload (the checksum).
@@ -60,6 +62,26 @@ impl ModelKind {
 
     pub fn as_byte(self) -> u8 {
         self as u8
+    }
+
+    /// The version of this kind's layout, which this build writes and reads. Version 2
+    /// of LPV-DS added the DS order and the Lyapunov data to the payload.
+    pub fn format_version(self) -> u16 {
+        match self {
+            ModelKind::Boundary | ModelKind::WorkspaceGmm => 1,
+            ModelKind::LpvDs => 2,
+        }
+    }
+
+    /// What to do with a file of an older layout of this kind.
+    pub fn upgrade_hint(self) -> &'static str {
+        match self {
+            ModelKind::LpvDs => {
+                "version 1 has no DS order or Lyapunov data: re-fit it with `tandem fit lpvds`"
+            }
+            // Never outdated so far.
+            ModelKind::Boundary | ModelKind::WorkspaceGmm => "re-create it with this tandem",
+        }
     }
 
     pub fn name(self) -> &'static str {
@@ -323,7 +345,7 @@ impl ModelFile {
         let payload = self.payload();
         let mut out = Vec::with_capacity(HEADER_LEN + payload.len() + TRAILER_LEN);
         out.extend_from_slice(&MAGIC);
-        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&self.kind().format_version().to_le_bytes());
         out.push(self.kind().as_byte());
         out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
         out.extend_from_slice(&payload);
@@ -333,8 +355,9 @@ impl ModelFile {
     }
 
     /// Parses and validates file contents; `path` only names the source in errors.
-    /// Checks, in order: magic, version, length (truncation, trailing bytes), checksum,
-    /// kind, payload decoding, model validation.
+    /// Checks, in order: magic, version (known to this build), length (truncation,
+    /// trailing bytes), checksum, kind, the kind's own version (older: written by an
+    /// older tandem), payload decoding, model validation.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, ModelError> {
         Self::parse(bytes, path, None)
     }
@@ -367,7 +390,7 @@ impl ModelFile {
             return Err(truncated("the header", HEADER_LEN as u64));
         }
         let version = u16::from_le_bytes([bytes[4], bytes[5]]);
-        if version != FORMAT_VERSION {
+        if !(1..=FORMAT_VERSION).contains(&version) {
             return Err(ModelError::UnsupportedVersion {
                 path: path.into(),
                 found: version,
@@ -414,6 +437,22 @@ impl ModelFile {
                     expected,
                 });
             }
+        }
+        let current = kind.format_version();
+        if version > current {
+            return Err(ModelError::UnsupportedVersion {
+                path: path.into(),
+                found: version,
+                supported: current,
+            });
+        }
+        if version < current {
+            return Err(ModelError::OutdatedVersion {
+                path: path.into(),
+                kind,
+                found: version,
+                current,
+            });
         }
         let payload = &bytes[HEADER_LEN..end];
         let invalid = |e: ValidationError| e.in_file(path);

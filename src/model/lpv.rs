@@ -159,9 +159,27 @@ impl LpvDsModel {
         if (&pm - pm.transpose()).amax() > 1e-9 * pm.amax().max(1.0) || pm.cholesky().is_none() {
             return Err(ValidationError::new("p", "not symmetric positive definite"));
         }
-        let certificate = lyapunov_certificates(n, &self.a, &p)
-            .into_iter()
-            .fold(f64::NEG_INFINITY, f64::max);
+        // A NaN of any component poisons the maximum (f64::max would skip it).
+        let certificate =
+            lyapunov_certificates(n, &self.a, &p)
+                .into_iter()
+                .fold(f64::NEG_INFINITY, |m, c| {
+                    if m.is_nan() || c.is_nan() {
+                        f64::NAN
+                    } else {
+                        m.max(c)
+                    }
+                });
+        // Huge A or P overflow A_k^T P + P A_k: such a certificate proves nothing, and a
+        // stored one could not be checked against it (found by fuzzing the loader).
+        if !certificate.is_finite() {
+            return Err(ValidationError::new(
+                "lyapunov.certificate",
+                format!(
+                    "A_k^T P + P A_k overflows (largest eigenvalue {certificate}): A or P too large"
+                ),
+            ));
+        }
         self.lyapunov = Some(Lyapunov {
             p,
             eps,

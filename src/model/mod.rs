@@ -3,8 +3,8 @@
 //!
 //! - Native files ([`ModelFile`], [`ModelKind`], [`ModelMeta`]): header, postcard payload,
 //!   CRC-32 trailer; loading checks every byte (layout in `docs/FORMATS.md`).
-//! - Runtime types: [`RbfBoundary`] (`Gamma` and `dGamma/dx`, allocation-free),
-//!   [`PairBoundaryEvaluator`] (`Gamma` and `dGamma/dq` of an arm pair),
+//! - Runtime types: [`RbfBoundary`] (`Gamma` and `dGamma/dx`, allocation-free, on an f64
+//!   or f32 path), [`PairBoundaryEvaluator`] (`Gamma` and `dGamma/dq` of an arm pair),
 //!   [`WorkspaceModel`] and [`joint_feasibility`], [`LpvDsModel`].
 //! - Exports to the authors' C++ runtimes (REFERENCE.md §4), with strict readers:
 //!   SVMGrad model and test data ([`svmgrad`]), `readMatrix` files ([`matrix`]), lpvDS
@@ -25,7 +25,10 @@ pub mod text;
 pub mod workspace;
 pub mod yaml;
 
-pub use boundary::{BasisPrecision, PairBoundaryEvaluator, PairOptions, RbfBoundary, LANES};
+pub use boundary::{
+    BasisPrecision, PairBoundaryEvaluator, PairOptions, RbfBoundary, F32_EXP_ULPS, F32_MAX_DIM,
+    LANES,
+};
 pub use error::{ModelError, ValidationError};
 pub use file::{
     Model, ModelFile, ModelInfo, ModelKind, ModelMeta, FORMAT_VERSION, HEADER_LEN, MAGIC,
