@@ -3,7 +3,7 @@
 //! ```text
 //! cargo run --release --example cpsp_sca -- TRAIN_DIR TEST_DIR [TEST_DIR2 ...]
 //!     [--kmax K] [--c C] [--sigma S] [--epsilon E] [--seed S] [--cache-gib G] [--exact]
-//!     [--drop-after N] [--per-iteration P] [--progress]
+//!     [--drop-after N] [--per-iteration P] [--mu MU] [--no-line-search] [--progress]
 //! ```
 //!
 //! Defaults are the published optimum on this data: C = 223, sigma = 0.733, k_max = 3000.
@@ -32,6 +32,8 @@ struct Args {
     progress: bool,
     drop_after: Option<usize>,
     per_iteration: Option<usize>,
+    no_line_search: bool,
+    mu: Option<f64>,
 }
 
 fn parse_args() -> Result<Args> {
@@ -49,6 +51,8 @@ fn parse_args() -> Result<Args> {
         progress: false,
         drop_after: None,
         per_iteration: None,
+        no_line_search: false,
+        mu: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(arg) = it.next() {
@@ -72,12 +76,14 @@ fn parse_args() -> Result<Args> {
                         .context("--per-iteration")?,
                 )
             }
+            "--mu" => args.mu = Some(value("--mu")?.parse().context("--mu")?),
+            "--no-line-search" => args.no_line_search = true,
             "--exact" => args.exact = true,
             "--progress" => args.progress = true,
             "-h" | "--help" => {
                 println!(
                     "usage: cpsp_sca TRAIN_DIR TEST_DIR [TEST_DIR ...] [--kmax K] [--c C] \
-                     [--sigma S] [--epsilon E] [--seed S] [--cache-gib G] [--drop-after N] [--per-iteration P] [--exact] [--progress]"
+                     [--sigma S] [--epsilon E] [--seed S] [--cache-gib G] [--drop-after N] [--per-iteration P] [--mu MU] [--no-line-search] [--exact] [--progress]"
                 );
                 std::process::exit(0);
             }
@@ -191,6 +197,10 @@ fn main() -> Result<()> {
         if let Some(p) = args.per_iteration {
             params = params.basis_per_iteration(p);
         }
+        if let Some(mu) = args.mu {
+            params = params.cutting_point(mu);
+        }
+        params = params.line_search(!args.no_line_search);
         if let Some(g) = args.cache_gib {
             params = params.cache_bytes((g * (1u64 << 30) as f64) as usize);
         }

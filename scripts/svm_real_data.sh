@@ -1,8 +1,11 @@
 #!/bin/sh
 # Builds the 30-deg SCA datasets under $DATA (default /work/data) and runs CPSP / the exact
 # baseline on growing training subsets of the train half, scoring on 100k of the test half and
-# on the random off-grid set. Usage: scripts/svm_real_data.sh [SIZES...]  (default: 20k 67k)
+# on the random off-grid set. Usage: scripts/svm_real_data.sh [SIZES...]  (default: 20k 67k);
+# CPSP_ARGS passes extra options to examples/cpsp_sca (e.g. --no-line-search for SVM-perf's plain
+# iteration, --cache-gib 8).
 set -eu
+ARGS=${CPSP_ARGS:-}
 DATA=${DATA:-/work/data}
 T=${CARGO_TARGET_DIR:-target}/release
 cargo build --release --bin tandem --example cpsp_sca
@@ -14,8 +17,8 @@ mkdir -p "$DATA"
 for k in ${@:-20 67}; do
     [ -d "$DATA/tr${k}k" ] || "$T/tandem" dataset subsample "$DATA/sca30-train" -n "${k}000" --seed 2 -o "$DATA/tr${k}k"
 done
-"$T/examples/cpsp_sca" "$DATA/tr20k" "$DATA/te100k" "$DATA/random" --kmax 1000
+"$T/examples/cpsp_sca" "$DATA/tr20k" "$DATA/te100k" "$DATA/random" --kmax 1000 $ARGS
 for k in ${@:-20 67}; do
-    "$T/examples/cpsp_sca" "$DATA/tr${k}k" "$DATA/te100k" "$DATA/random" --kmax 3000
+    "$T/examples/cpsp_sca" "$DATA/tr${k}k" "$DATA/te100k" "$DATA/random" --kmax 3000 $ARGS
 done
 "$T/examples/cpsp_sca" "$DATA/tr20k" "$DATA/te100k" "$DATA/random" --exact

@@ -233,6 +233,37 @@ fn train_svm_then_eval_and_bad_input() {
     assert_eq!(e["n_sv"], 80);
     let info = tandem(&["model", "info", s(&model), "--json"]);
     assert!(info.status.success());
+    let line_search = |info: &serde_json::Value| {
+        info["params"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p[0] == "line_search")
+            .map(|p| p[1].clone())
+    };
+    assert_eq!(line_search(&json(&info)), Some("true".into()));
+    // SVM-perf's plain iteration is still there and learns as well.
+    let plain = d.join("plain.tndm");
+    let out = tandem(&[
+        "train",
+        "svm",
+        s(&ds),
+        "-o",
+        s(&plain),
+        "--kmax",
+        "80",
+        "--no-line-search",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let e = json(&tandem(&["eval", s(&plain), s(&ds), "--json"]));
+    assert!(e["acc"].as_f64().unwrap() > 0.85, "{e}");
+    let info = tandem(&["model", "info", s(&plain), "--json"]);
+    assert_eq!(line_search(&json(&info)), Some("false".into()));
     // CV picks a setting from the grid and records the table.
     let cv_model = d.join("cv.tndm");
     let out = tandem(&[

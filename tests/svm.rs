@@ -136,25 +136,30 @@ fn cpsp_without_approximation_reaches_exact_objective() {
     let (c, sigma, epsilon) = (1.0, 0.6, 1e-4);
     let reference = exact_no_bias(x.view(), y.view(), c, sigma);
     let reference_primal = primal_objective(&reference, x.view(), y.view(), c);
-    let params = CpspParams::new(250, c, sigma)
-        .basis_method(BasisMethod::TrainingPoints)
-        .epsilon(epsilon);
-    let (model, report) = svm::fit(&params, x.view(), y.view()).unwrap();
-    let primal = primal_objective(&model, x.view(), y.view(), c);
-    let n = x.nrows() as f64;
-    eprintln!("reference {reference_primal}, cpsp {primal}, report {report:?}");
-    assert!(report.converged, "{report:?}");
-    // The 1-slack guarantee: primal <= optimum + C1 * epsilon with C1 = C n.
-    assert!(
-        primal <= reference_primal + c * n * epsilon + 1e-9,
-        "cpsp {primal} vs optimum {reference_primal}"
-    );
-    assert!(
-        primal >= reference_primal * (1.0 - 1e-6),
-        "below the optimum: {primal}"
-    );
-    // The objective CPSP reports is the same quantity (up to its f32 kernel cache).
-    assert!((report.primal_objective - primal).abs() <= 1e-4 * primal);
+    // Both iterations: the OCAS-style line search (default) and plain CPSP cuts.
+    for line_search in [true, false] {
+        let params = CpspParams::new(250, c, sigma)
+            .basis_method(BasisMethod::TrainingPoints)
+            .epsilon(epsilon)
+            .line_search(line_search);
+        let (model, report) = svm::fit(&params, x.view(), y.view()).unwrap();
+        let primal = primal_objective(&model, x.view(), y.view(), c);
+        let n = x.nrows() as f64;
+        eprintln!("line search {line_search}: reference {reference_primal}, cpsp {primal}, report {report:?}");
+        assert!(report.converged, "{report:?}");
+        assert_eq!(report.qp_fallbacks, 0, "{report:?}");
+        // The 1-slack guarantee: primal <= optimum + C1 * epsilon with C1 = C n.
+        assert!(
+            primal <= reference_primal + c * n * epsilon + 1e-9,
+            "cpsp {primal} vs optimum {reference_primal}"
+        );
+        assert!(
+            primal >= reference_primal * (1.0 - 1e-6),
+            "below the optimum: {primal}"
+        );
+        // The objective CPSP reports is the same quantity (up to its f32 kernel cache).
+        assert!((report.primal_objective - primal).abs() <= 1e-4 * primal);
+    }
 }
 
 fn model_bits(model: &SparseRbfModel) -> Vec<u64> {
@@ -345,6 +350,15 @@ fn bad_inputs_are_typed_errors() {
         fit(&ok.clone().max_iterations(0), x.view(), y.view()),
         Some(SvmError::ZeroIterations)
     );
+    for mu in [-0.1, 1.5, f64::NAN] {
+        assert!(matches!(
+            fit(&ok.clone().cutting_point(mu), x.view(), y.view()),
+            Some(SvmError::InvalidParameter {
+                name: "cutting_point",
+                ..
+            })
+        ));
+    }
 
     let empty_x = Array2::<f64>::zeros((0, 2));
     let empty_y = Array1::<f64>::zeros(0);

@@ -41,6 +41,10 @@ pub struct SvmArgs {
     /// Learn a bias b (SVM-perf's `--b 0` has none).
     #[arg(long)]
     pub bias: bool,
+    /// Plain CPSP iterations (cut at each working-set solution, as SVM-perf does) instead of
+    /// the default OCAS-style line search and cutting point; for reproducing earlier models.
+    #[arg(long)]
+    pub no_line_search: bool,
     /// Memory for the cached kernel rows K(B, X), e.g. 8G or 512M.
     #[arg(long, default_value = "8G")]
     pub memory: String,
@@ -107,7 +111,8 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
                 .max_iterations(args.max_iter)
                 .seed(args.seed)
                 .cache_bytes(parse_bytes(&args.memory)?)
-                .bias(args.bias),
+                .bias(args.bias)
+                .line_search(!args.no_line_search),
         ),
         MethodArg::Exact => TrainMethod::Exact(ExactParams::new(args.c, args.sigma)),
     };
@@ -213,6 +218,7 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
         .with_param("kmax", args.kmax)
         .with_param("epsilon", args.epsilon)
         .with_param("bias", args.bias)
+        .with_param("line_search", !args.no_line_search)
         .with_param("seed", args.seed)
         .with_param("setup_sha256", &ds.meta.setup.sha256);
     if let Some(r) = &report {

@@ -1,18 +1,32 @@
-//! Cutting-Plane Subspace Pursuit (Joachims & Yu 2009) for the RBF kernel.
+//! Cutting-Plane Subspace Pursuit (Joachims & Yu 2009) for the RBF kernel, by default with the
+//! OCAS line search and cutting point (Franc & Sonnenburg 2009).
 //!
 //! Each iteration:
-//! 1. evaluates f = K(X, B) w (+ b) and the most violated 1-slack constraint c_i = [y_i f_i < 1],
-//!    whose cutting plane is g = (1/n) sum_i c_i y_i phi(x_i) with offset delta = (1/n) sum_i c_i;
-//! 2. stops if its violation (mean hinge loss minus the working set's slack) is at most epsilon;
-//! 3. adds the plane, stored by its products r = K_B,X c_y with the basis; its projection onto
-//!    span(B) is beta = K_BB^{-1} r, kept as u = L^{-1} r (L L^T = K_BB) so that
-//!    <g_t, g_s>_B = u_t . u_s;
+//! 1. evaluates f = K(X, B) w (+ b) on the training set for the working-set solution w. With
+//!    `line_search` (the default) it moves the best point so far, w_best, to the exact minimiser
+//!    of the primal on the ray from w_best through w (f is linear in w, so f at w_best is kept
+//!    and the line is a convex piecewise quadratic), and cuts at w_cut = (1 - mu) w_best + mu w;
+//!    without it, w_cut = w as in SVM-perf;
+//! 2. stops when the gap is at most epsilon: with the line search (P(w_best) - dual) / C1, which
+//!    bounds w_best's distance to the optimum within span(B); without it the most violated
+//!    constraint's violation at w (mean hinge loss minus the working set's slack), SVM-perf's test;
+//! 3. adds the plane of the most violated 1-slack constraint at w_cut, c_i = [y_i f_i < 1],
+//!    g = (1/n) sum_i c_i y_i phi(x_i) with offset delta = (1/n) sum_i c_i, stored by its products
+//!    r = K_B,X c_y with the basis (a second read of K(B, X) with the line search, fused into the
+//!    first without); its projection onto span(B) is beta = K_BB^{-1} r, kept as u = L^{-1} r
+//!    (L L^T = K_BB) so that <g_t, g_s>_B = u_t . u_s;
 //! 4. while |B| < k_max, adds the RBF pre-image of the new plane's residual g - P_B g (fixed-point
 //!    iteration z <- sum_i a_i K(x_i, z) x_i / sum_i a_i K(x_i, z), started from the best of a few
 //!    seeded candidate violators) and extends every plane's u by one entry, which is exactly the
 //!    re-projection of all planes onto the grown basis (least squares in the RKHS via Cholesky);
-//! 5. solves the reduced dual QP over the working set with Clarabel ([`super::qp`]) and drops
-//!    planes inactive for `drop_inactive_after` iterations.
+//!    w_best stays in the old span, so its whitened coordinates just gain a zero;
+//! 5. solves the reduced dual QP over the working set (exact, warm-started active set,
+//!    [`super::qp`]) and drops planes inactive for `drop_inactive_after` iterations.
+//!
+//! The answer is w_best with the line search, the last working-set solution without. The line
+//! search costs a second pass over K(B, X) per iteration but cuts near the best point, where the
+//! planes describe the objective well: on the 30 deg SCA data it took 6x fewer iterations and
+//! reached a lower primal (BENCHMARKS.md).
 //!
 //! Because w lies in span(B), <w, P_B g> = <w, g>: the QP over projected planes is the exact
 //! 1-slack problem restricted to span(B), so the primal objective reported is the true one.
@@ -30,7 +44,7 @@ use rayon::prelude::*;
 
 use super::kernel::{backward_solve, dot, forward_solve, set_bits, Basis, Problem, CHUNK_COLS};
 use super::params::{BasisMethod, CpspParams};
-use super::qp::solve_cutting_plane_dual_warm;
+use super::qp::solve_reporting_fallback;
 use super::rng::SplitMix64;
 use super::{validate_training_set, SparseRbfModel, SvmError};
 
@@ -51,9 +65,11 @@ const FILL_REL_IMPROVEMENT: f64 = 1e-4;
 pub struct IterationInfo {
     pub iteration: usize,
     pub basis_size: usize,
-    /// Mean hinge loss minus the working set's slack; converged when <= epsilon.
+    /// Converged when <= epsilon. With the line search (P(w_best) - dual) / C1; without it the
+    /// mean hinge loss minus the working set's slack at the working-set solution.
     pub max_violation: f64,
-    /// 1/2 ||w||^2 (+ 1/2 b^2 with bias) + C sum_i hinge_i, on the full training set.
+    /// 1/2 ||w||^2 (+ 1/2 b^2 with bias) + C sum_i hinge_i, on the full training set, at the
+    /// best point (line search) or the working-set solution.
     pub primal_objective: f64,
     /// Dual objective of the last working-set QP (a lower bound within span(B)).
     pub dual_objective: f64,
@@ -83,6 +99,8 @@ pub struct CpspReport {
     pub kernel_time: Duration,
     pub preimage_time: Duration,
     pub qp_time: Duration,
+    /// Working-set QPs the active-set solver gave up on, left to Clarabel.
+    pub qp_fallbacks: usize,
 }
 
 /// A cutting plane of the working set.
@@ -162,18 +180,45 @@ pub fn fit_with_progress(
 
     let mut iteration = 0usize;
     let mut max_working_set_size = 0usize;
+    let mut qp_fallbacks = 0usize;
     let mut best_fill_primal = f64::INFINITY;
     let mut fill_stall = 0usize;
     let words = n.div_ceil(64);
+    let inv_n = 1.0 / n as f64;
+    // With `line_search`: the best point so far (whitened w, bias, f on the training set) and
+    // the last line-search step.
+    let mut best = BestPoint::default();
+    let mut last_step = 0.0;
     let (violation, primal, converged) = loop {
         iteration += 1;
-        // 1. Current w on the full training set, the most violated constraint and its products
-        // with the basis, in one pass over K(B, X).
+        // 1. The point to cut at, f there on the full training set, and (plain CPSP, where the
+        // cut is the working-set solution itself) the products of its plane with the basis, all
+        // in one pass over K(B, X).
         weights.resize(basis.len(), 0.0);
         let t = Instant::now();
-        let pass = basis.pass(&problem, &weights, bias);
+        let (f, mut products) = if params.line_search {
+            let f_ws = basis.values(&problem, &weights, bias);
+            best.whitened.resize(basis.len(), 0.0);
+            if iteration == 1 {
+                best.f = f_ws.clone();
+                best.bias = bias;
+            } else {
+                last_step = line_search(&best, &whitened_w, bias, &f_ws, &problem.y, params.c);
+                best.advance(last_step, &whitened_w, bias, &f_ws);
+            }
+            let mu = params.cutting_point;
+            let f_cut: Vec<f64> = best
+                .f
+                .iter()
+                .zip(&f_ws)
+                .map(|(b, w)| (1.0 - mu) * b + mu * w)
+                .collect();
+            (f_cut, None)
+        } else {
+            let pass = basis.pass(&problem, &weights, bias);
+            (pass.f, Some(pass.products))
+        };
         kernel_time += t.elapsed();
-        let f = pass.f;
         let mut bits = vec![0u64; words];
         let (mut hinge_sum, mut count, mut signed) = (0.0, 0usize, 0.0);
         for (i, (&fi, &yi)) in f.iter().zip(&problem.y).enumerate() {
@@ -185,14 +230,20 @@ pub fn fit_with_progress(
                 signed += yi;
             }
         }
-        let inv_n = 1.0 / n as f64;
-        let hinge = hinge_sum * inv_n;
-        let working_slack = planes
-            .iter()
-            .map(|p| p.offset - dot(&p.whitened, &whitened_w) - p.bias_component * bias)
-            .fold(0.0f64, f64::max);
-        let violation = hinge - working_slack;
-        let primal = 0.5 * (dot(&whitened_w, &whitened_w) + bias * bias) + c1 * hinge;
+        let (violation, primal) = if params.line_search {
+            // The cutting-plane model's minimum (the dual) bounds the optimum within span(B)
+            // from below, so the best point is within C1 epsilon of it when this is <= epsilon.
+            let primal = best.primal(&problem.y, params.c);
+            ((primal - dual) / c1, primal)
+        } else {
+            let hinge = hinge_sum * inv_n;
+            let working_slack = planes
+                .iter()
+                .map(|p| p.offset - dot(&p.whitened, &whitened_w) - p.bias_component * bias)
+                .fold(0.0f64, f64::max);
+            let primal = 0.5 * (dot(&whitened_w, &whitened_w) + bias * bias) + c1 * hinge;
+            (hinge - working_slack, primal)
+        };
         let filling = violation <= params.epsilon;
         progress(&IterationInfo {
             iteration,
@@ -227,8 +278,17 @@ pub fn fit_with_progress(
         let plane_index = match existing {
             Some(index) => index,
             None => {
+                let products = match products.take() {
+                    Some(p) => p,
+                    None => {
+                        let t = Instant::now();
+                        let p = basis.plane_products(&problem, &bits);
+                        kernel_time += t.elapsed();
+                        p
+                    }
+                };
                 planes.push(Plane {
-                    whitened: forward_solve(&basis.chol, &pass.products),
+                    whitened: forward_solve(&basis.chol, &products),
                     bits,
                     hash,
                     offset: count as f64 * inv_n,
@@ -259,8 +319,10 @@ pub fn fit_with_progress(
             ) > 0;
             preimage_time += t.elapsed();
         }
-        if !grew && (existing.is_some() || filling) {
-            // Neither a new plane nor a new basis vector: nothing can change any more.
+        // Neither a new plane nor a new basis vector (nor, with the line search, a move of the
+        // best point): nothing can change any more.
+        let stalled = existing.is_some() && (!params.line_search || last_step == 0.0);
+        if !grew && (stalled || filling) {
             break (violation, primal, filling);
         }
 
@@ -306,7 +368,9 @@ pub fn fit_with_progress(
         }
         let gram: Vec<f64> = gram_rows.concat();
         let offsets: Vec<f64> = planes.iter().map(|p| p.offset).collect();
-        alpha = solve_cutting_plane_dual_warm(&gram, &offsets, c1, &alpha)?;
+        let (solution, fell_back) = solve_reporting_fallback(&gram, &offsets, c1, &alpha)?;
+        alpha = solution;
+        qp_fallbacks += usize::from(fell_back);
         qp_time += t.elapsed();
         let mut quad = 0.0;
         for a in 0..m {
@@ -361,6 +425,12 @@ pub fn fit_with_progress(
         weights = backward_solve(&basis.chol, &whitened_w);
     };
 
+    if params.line_search {
+        // The best point, not the last working-set solution, is the answer.
+        best.whitened.resize(basis.len(), 0.0);
+        weights = backward_solve(&basis.chol, &best.whitened);
+        bias = best.bias;
+    }
     let model = SparseRbfModel::new(
         params.sigma,
         bias,
@@ -380,8 +450,91 @@ pub fn fit_with_progress(
         kernel_time,
         preimage_time,
         qp_time,
+        qp_fallbacks,
     };
     Ok((model, report))
+}
+
+/// The best point of the OCAS-style iteration.
+#[derive(Default)]
+struct BestPoint {
+    /// Whitened coordinates (zero-extended as the basis grows: w stays in the old span).
+    whitened: Vec<f64>,
+    bias: f64,
+    /// f on the training set.
+    f: Vec<f64>,
+}
+
+impl BestPoint {
+    /// Moves to (1 - t) self + t (w, b, f).
+    fn advance(&mut self, t: f64, whitened: &[f64], bias: f64, f: &[f64]) {
+        for (a, b) in self.whitened.iter_mut().zip(whitened) {
+            *a += t * (b - *a);
+        }
+        self.bias += t * (bias - self.bias);
+        for (a, b) in self.f.iter_mut().zip(f) {
+            *a += t * (b - *a);
+        }
+    }
+
+    /// 1/2 ||w||^2 + 1/2 b^2 + C sum_i hinge_i (b is 0 without a bias).
+    fn primal(&self, y: &[f64], c: f64) -> f64 {
+        let hinge: f64 = self
+            .f
+            .iter()
+            .zip(y)
+            .map(|(f, y)| (1.0 - y * f).max(0.0))
+            .sum();
+        0.5 * (dot(&self.whitened, &self.whitened) + self.bias * self.bias) + c * hinge
+    }
+}
+
+/// The exact minimiser t >= 0 of the primal along best + t (working-set solution - best).
+///
+/// The primal there is 1/2 q2 t^2 + q1 t + const + C sum_i max(0, a_i + t s_i), a convex
+/// piecewise quadratic: walk its breakpoints in order until the slope changes sign.
+fn line_search(best: &BestPoint, whitened: &[f64], bias: f64, f: &[f64], y: &[f64], c: f64) -> f64 {
+    let db = bias - best.bias;
+    let (mut q1, mut q2) = (best.bias * db, db * db);
+    for (a, b) in best.whitened.iter().zip(whitened) {
+        q1 += a * (b - a);
+        q2 += (b - a) * (b - a);
+    }
+    let mut slope = q1;
+    let mut events: Vec<(f64, f64)> = Vec::new();
+    for ((&fb, &fw), &yi) in best.f.iter().zip(f).zip(y) {
+        let a = 1.0 - yi * fb;
+        let s = -yi * (fw - fb);
+        if a > 0.0 || (a == 0.0 && s > 0.0) {
+            slope += c * s;
+        }
+        // A term switches on (a < 0 < s) or off (s < 0 < a) at -a / s; either way the slope
+        // grows by C |s| there.
+        if (a < 0.0 && s > 0.0) || (a > 0.0 && s < 0.0) {
+            events.push((-a / s, c * s.abs()));
+        }
+    }
+    if slope >= 0.0 {
+        return 0.0;
+    }
+    events.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut t = 0.0;
+    for (at, jump) in events {
+        let before = slope + q2 * (at - t);
+        if before >= 0.0 {
+            return t - slope / q2;
+        }
+        slope = before + jump;
+        t = at;
+        if slope >= 0.0 {
+            return t;
+        }
+    }
+    if q2 > 0.0 {
+        t - slope / q2
+    } else {
+        t
+    }
 }
 
 fn hash_bits(bits: &[u64]) -> u64 {
@@ -567,4 +720,58 @@ fn add_preimage(
         }
     }
     false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The primal along the line, evaluated directly.
+    fn along(best: &BestPoint, w: &[f64], b: f64, f: &[f64], y: &[f64], c: f64, t: f64) -> f64 {
+        let mut point = BestPoint {
+            whitened: best.whitened.clone(),
+            bias: best.bias,
+            f: best.f.clone(),
+        };
+        point.advance(t, w, b, f);
+        point.primal(y, c)
+    }
+
+    /// The breakpoint walk returns the minimiser over t >= 0: no point of a fine grid (nor a
+    /// small step either side) is lower, on seeded random lines with and without a bias.
+    #[test]
+    fn line_search_finds_the_minimum_along_the_line() {
+        let mut rng = SplitMix64::new(3);
+        let mut uniform = || rng.below(1 << 30) as f64 / (1u64 << 30) as f64;
+        for case in 0..40 {
+            let (n, k) = (50 + case * 7, 1 + case % 6);
+            let y: Vec<f64> = (0..n)
+                .map(|_| if uniform() < 0.5 { -1.0 } else { 1.0 })
+                .collect();
+            let scale = [0.1, 1.0, 5.0][case % 3];
+            let best = BestPoint {
+                whitened: (0..k).map(|_| scale * (uniform() - 0.5)).collect(),
+                bias: if case % 2 == 0 { 0.0 } else { uniform() - 0.5 },
+                f: (0..n).map(|_| 3.0 * (uniform() - 0.5)).collect(),
+            };
+            let w: Vec<f64> = (0..k).map(|_| scale * (uniform() - 0.5)).collect();
+            let b = if case % 2 == 0 { 0.0 } else { uniform() - 0.5 };
+            let f: Vec<f64> = (0..n).map(|_| 3.0 * (uniform() - 0.5)).collect();
+            let c = [0.01, 0.3, 10.0][case % 3];
+            let t = line_search(&best, &w, b, &f, &y, c);
+            assert!(t >= 0.0 && t.is_finite(), "case {case}: t = {t}");
+            let h = along(&best, &w, b, &f, &y, c, t);
+            let tol = 1e-12 * h.abs().max(1.0);
+            for i in 0..=400 {
+                let s = i as f64 * 0.01;
+                let hs = along(&best, &w, b, &f, &y, c, s);
+                assert!(h <= hs + tol, "case {case}: h({t}) = {h} > h({s}) = {hs}");
+            }
+            for s in [t - 1e-6, t + 1e-6] {
+                if s >= 0.0 {
+                    assert!(h <= along(&best, &w, b, &f, &y, c, s) + tol, "case {case}");
+                }
+            }
+        }
+    }
 }

@@ -85,8 +85,7 @@ impl<'a> Problem<'a> {
     }
 
     pub(crate) fn exact_kernel(&self, a: &[f64], b: &[f64]) -> f64 {
-        let d2: f64 = a.iter().zip(b).map(|(u, v)| (u - v) * (u - v)).sum();
-        (-self.gamma * d2).exp()
+        (-self.gamma * squared_distance(a, b)).exp()
     }
 }
 
@@ -165,6 +164,22 @@ impl Basis {
     /// the tile's rows of K are still in L2: one read of the (GB-sized) cache per iteration
     /// instead of two.
     pub(crate) fn pass(&self, problem: &Problem, weights: &[f64], bias: f64) -> Pass {
+        self.sweep(problem, Some((weights, bias)), PlaneRule::OwnViolators)
+    }
+
+    /// f_i = sum_j w_j K(b_j, x_i) + bias alone (one read of K(B, X)).
+    pub(crate) fn values(&self, problem: &Problem, weights: &[f64], bias: f64) -> Vec<f64> {
+        self.sweep(problem, Some((weights, bias)), PlaneRule::None)
+            .f
+    }
+
+    /// Products of a given plane (bits c) with every basis row, (1/n) sum_i c_i y_i K(b_j, x_i).
+    pub(crate) fn plane_products(&self, problem: &Problem, bits: &[u64]) -> Vec<f64> {
+        self.sweep(problem, None, PlaneRule::Given(bits)).products
+    }
+
+    /// The tiled sweep behind [`Self::pass`], [`Self::values`] and [`Self::plane_products`].
+    fn sweep(&self, problem: &Problem, expansion: Option<(&[f64], f64)>, plane: PlaneRule) -> Pass {
         let k = self.len();
         let parts: Vec<(Vec<f64>, Vec<f64>)> = (0..problem.chunks.len())
             .into_par_iter()
@@ -183,42 +198,68 @@ impl Basis {
                     }
                 };
                 let ys = &problem.y[s..e];
-                let mut f = vec![bias; m];
-                let mut products = vec![0.0; k];
+                let mut f = if expansion.is_some() {
+                    vec![expansion.map_or(0.0, |(_, b)| b); m]
+                } else {
+                    Vec::new()
+                };
+                let mut products = if matches!(plane, PlaneRule::None) {
+                    Vec::new()
+                } else {
+                    vec![0.0; k]
+                };
                 let mut cy = [0.0f32; PASS_TILE];
                 for t0 in (0..m).step_by(PASS_TILE) {
                     let t1 = (t0 + PASS_TILE).min(m);
-                    let ft = &mut f[t0..t1];
-                    // Four rows per sweep: a quarter of the accumulator loads and stores.
-                    let mut j = 0;
-                    while j + 4 <= k {
-                        let (w0, w1, w2, w3) =
-                            (weights[j], weights[j + 1], weights[j + 2], weights[j + 3]);
-                        let (r0, r1, r2, r3) = (
-                            &row(j)[t0..t1],
-                            &row(j + 1)[t0..t1],
-                            &row(j + 2)[t0..t1],
-                            &row(j + 3)[t0..t1],
-                        );
-                        for (i, a) in ft.iter_mut().enumerate() {
-                            *a += w0 * r0[i] as f64
-                                + w1 * r1[i] as f64
-                                + w2 * r2[i] as f64
-                                + w3 * r3[i] as f64;
+                    if let Some((weights, _)) = expansion {
+                        let ft = &mut f[t0..t1];
+                        // Four rows per sweep: a quarter of the accumulator loads and stores.
+                        let mut j = 0;
+                        while j + 4 <= k {
+                            let (w0, w1, w2, w3) =
+                                (weights[j], weights[j + 1], weights[j + 2], weights[j + 3]);
+                            let (r0, r1, r2, r3) = (
+                                &row(j)[t0..t1],
+                                &row(j + 1)[t0..t1],
+                                &row(j + 2)[t0..t1],
+                                &row(j + 3)[t0..t1],
+                            );
+                            for (i, a) in ft.iter_mut().enumerate() {
+                                *a += w0 * r0[i] as f64
+                                    + w1 * r1[i] as f64
+                                    + w2 * r2[i] as f64
+                                    + w3 * r3[i] as f64;
+                            }
+                            j += 4;
                         }
-                        j += 4;
-                    }
-                    for (jj, &w) in weights.iter().enumerate().take(k).skip(j) {
-                        for (a, &kv) in ft.iter_mut().zip(&row(jj)[t0..t1]) {
-                            *a += w * kv as f64;
+                        for (jj, &w) in weights.iter().enumerate().take(k).skip(j) {
+                            for (a, &kv) in ft.iter_mut().zip(&row(jj)[t0..t1]) {
+                                *a += w * kv as f64;
+                            }
                         }
                     }
-                    let mut any = false;
-                    for ((c, &fi), &yi) in cy.iter_mut().zip(ft.iter()).zip(&ys[t0..t1]) {
-                        let violated = yi * fi < 1.0;
-                        *c = if violated { yi as f32 } else { 0.0 };
-                        any |= violated;
-                    }
+                    let any = match plane {
+                        PlaneRule::None => false,
+                        PlaneRule::OwnViolators => {
+                            let mut any = false;
+                            let ft = &f[t0..t1];
+                            for ((c, &fi), &yi) in cy.iter_mut().zip(ft).zip(&ys[t0..t1]) {
+                                let violated = yi * fi < 1.0;
+                                *c = if violated { yi as f32 } else { 0.0 };
+                                any |= violated;
+                            }
+                            any
+                        }
+                        PlaneRule::Given(bits) => {
+                            cy.iter_mut().for_each(|c| *c = 0.0);
+                            let mut any = false;
+                            for i in set_bits(bits, s + t0, s + t1) {
+                                cy[i - s - t0] = problem.y[i] as f32;
+                                any = true;
+                            }
+                            any
+                        }
+                    };
                     if any {
                         let cyt = &cy[..t1 - t0];
                         for (j, p) in products.iter_mut().enumerate() {
@@ -229,8 +270,15 @@ impl Basis {
                 (f, products)
             })
             .collect();
-        let mut f = Vec::with_capacity(problem.n);
-        let mut products = vec![0.0; k];
+        let mut f = Vec::with_capacity(if expansion.is_some() { problem.n } else { 0 });
+        let mut products = vec![
+            0.0;
+            if matches!(plane, PlaneRule::None) {
+                0
+            } else {
+                k
+            }
+        ];
         for (part_f, part_p) in parts {
             f.extend_from_slice(&part_f);
             for (t, p) in products.iter_mut().zip(part_p) {
@@ -312,6 +360,15 @@ impl Basis {
     }
 }
 
+/// Which plane's products a sweep computes.
+#[derive(Clone, Copy)]
+enum PlaneRule<'b> {
+    None,
+    /// The margin violators of the f computed in the same sweep.
+    OwnViolators,
+    Given(&'b [u64]),
+}
+
 /// Result of [`Basis::pass`].
 pub(crate) struct Pass {
     pub f: Vec<f64>,
@@ -358,6 +415,27 @@ fn dot_f32(a: &[f32], b: &[f32]) -> f32 {
         }
     }
     acc.iter().sum::<f32>() + tail
+}
+
+/// ||a - b||^2 with four independent accumulators: the pre-image sums call this for every
+/// plane member at every fixed-point step, and one serial chain of 36 additions made them
+/// latency-bound.
+fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum();
+    for (xa, xb) in ca.zip(cb) {
+        for l in 0..4 {
+            let t = xa[l] - xb[l];
+            acc[l] += t * t;
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {

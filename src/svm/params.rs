@@ -64,6 +64,26 @@ pub struct CpspParams {
     /// a small subsample's noise swamps the residual (4096 cost 9% primal on the bench); it only
     /// pays on the huge, early planes of large n.
     pub preimage_members: usize,
+    /// OCAS-style iterations (Franc & Sonnenburg 2009): keep the best point found so far, move it
+    /// by an exact line search towards each working-set solution, and cut at a point between the
+    /// two (`cutting_point`) instead of at the working-set solution itself. Costs a second read of
+    /// K(B, X) per iteration and takes several times fewer iterations; stops when the best
+    /// point's primal is within C1 epsilon of the working-set dual, the same guarantee as
+    /// SVM-perf's test. `false` gives the plain CPSP iteration (one fused read per iteration).
+    #[serde(default = "default_line_search")]
+    pub line_search: bool,
+    /// Where the cut is taken with `line_search`: (1 - mu) w_best + mu w_working_set, mu in
+    /// [0, 1] (OCAS uses 0.1).
+    #[serde(default = "default_cutting_point")]
+    pub cutting_point: f64,
+}
+
+fn default_line_search() -> bool {
+    true
+}
+
+fn default_cutting_point() -> f64 {
+    0.1
 }
 
 impl CpspParams {
@@ -86,6 +106,8 @@ impl CpspParams {
             basis_method: BasisMethod::FixedPointPreimage,
             basis_per_iteration: 8,
             preimage_members: 32_768,
+            line_search: default_line_search(),
+            cutting_point: default_cutting_point(),
         }
     }
 
@@ -129,6 +151,14 @@ impl CpspParams {
         self.preimage_members = count;
         self
     }
+    pub fn line_search(mut self, line_search: bool) -> Self {
+        self.line_search = line_search;
+        self
+    }
+    pub fn cutting_point(mut self, mu: f64) -> Self {
+        self.cutting_point = mu;
+        self
+    }
     pub fn basis_method(mut self, basis_method: BasisMethod) -> Self {
         self.basis_method = basis_method;
         self
@@ -155,6 +185,13 @@ impl CpspParams {
         }
         if self.max_iterations == 0 {
             return Err(SvmError::ZeroIterations);
+        }
+        if !(0.0..=1.0).contains(&self.cutting_point) {
+            return Err(SvmError::InvalidParameter {
+                name: "cutting_point",
+                expected: "a number in [0, 1]".into(),
+                got: self.cutting_point.to_string(),
+            });
         }
         Ok(())
     }
