@@ -234,7 +234,7 @@ fn train_svm_then_eval_and_bad_input() {
     let info = tandem(&["model", "info", s(&model), "--json"]);
     assert!(info.status.success());
     let line_search = |info: &serde_json::Value| {
-        info["params"]
+        info["meta"]["params"]
             .as_array()
             .unwrap()
             .iter()
