@@ -196,7 +196,7 @@ impl<'s> PreparedPair<'s> {
     pub fn sample_grid(
         &self,
         params: &GridSampleParams,
-        sink: &mut (dyn PairSink + Send),
+        sink: &mut dyn PairSink,
         progress: &mut dyn FnMut(u64, u64),
     ) -> Result<SampleSummary, SampleError> {
         params.check()?;
@@ -236,15 +236,8 @@ impl<'s> PreparedPair<'s> {
             ]),
             _ => None,
         };
-        // Window w is labelled (in parallel) while window w - 1 is handed to the sink on
-        // another worker: writing a 1 GB dataset costs about as much as labelling it, and
-        // the two overlap. The bottom-k limits used for window w are those after window
-        // w - 2; they only ever shrink, so an older limit keeps a few more candidates but
-        // never changes which pairs are finally kept.
-        let windows: Vec<&[std::ops::Range<usize>]> = blocks.chunks(WINDOW).collect();
-        let mut pending: Option<(Vec<BlockResult>, u64)> = None;
         let mut done = 0u64;
-        for w in 0..=windows.len() {
+        for window in blocks.chunks(WINDOW) {
             let limits = bottom.as_ref().map(|h| h.each_ref().map(BottomK::limit));
             let keep = |x: usize, y: usize, label: BoundaryLabel| match (params.subsample, limits) {
                 (Subsample::All, _) => true,
@@ -254,46 +247,31 @@ impl<'s> PreparedPair<'s> {
                 (Subsample::MaxPerLabel(_), Some(l)) => hash(x, y) <= l[label.index()],
                 (Subsample::MaxPerLabel(_), None) => true,
             };
-            let label_next = || {
-                windows.get(w).map(|window| {
-                    let results: Vec<BlockResult> = window
-                        .par_iter()
-                        .map(|r| enumerator.block(r.clone(), &keep))
-                        .collect();
-                    let configs = window.iter().map(|r| r.len() as u64).sum::<u64>();
-                    (results, configs)
-                })
-            };
-            let previous = pending.take();
-            let hand_on = || -> Result<u64, SampleError> {
-                let Some((results, configs)) = previous else {
-                    return Ok(0);
-                };
-                for r in &results {
-                    summary.examined += r.examined;
-                    for l in 0..2 {
-                        summary.labelled[l] += r.labelled[l];
-                    }
-                    match &mut bottom {
-                        None => {
-                            for p in &r.kept {
-                                self.emit(p, &mut *sink)?;
-                                summary.kept[p.label.index()] += 1;
-                            }
+            let results: Vec<BlockResult> = window
+                .par_iter()
+                .map(|r| enumerator.block(r.clone(), &keep))
+                .collect();
+            for r in &results {
+                summary.examined += r.examined;
+                for l in 0..2 {
+                    summary.labelled[l] += r.labelled[l];
+                }
+                match &mut bottom {
+                    None => {
+                        for p in &r.kept {
+                            self.emit(p, sink)?;
+                            summary.kept[p.label.index()] += 1;
                         }
-                        Some(heaps) => {
-                            for p in &r.kept {
-                                heaps[p.label.index()]
-                                    .offer(hash(p.first as usize, p.second as usize), p);
-                            }
+                    }
+                    Some(heaps) => {
+                        for p in &r.kept {
+                            heaps[p.label.index()]
+                                .offer(hash(p.first as usize, p.second as usize), p);
                         }
                     }
                 }
-                Ok(configs)
-            };
-            let (next, handed) = rayon::join(label_next, hand_on);
-            done += handed?;
-            pending = next;
+            }
+            done += window.iter().map(|r| r.len() as u64).sum::<u64>();
             progress(done * b.len() as u64, summary.decided);
         }
         if let Some(heaps) = bottom {
@@ -309,7 +287,7 @@ impl<'s> PreparedPair<'s> {
         Ok(summary)
     }
 
-    fn emit(&self, p: &KeptPair, sink: &mut (dyn PairSink + Send)) -> Result<(), SampleError> {
+    fn emit(&self, p: &KeptPair, sink: &mut dyn PairSink) -> Result<(), SampleError> {
         let [a, b] = &self.configs;
         let (x, y) = (p.first as usize, p.second as usize);
         let record = PairRecord {
