@@ -2,12 +2,11 @@
 //! workspace GMM on a workspace dataset, an LPV-DS on demonstrations; metrics, CI gates,
 //! markdown and SVG reports) and `tandem report compare` (boundaries).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Subcommand;
-use tandem::dataset::{load_points, AtomicFile, ScaDataset};
+use tandem::dataset::{load_points, ScaDataset};
 use tandem::lpvds::load_demonstrations;
 use tandem::model::{LpvDsModel, Model, ModelFile, WorkspaceModel};
 use tandem::report::workspace::{
@@ -200,13 +199,11 @@ fn evaluate(model: &Path, data: &Path, quiet: bool) -> Result<BoundaryEvaluation
 }
 
 fn write_text(path: &Path, text: &str, force: bool) -> Result<()> {
-    let (out, mut f) = AtomicFile::create(path, force)?;
-    f.write_all(text.as_bytes())
-        .with_context(|| format!("{}", path.display()))?;
-    f.sync_all()
-        .with_context(|| format!("{}", path.display()))?;
-    out.commit()?;
-    Ok(())
+    Ok(tandem::dataset::write_file_atomic(
+        path,
+        text.as_bytes(),
+        force,
+    )?)
 }
 
 fn metrics_json(

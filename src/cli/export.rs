@@ -97,13 +97,11 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> Result<Outcome> {
 
 fn write_text(path: &Path, text: &str, force: bool) -> Result<()> {
     // Temporary file + rename: an interrupted export never leaves a partial file.
-    let ctx = || format!("writing {}", path.display());
-    let (atomic, mut f) = tandem::dataset::AtomicFile::create(path, force).with_context(ctx)?;
-    std::io::Write::write_all(&mut f, text.as_bytes()).with_context(ctx)?;
-    f.sync_all().with_context(ctx)?;
-    drop(f);
-    atomic.commit().with_context(ctx)?;
-    Ok(())
+    Ok(tandem::dataset::write_file_atomic(
+        path,
+        text.as_bytes(),
+        force,
+    )?)
 }
 
 /// ds-opt YAML with the fit's demonstration starts (`x0_all`) and `dt` from the metadata.

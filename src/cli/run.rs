@@ -20,7 +20,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use sha2::{Digest, Sha256};
-use tandem::dataset::AtomicFile;
+use tandem::dataset::write_file_atomic;
 use tandem::kinematics::setup::DEFAULT_SETUP_NAME;
 use tandem::kinematics::Setup;
 use tandem::sca::grid_summary;
@@ -302,16 +302,7 @@ fn hex(bytes: &[u8]) -> String {
 }
 
 fn write_text(path: &Path, text: &str) -> Result<()> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
-    }
-    let ctx = || format!("{}", path.display());
-    let (atomic, mut f) = AtomicFile::create(path, true).with_context(ctx)?;
-    std::io::Write::write_all(&mut f, text.as_bytes()).with_context(ctx)?;
-    f.sync_all().with_context(ctx)?;
-    drop(f);
-    atomic.commit().with_context(ctx)?;
-    Ok(())
+    Ok(write_file_atomic(path, text.as_bytes(), true)?)
 }
 
 fn s(p: &Path) -> String {

@@ -7,7 +7,7 @@ pub mod output;
 pub mod sca;
 pub mod workspace;
 
-pub use output::{AtomicDir, AtomicFile, OutputError};
+pub use output::{write_file_atomic, AtomicDir, AtomicFile, OutputError};
 pub use sca::{
     export, grid_dataset_is_current, merge, sample_grid_to_dir, sample_random_to_dir, split,
     subsample, DatasetError, ExportFormat, LabelCounts, Sampling, ScaDataset, ScaMeta,

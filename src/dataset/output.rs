@@ -149,3 +149,16 @@ impl Drop for AtomicFile {
         }
     }
 }
+
+/// Writes `bytes` to `dest` as one [`AtomicFile`]: temporary name, fsync, rename
+/// (parent directories are created; an existing `dest` needs `force`).
+pub fn write_file_atomic(dest: &Path, bytes: &[u8], force: bool) -> Result<(), OutputError> {
+    use std::io::Write;
+    let (out, mut f) = AtomicFile::create(dest, force)?;
+    f.write_all(bytes)
+        .and_then(|_| f.sync_all())
+        .map_err(io(dest))?;
+    drop(f);
+    out.commit()?;
+    Ok(())
+}

@@ -22,12 +22,11 @@
 //! assert!(doc.contains("**FAIL**: RMSE 0.2 is above the maximum 0.1 (by 0.1).\n"));
 //! ```
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use crate::dataset::{AtomicFile, OutputError};
+use crate::dataset::{write_file_atomic, OutputError};
 
 /// Whether every gate of a section held, and one sentence per failed gate.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -219,11 +218,11 @@ pub fn write_report(
         Some(format!("plots/{}/{name}", slugs[index(sec)]))
     });
     let mut written = vec![dir.join("report.md")];
-    write_file(&written[0], &text, force)?;
+    write_file_atomic(&written[0], text.as_bytes(), force)?;
     for (sec, slug) in sections.iter().zip(&slugs) {
         for (name, svg) in &sec.plots {
             let path = dir.join("plots").join(slug).join(name);
-            write_file(&path, svg, force)?;
+            write_file_atomic(&path, svg.as_bytes(), force)?;
             written.push(path);
         }
     }
@@ -244,20 +243,6 @@ fn unique_slugs(sections: &[Section]) -> Vec<String> {
         out.push(slug);
     }
     out
-}
-
-/// Writes `text` to `path` through a temporary file and a rename (parent directories
-/// are created).
-pub fn write_file(path: &Path, text: &str, force: bool) -> Result<(), OutputError> {
-    let (out, mut f) = AtomicFile::create(path, force)?;
-    f.write_all(text.as_bytes())
-        .and_then(|_| f.sync_all())
-        .map_err(|source| OutputError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-    out.commit()?;
-    Ok(())
 }
 
 #[cfg(test)]
