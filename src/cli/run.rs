@@ -164,6 +164,11 @@ struct StageRecord {
     gate_failed: bool,
 }
 
+/// A command line of `to_string`-able parts.
+macro_rules! argv {
+    ($($x:expr),* $(,)?) => { vec![$($x.to_string()),*] };
+}
+
 /// Runs stages, skipping those whose stamp is current.
 struct Runner<'a> {
     out: PathBuf,
@@ -236,6 +241,31 @@ impl Runner<'_> {
         Ok(())
     }
 
+    /// `tandem eval MODEL DATA [options]` as stage `name`, writing its markdown, JSON and
+    /// plots as report section `section` (see [`section_files`]).
+    fn eval(
+        &mut self,
+        name: &str,
+        section: &str,
+        model: &Path,
+        data: &Path,
+        options: Vec<String>,
+    ) -> Result<()> {
+        let [md, js, plots] = section_files(&self.out.join("report"), section);
+        let mut a = argv!["eval", s(model), s(data)];
+        a.extend(options);
+        a.extend(argv![
+            "--markdown",
+            s(&md),
+            "--json",
+            s(&js),
+            "--plots",
+            s(&plots),
+            "--force"
+        ]);
+        self.stage(name, a, &[model, data], &[&md, &js, &plots])
+    }
+
     /// Records a stage the plan did not need.
     fn not_needed(&mut self, name: &str, why: &str) {
         if !self.quiet {
@@ -249,6 +279,15 @@ impl Runner<'_> {
             gate_failed: false,
         });
     }
+}
+
+/// The files of report section `name`: its markdown, its JSON metrics, its plot directory.
+fn section_files(report: &Path, name: &str) -> [PathBuf; 3] {
+    [
+        report.join(format!("{name}.md")),
+        report.join(format!("{name}.json")),
+        report.join(name),
+    ]
 }
 
 /// Digest of a stage: the tool version, its command line and its inputs' contents.
@@ -307,10 +346,6 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
 
 fn s(p: &Path) -> String {
     p.display().to_string()
-}
-
-macro_rules! argv {
-    ($($x:expr),* $(,)?) => { vec![$($x.to_string()),*] };
 }
 
 pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
@@ -410,34 +445,12 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
         &[&train],
         &[&boundary],
     )?;
-    let section = |name: &str| -> [PathBuf; 3] {
-        [
-            report.join(format!("{name}.md")),
-            report.join(format!("{name}.json")),
-            report.join(name),
-        ]
-    };
-    let [md, js, plots] = section("boundary");
-    r.stage(
+    r.eval(
         "boundary-eval",
-        argv![
-            "eval",
-            s(&boundary),
-            s(&test),
-            "--max-fpr",
-            plan.max_fpr,
-            "--min-tpr",
-            plan.min_tpr,
-            "--markdown",
-            s(&md),
-            "--json",
-            s(&js),
-            "--plots",
-            s(&plots),
-            "--force"
-        ],
-        &[&boundary, &test],
-        &[&md, &js, &plots],
+        "boundary",
+        &boundary,
+        &test,
+        argv!["--max-fpr", plan.max_fpr, "--min-tpr", plan.min_tpr],
     )?;
     let svmgrad = export.join("boundary-svmgrad.txt");
     r.stage(
@@ -502,29 +515,16 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
             &[&ws],
             &[&model],
         )?;
-        let [md, js, plots] = section(&format!("workspace-{name}"));
-        let mut a = argv![
-            "eval",
-            s(&model),
-            s(&heldout),
-            "--seed",
-            seed(8),
-            "--markdown",
-            s(&md),
-            "--json",
-            s(&js),
-            "--plots",
-            s(&plots),
-            "--force"
-        ];
+        let mut gates = argv!["--seed", seed(8)];
         if let Some(g) = plan.min_reachable_above {
-            a.extend(argv!["--min-reachable-above", g]);
+            gates.extend(argv!["--min-reachable-above", g]);
         }
-        r.stage(
+        r.eval(
             &format!("workspace-{name}-eval"),
-            a,
-            &[&model, &heldout],
-            &[&md, &js, &plots],
+            &format!("workspace-{name}"),
+            &model,
+            &heldout,
+            gates,
         )?;
         let dir = export.join(format!("workspace-{name}"));
         r.stage(
@@ -561,24 +561,7 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
         &[&demos],
         &[&ds],
     )?;
-    let [md, js, plots] = section("ds");
-    r.stage(
-        "ds-eval",
-        argv![
-            "eval",
-            s(&ds),
-            s(&demos),
-            "--markdown",
-            s(&md),
-            "--json",
-            s(&js),
-            "--plots",
-            s(&plots),
-            "--force"
-        ],
-        &[&ds, &demos],
-        &[&md, &js, &plots],
-    )?;
+    r.eval("ds-eval", "ds", &ds, &demos, Vec::new())?;
     let ds_dir = export.join("ds");
     let ds_yaml = export.join("ds.yml");
     r.stage(
@@ -618,7 +601,7 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
     let sections: Vec<(&str, PathBuf, PathBuf, PathBuf)> = names
         .iter()
         .map(|n| {
-            let [md, js, plots] = section(n);
+            let [md, js, plots] = section_files(&report, n);
             (n.as_str(), md, js, plots)
         })
         .collect();
