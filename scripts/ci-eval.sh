@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The CI use case end to end on a small grid: sample an SCA dataset, split it, train a
-# CPSP boundary, and evaluate it with FPR/TPR gates (exit 1 if a gate fails). Writes a
-# markdown summary and SVG plots into OUT (default: target/ci-eval).
+# CPSP boundary, evaluate it with FPR/TPR gates (exit 1 if a gate fails), and verify it
+# in closed loop (tandem verify sca). Writes markdown summaries, JSON and SVG plots into
+# OUT (default: target/ci-eval).
 #   scripts/ci-eval.sh [OUT]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,5 +18,21 @@ $t -q train svm "$out/sca40-train" --kmax 300 --seed 3 -o "$out/boundary.tndm"
 # gates are tighter (the paper's k_max = 3000 model on 5.4 M points).
 $t eval "$out/boundary.tndm" "$out/sca40-test" --max-fpr 0.06 --min-tpr 0.90 \
     --markdown "$out/report.md" --plots "$out/plots" --json "$out/metrics.json"
-if [ -n "${GITHUB_STEP_SUMMARY:-}" ]; then cat "$out/report.md" >> "$GITHUB_STEP_SUMMARY"; fi
-cat "$out/report.md"
+# Closed loop: the Fig. 14 case and 20 random scenarios whose unconstrained motion
+# collides, under the Gamma-constrained QP at 500 Hz (a few seconds). This small model is
+# not safe in closed loop: spheres overlap in 4 of these 21 scenarios (19 of Fig. 14 +
+# 200; a 3000-basis model on 20 k off-grid pairs has 0-3 of 201, BENCHMARKS.md). The gate
+# here allows 6, to catch regressions of the controller; a model meant for a robot keeps
+# the default --max-failures 0.
+$t -q verify sca kinematics/dual-iiwa.toml "$out/boundary.tndm" --scenarios 20 --seed 0 \
+    --max-failures 6 --markdown "$out/verify.md" --plots "$out/verify-plots" --json "$out/verify.json"
+# Without the constraint every one of them must collide (the check is not vacuous).
+$t -q verify sca kinematics/dual-iiwa.toml "$out/boundary.tndm" --scenarios 20 --seed 0 \
+    --no-gamma --json "$out/verify-no-gamma.json" || true
+python3 -c 'import json, sys
+s = json.load(open(sys.argv[1]))["summary"]
+if s["failures"] != s["scenarios"]:
+    sys.exit("verify --no-gamma: %d of %d scenarios collided, expected all" % (s["failures"], s["scenarios"]))' \
+    "$out/verify-no-gamma.json"
+if [ -n "${GITHUB_STEP_SUMMARY:-}" ]; then cat "$out/report.md" "$out/verify.md" >> "$GITHUB_STEP_SUMMARY"; fi
+cat "$out/report.md" "$out/verify.md"

@@ -3,6 +3,7 @@
 //! Modules follow the data flow: [`kinematics`] (robots, setups, FK, Jacobians) ->
 //! [`sca`] (grids, labels, pairing) -> [`dataset`] (files, splits) -> learners
 //! ([`svm`], [`gmm`], [`lpvds`]) -> [`model`] (files, exports, runtime evaluation) ->
+//! [`verify`] (closed-loop check of a boundary under the paper's QP controller) ->
 //! [`report`] (metrics, gates, plots).
 pub mod dataset;
 pub mod gmm;
@@ -12,3 +13,4 @@ pub mod model;
 pub mod report;
 pub mod sca;
 pub mod svm;
+pub mod verify;

@@ -1,16 +1,15 @@
 //! `tandem eval` and `tandem report compare`: boundary metrics on a dataset, CI gates,
 //! markdown and SVG reports.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Subcommand;
-use tandem::dataset::{AtomicFile, ScaDataset};
+use tandem::dataset::ScaDataset;
 use tandem::model::{Model, ModelFile};
 use tandem::report::{self, plots, BoundaryEvaluation, Gates};
 
-use super::{GlobalArgs, Outcome, Progress};
+use super::{write_text, GlobalArgs, Outcome, Progress};
 
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
@@ -81,16 +80,6 @@ fn evaluate(model: &Path, data: &Path, quiet: bool) -> Result<BoundaryEvaluation
     let e = report::evaluate_boundary(boundary, &ds, &mut |d, t| bar.update(d, t))?;
     bar.finish();
     Ok(e)
-}
-
-fn write_text(path: &Path, text: &str, force: bool) -> Result<()> {
-    let (out, mut f) = AtomicFile::create(path, force)?;
-    f.write_all(text.as_bytes())
-        .with_context(|| format!("{}", path.display()))?;
-    f.sync_all()
-        .with_context(|| format!("{}", path.display()))?;
-    out.commit()?;
-    Ok(())
 }
 
 fn metrics_json(

@@ -20,6 +20,7 @@ mod sample;
 mod setup;
 mod train;
 mod train_svm;
+mod verify;
 mod workspace;
 
 /// Learns the models a coordinated multi-arm robot controller needs: self-collision
@@ -68,6 +69,10 @@ pub enum Command {
     Fit(fit::FitCommand),
     /// Evaluate a boundary on a dataset: metrics, CI gates (exit 1 on failure), reports.
     Eval(eval::EvalArgs),
+    /// Closed-loop checks of models: `verify sca` simulates the QP controller (exit 1 when
+    /// spheres overlap).
+    #[command(subcommand)]
+    Verify(verify::VerifyCommand),
     /// Reports over several models.
     #[command(subcommand)]
     Report(eval::ReportCommand),
@@ -136,6 +141,7 @@ fn dispatch(cli: Cli) -> Result<Outcome> {
         Command::Export(a) => export::run(a, &cli.global),
         Command::Import(c) => import::run(c, &cli.global),
         Command::Check(c) => check::run(c, &cli.global),
+        Command::Verify(c) => verify::run(c, &cli.global),
     }
 }
 
@@ -179,6 +185,20 @@ pub fn table(header: &[&str], rows: &[Vec<String>]) -> String {
     out
 }
 
+/// Writes a text file atomically (temporary name, then rename); an existing file is
+/// kept unless `force`.
+pub fn write_text(path: &std::path::Path, text: &str, force: bool) -> Result<()> {
+    use anyhow::Context;
+    use std::io::Write;
+    let (out, mut f) = tandem::dataset::AtomicFile::create(path, force)?;
+    f.write_all(text.as_bytes())
+        .with_context(|| format!("{}", path.display()))?;
+    f.sync_all()
+        .with_context(|| format!("{}", path.display()))?;
+    out.commit()?;
+    Ok(())
+}
+
 /// Formats a point as `(x, y, z)` with 6 decimals.
 pub fn fmt_point(p: &nalgebra::Point3<f64>) -> String {
     format!("({:.6}, {:.6}, {:.6})", p.x, p.y, p.z)
@@ -203,7 +223,7 @@ impl Progress {
         Progress { bar }
     }
 
-    pub fn update(&mut self, done: u64, total: u64) {
+    pub fn update(&self, done: u64, total: u64) {
         if let Some(b) = &self.bar {
             b.set_length(total);
             b.set_position(done);

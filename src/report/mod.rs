@@ -1,11 +1,13 @@
 //! Evaluation and reports: confusion matrices and FPR/TPR/ACC/F1 of a boundary on a
 //! dataset (REFERENCE.md §3, +1 boundary/free as the positive class), CI gates, a
-//! markdown summary, and SVG plots.
+//! markdown summary, and SVG plots; the reports of a closed-loop verification run
+//! ([`verify`]).
 //!
 //! A pair is predicted free (+1) when Gamma > 0 and collided (-1) otherwise: Gamma = 0
 //! is treated as collided, the safe side.
 
 pub mod plots;
+pub mod verify;
 
 use std::path::Path;
 use std::time::Instant;

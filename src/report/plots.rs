@@ -1,6 +1,6 @@
 //! SVG plots (plotters, SVG backend, no system fonts): Gamma histograms per class,
-//! FPR/TPR as the decision threshold shifts, and a model comparison like the paper's
-//! Fig. 9.
+//! FPR/TPR as the decision threshold shifts, a model comparison like the paper's
+//! Fig. 9, and time traces (distance and Gamma over a closed-loop run, Fig. 14 b/c).
 
 use plotters::prelude::*;
 
@@ -243,6 +243,114 @@ pub fn compare(models: &[(String, &BoundaryEvaluation)], title: &str) -> Result<
             )
         }))
         .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    Ok(out)
+}
+
+/// One curve of [`traces`]: `y` over `t`, same length. Non-finite samples are skipped.
+#[derive(Debug, Clone, Copy)]
+pub struct TraceSeries<'a> {
+    pub label: &'a str,
+    pub t: &'a [f64],
+    pub y: &'a [f64],
+}
+
+/// Time traces of several runs in one chart, with dashed horizontal reference lines
+/// (`(value, label)`, e.g. contact at 0 or the Gamma barrier). The y range covers every
+/// finite sample and every reference line.
+pub fn traces(
+    title: &str,
+    y_desc: &str,
+    series: &[TraceSeries],
+    references: &[(f64, &str)],
+) -> Result<String, PlotError> {
+    let palette = [
+        RGBColor(200, 40, 40),
+        RGBColor(30, 100, 200),
+        RGBColor(40, 150, 70),
+        RGBColor(220, 140, 20),
+        RGBColor(120, 60, 170),
+        RGBColor(90, 90, 90),
+        RGBColor(20, 160, 160),
+        RGBColor(180, 80, 140),
+    ];
+    let finite = |v: &f64| v.is_finite();
+    let t_hi = series
+        .iter()
+        .flat_map(|s| s.t.iter().copied().filter(finite))
+        .fold(0.0f64, f64::max)
+        .max(1e-3);
+    let ys = series
+        .iter()
+        .flat_map(|s| s.y.iter().copied().filter(finite))
+        .chain(references.iter().map(|r| r.0).filter(finite));
+    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let (lo, hi) = if lo.is_finite() && hi > lo {
+        let pad = 0.05 * (hi - lo);
+        (lo - pad, hi + pad)
+    } else if lo.is_finite() {
+        (lo - 1.0, lo + 1.0)
+    } else {
+        (-1.0, 1.0)
+    };
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..t_hi, lo..hi)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(y_desc)
+            .draw()
+            .map_err(err)?;
+        let greys = [BLACK, RGBColor(110, 110, 110), RGBColor(170, 170, 170)];
+        for (k, &(value, label)) in references.iter().enumerate() {
+            if !value.is_finite() {
+                continue;
+            }
+            let grey = greys[k % greys.len()];
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(0.0, value), (t_hi, value)],
+                    6,
+                    4,
+                    grey.stroke_width(1),
+                ))
+                .map_err(err)?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 14, y)], grey));
+        }
+        for (k, s) in series.iter().enumerate() {
+            let color = palette[k % palette.len()];
+            let points: Vec<(f64, f64)> =
+                s.t.iter()
+                    .zip(s.y)
+                    .filter(|(t, y)| t.is_finite() && y.is_finite())
+                    .map(|(t, y)| (*t, *y))
+                    .collect();
+            chart
+                .draw_series(LineSeries::new(points, color.stroke_width(2)))
+                .map_err(err)?
+                .label(s.label)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 14, y)], color));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.9))
+            .draw()
+            .map_err(err)?;
         root.present().map_err(err)?;
     }
     Ok(out)

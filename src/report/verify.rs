@@ -1,0 +1,246 @@
+//! Reports of a closed-loop verification run ([`crate::verify`]): a markdown summary
+//! with the worst scenarios, and SVG traces of their sphere distance and Gamma over
+//! time (the paper's Fig. 14 b and c).
+
+use super::plots::{traces, PlotError, TraceSeries};
+use crate::verify::{ScenarioKind, VerifyRun};
+
+fn mm(v: f64) -> String {
+    if v.is_finite() {
+        format!("{:.1} mm", 1e3 * v)
+    } else {
+        "-".into()
+    }
+}
+
+fn gamma(v: Option<f64>) -> String {
+    v.map_or("-".into(), |g| format!("{g:.3}"))
+}
+
+/// The Gamma levels worth a reference line: the decision surface, the barrier's
+/// singular level and the level the barrier holds (barrier + 1).
+fn gamma_references(run: &VerifyRun) -> Vec<(f64, String)> {
+    let b = run.params.barrier;
+    let mut refs = vec![(b + 1.0, format!("held level (Gamma = {})", b + 1.0))];
+    if run.params.gamma_constraint {
+        refs.push((b, format!("barrier (log singular at {b})")));
+    }
+    if b != 0.0 {
+        refs.push((0.0, "decision surface (Gamma = 0)".into()));
+    }
+    refs
+}
+
+/// A markdown summary: the verdict, a metrics table and the `worst` scenarios (indices
+/// into `run.results`, e.g. from [`VerifyRun::worst`]); `images` are (caption, path)
+/// pairs to embed. The gate passes with at most `max_failures` failed scenarios.
+pub fn verify_markdown(
+    title: &str,
+    run: &VerifyRun,
+    worst: &[usize],
+    images: &[(String, String)],
+    max_failures: usize,
+) -> String {
+    let s = &run.summary;
+    let p = &run.params;
+    let mut out = format!("### Closed-loop verification: {title}\n\n");
+    let fig = run
+        .results
+        .iter()
+        .any(|r| r.scenario.kind == ScenarioKind::Fig14);
+    out.push_str(&format!(
+        "{} scenarios ({}{} random, seed {}), 500 Hz QP controller (paper 001 eq. 17), {}.\n\n",
+        s.scenarios,
+        if fig { "Fig. 14 + " } else { "" },
+        s.scenarios - usize::from(fig),
+        p.seed,
+        if p.gamma_constraint {
+            format!(
+                "Gamma constraint on (dGamma/dt >= -{} log(Gamma - {}))",
+                p.gamma_gain, p.barrier
+            )
+        } else {
+            "**Gamma constraint off** (`--no-gamma`: Gamma monitored only)".into()
+        }
+    ));
+    out.push_str("| metric | value |\n|---|---|\n");
+    let rows = [
+        (
+            "failures (two spheres of different arms overlapped)",
+            format!("{} of {}", s.failures, s.scenarios),
+        ),
+        (
+            "unconstrained motion collided",
+            format!("{} of {}", s.unconstrained_collisions, s.scenarios),
+        ),
+        (
+            "reachable without collision / reached",
+            format!("{} / {}", s.reachable, s.reached),
+        ),
+        (
+            "targets reached (all scenarios)",
+            format!("{} of {}", s.reached_total, s.scenarios),
+        ),
+        (
+            "smallest sphere surface distance",
+            format!("{} ({})", mm(s.min_distance), s.worst),
+        ),
+        ("smallest Gamma", gamma(s.min_gamma)),
+        (
+            "scenarios where a Gamma row needed its slack",
+            s.slack_scenarios.to_string(),
+        ),
+        (
+            "controller cycle, mean / max (wall)",
+            format!(
+                "{:.1} us / {:.1} us over {} cycles",
+                1e6 * s.mean_cycle_seconds,
+                1e6 * s.max_cycle_seconds,
+                s.cycles
+            ),
+        ),
+        (
+            "controller cycle, mean (thread CPU time)",
+            s.mean_cycle_cpu_seconds
+                .map_or("-".into(), |c| format!("{:.1} us", 1e6 * c)),
+        ),
+        ("wall time", format!("{:.1} s", s.wall_seconds)),
+    ];
+    for (k, v) in rows {
+        out.push_str(&format!("| {k} | {v} |\n"));
+    }
+    out.push('\n');
+    if s.failures == 0 {
+        out.push_str("**PASS**: no sphere pair overlapped in any scenario.\n\n");
+    } else if s.failures <= max_failures {
+        out.push_str(&format!(
+            "**PASS (the gate allows {max_failures} failed scenarios)**, but spheres \
+             overlapped in {} scenario(s): {}.\n\n",
+            s.failures,
+            s.failed.join(", ")
+        ));
+    } else {
+        out.push_str(&format!(
+            "**FAIL**: spheres overlapped in {} scenario(s): {}.\n\n",
+            s.failures,
+            s.failed.join(", ")
+        ));
+    }
+    if !worst.is_empty() {
+        out.push_str("#### Worst scenarios\n\n");
+        out.push_str(
+            "| scenario | min distance | at | min Gamma | final errors | reached | unconstrained min distance | reachable |\n|---|---|---|---|---|---|---|---|\n",
+        );
+        for &k in worst {
+            let r = &run.results[k];
+            let errors: Vec<String> = r.run.final_errors.iter().map(|&e| mm(e)).collect();
+            out.push_str(&format!(
+                "| {}{} | {} | {:.2} s | {} | {} | {} | {} | {} |\n",
+                r.scenario.name,
+                if r.failed { " (FAIL)" } else { "" },
+                mm(r.run.min_distance),
+                r.run.min_distance_time,
+                gamma(r.run.min_gamma),
+                errors.join(", "),
+                if r.run.reached { "yes" } else { "no" },
+                mm(r.unconstrained.min_distance),
+                if r.reachable { "yes" } else { "no" },
+            ));
+        }
+        out.push('\n');
+    }
+    for (caption, path) in images {
+        out.push_str(&format!("![{caption}]({path})\n\n"));
+    }
+    out
+}
+
+/// SVG charts of the run: `distance.svg` and `gamma.svg` overlay the `worst` scenarios,
+/// `fig14-distance.svg` and `fig14-gamma.svg` show the Fig. 14 case alone. Returns
+/// (file name, caption, SVG text).
+pub fn verify_plots(
+    run: &VerifyRun,
+    worst: &[usize],
+) -> Result<Vec<(String, String, String)>, PlotError> {
+    let names: Vec<String> = run
+        .results
+        .iter()
+        .map(|r| {
+            if r.failed {
+                format!("{} (FAIL)", r.scenario.name)
+            } else {
+                r.scenario.name.clone()
+            }
+        })
+        .collect();
+    let series = |ks: &[usize], gamma: bool| -> Vec<TraceSeries> {
+        ks.iter()
+            .map(|&k| {
+                let t = &run.results[k].run.trace;
+                TraceSeries {
+                    label: &names[k],
+                    t: &t.t,
+                    y: if gamma { &t.gamma } else { &t.distance },
+                }
+            })
+            .collect()
+    };
+    let refs = gamma_references(run);
+    let gamma_refs: Vec<(f64, &str)> = refs.iter().map(|(v, l)| (*v, l.as_str())).collect();
+    let contact = [(0.0, "contact (spheres touch)")];
+    let mode = if run.params.gamma_constraint {
+        "with the Gamma constraint"
+    } else {
+        "without the Gamma constraint"
+    };
+    let mut out = Vec::new();
+    if !worst.is_empty() {
+        out.push((
+            "distance.svg".to_string(),
+            "sphere surface distance of the worst scenarios".to_string(),
+            traces(
+                &format!("Smallest sphere surface distance, worst scenarios, {mode}"),
+                "distance (m)",
+                &series(worst, false),
+                &contact,
+            )?,
+        ));
+        out.push((
+            "gamma.svg".to_string(),
+            "Gamma of the worst scenarios".to_string(),
+            traces(
+                &format!("Gamma, worst scenarios, {mode}"),
+                "Gamma",
+                &series(worst, true),
+                &gamma_refs,
+            )?,
+        ));
+    }
+    if let Some(k) = run
+        .results
+        .iter()
+        .position(|r| r.scenario.kind == ScenarioKind::Fig14)
+    {
+        out.push((
+            "fig14-distance.svg".to_string(),
+            "Fig. 14 case: sphere surface distance".to_string(),
+            traces(
+                &format!("Fig. 14 case: smallest sphere surface distance, {mode}"),
+                "distance (m)",
+                &series(&[k], false),
+                &contact,
+            )?,
+        ));
+        out.push((
+            "fig14-gamma.svg".to_string(),
+            "Fig. 14 case: Gamma".to_string(),
+            traces(
+                &format!("Fig. 14 case: Gamma, {mode}"),
+                "Gamma",
+                &series(&[k], true),
+                &gamma_refs,
+            )?,
+        ));
+    }
+    Ok(out)
+}
