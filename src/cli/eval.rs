@@ -18,7 +18,7 @@ use tandem::report::{
     Section, Verdict, WorkspaceGates,
 };
 
-use super::{GlobalArgs, Outcome, Progress};
+use super::{write_text, GlobalArgs, Outcome, Progress};
 
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
@@ -196,14 +196,6 @@ fn evaluate(model: &Path, data: &Path, quiet: bool) -> Result<BoundaryEvaluation
     let e = report::evaluate_boundary(boundary, &ds, &mut |d, t| bar.update(d, t))?;
     bar.finish();
     Ok(e)
-}
-
-fn write_text(path: &Path, text: &str, force: bool) -> Result<()> {
-    Ok(tandem::dataset::write_file_atomic(
-        path,
-        text.as_bytes(),
-        force,
-    )?)
 }
 
 fn metrics_json(

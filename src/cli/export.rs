@@ -10,7 +10,7 @@ use tandem::model::{
 };
 
 use super::model::meta_json;
-use super::{GlobalArgs, Outcome};
+use super::{write_text, GlobalArgs, Outcome};
 
 #[derive(Debug, clap::Args)]
 pub struct ExportArgs {
@@ -93,15 +93,6 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> Result<Outcome> {
         );
     }
     Ok(Outcome::Success)
-}
-
-fn write_text(path: &Path, text: &str, force: bool) -> Result<()> {
-    // Temporary file + rename: an interrupted export never leaves a partial file.
-    Ok(tandem::dataset::write_file_atomic(
-        path,
-        text.as_bytes(),
-        force,
-    )?)
 }
 
 /// ds-opt YAML with the fit's demonstration starts (`x0_all`) and `dt` from the metadata.

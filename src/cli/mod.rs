@@ -20,6 +20,7 @@ mod sample;
 mod setup;
 mod train;
 mod train_svm;
+mod verify;
 mod workspace;
 
 /// Learns the models a coordinated multi-arm robot controller needs: self-collision
@@ -69,6 +70,10 @@ pub enum Command {
     /// Evaluate a model on its data (boundary: SCA dataset; workspace GMM: workspace
     /// dataset; LPV-DS: demonstrations): metrics, CI gates (exit 1 on failure), reports.
     Eval(eval::EvalArgs),
+    /// Closed-loop checks of models: `verify sca` simulates the QP controller (exit 1 when
+    /// spheres overlap).
+    #[command(subcommand)]
+    Verify(verify::VerifyCommand),
     /// Reports over several models.
     #[command(subcommand)]
     Report(eval::ReportCommand),
@@ -142,6 +147,7 @@ fn run_command(command: Command, global: &GlobalArgs) -> Result<Outcome> {
         Command::Export(a) => export::run(a, global),
         Command::Import(c) => import::run(c, global),
         Command::Check(c) => check::run(c, global),
+        Command::Verify(c) => verify::run(c, global),
     }
 }
 
@@ -195,6 +201,16 @@ pub fn table(header: &[&str], rows: &[Vec<String>]) -> String {
     out
 }
 
+/// Writes a text file atomically (temporary name, then rename); an existing file is
+/// kept unless `force`.
+pub fn write_text(path: &std::path::Path, text: &str, force: bool) -> Result<()> {
+    Ok(tandem::dataset::write_file_atomic(
+        path,
+        text.as_bytes(),
+        force,
+    )?)
+}
+
 /// Formats a point as `(x, y, z)` with 6 decimals.
 pub fn fmt_point(p: &nalgebra::Point3<f64>) -> String {
     format!("({:.6}, {:.6}, {:.6})", p.x, p.y, p.z)
@@ -219,7 +235,7 @@ impl Progress {
         Progress { bar }
     }
 
-    pub fn update(&mut self, done: u64, total: u64) {
+    pub fn update(&self, done: u64, total: u64) {
         if let Some(b) = &self.bar {
             b.set_length(total);
             b.set_position(done);

@@ -4,7 +4,8 @@
 //! unreachable probes ([`workspace`]); an LPV-DS on demonstrations ([`lpv`]). Each
 //! kind gives a report [`Section`] (markdown table, verdict, SVG plots from [`plots`]);
 //! [`assemble`] joins sections into one document ([`section`]). [`detect_data`] tells
-//! which kind of data a path holds, so a caller can refuse a wrong pairing.
+//! which kind of data a path holds, so a caller can refuse a wrong pairing. The reports
+//! of a closed-loop verification run are in [`verify`].
 //!
 //! A pair is predicted free (+1) when Gamma > 0 and collided (-1) otherwise: Gamma = 0
 //! is treated as collided, the safe side.
@@ -12,6 +13,7 @@
 pub mod lpv;
 pub mod plots;
 pub mod section;
+pub mod verify;
 pub mod workspace;
 
 pub use lpv::{evaluate_lpvds, lpvds_section, LpvEvalOptions, LpvEvaluation, LpvGates};
