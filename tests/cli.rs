@@ -149,6 +149,16 @@ fn run_makes_every_model_and_skips_current_stages() {
                 "400",
                 "--kmax",
                 "30",
+                "--random-pairs",
+                "400000",
+                "--random-train-points",
+                "400",
+                "--scenarios",
+                "2",
+                // A 30-basis model is not safe in closed loop; the stage must still run
+                // and report.
+                "--max-failures",
+                "3",
                 "--workspace-values",
                 "3",
                 "--gmm-k",
@@ -187,7 +197,7 @@ fn run_makes_every_model_and_skips_current_stages() {
     assert_eq!(code, Some(0), "{v}");
     assert_eq!(v["setup"], "dual-iiwa");
     assert_eq!(v["passed"], true);
-    assert_eq!(ran(&v).len(), 19, "{v}");
+    assert_eq!(ran(&v).len(), 24, "{v}");
     let check = tandem(&[
         "setup",
         "check",
@@ -203,6 +213,8 @@ fn run_makes_every_model_and_skips_current_stages() {
         "datasets/sca-60deg/meta.json",
         "datasets/sca-60deg-train/meta.json",
         "datasets/sca-60deg-test/meta.json",
+        "datasets/sca-random-train-400/meta.json",
+        "datasets/sca-random-test/meta.json",
         "datasets/workspace-left/meta.json",
         "datasets/workspace-right-heldout/meta.json",
         "models/boundary.tndm",
@@ -215,6 +227,9 @@ fn run_makes_every_model_and_skips_current_stages() {
         "export/ds/A.txt",
         "export/ds.yml",
         "report/boundary.json",
+        "report/boundary-offgrid.json",
+        "report/verify.json",
+        "report/verify/fig14-gamma.svg",
         "report/workspace-left.json",
         "report/workspace-right/workspace-log-pdf.svg",
         "report/ds.json",
@@ -236,9 +251,24 @@ fn run_makes_every_model_and_skips_current_stages() {
         report.starts_with("# tandem run: dual-iiwa\n\n**PASS**"),
         "{report}"
     );
+    for link in [
+        "](report/boundary/gamma-histogram.svg)",
+        "](report/verify/fig14-distance.svg)",
+    ] {
+        assert!(report.contains(link), "{link}: {report}");
+    }
+    assert!(report.contains("### Closed-loop verification"), "{report}");
+    // The boundary trained on both halves' training parts, grid then off-grid.
+    let info = tandem(&[
+        "model",
+        "info",
+        out_arg.join("models/boundary.tndm").to_str().unwrap(),
+        "--json",
+    ]);
+    let info = String::from_utf8_lossy(&info.stdout);
     assert!(
-        report.contains("](report/boundary/gamma-histogram.svg)"),
-        "{report}"
+        info.contains("sca-60deg-train") && info.contains("sca-random-train-400"),
+        "{info}"
     );
 
     // Nothing changed: every stage is current.
@@ -255,15 +285,18 @@ fn run_makes_every_model_and_skips_current_stages() {
         ["ds", "ds-eval", "ds-export", "ds-export-yaml"],
         "{v}"
     );
-    // A gate the model cannot meet: only the evaluation reruns, the run exits 1 and
-    // the report says which gate failed.
+    // A gate the model cannot meet: only the evaluations rerun, the run exits 1 and
+    // the report says which gates failed.
     let (code, v) = run(["0.0", "1.0"]);
     assert_eq!(code, Some(1), "{v}");
-    assert_eq!(ran(&v), ["boundary-eval"], "{v}");
-    assert_eq!(v["failed_gates"], serde_json::json!(["boundary-eval"]));
+    assert_eq!(ran(&v), ["boundary-eval", "boundary-offgrid-eval"], "{v}");
+    assert_eq!(
+        v["failed_gates"],
+        serde_json::json!(["boundary-eval", "boundary-offgrid-eval"])
+    );
     let report = std::fs::read_to_string(out_arg.join("report.md")).unwrap();
     assert!(
-        report.contains("**FAIL**: gates failed in boundary-eval"),
+        report.contains("**FAIL**: gates failed in boundary-eval, boundary-offgrid-eval"),
         "{report}"
     );
 }

@@ -340,3 +340,98 @@ fn train_svm_then_eval_and_bad_input() {
     }
     assert!(!d.join("x.tndm").exists());
 }
+
+#[test]
+fn train_svm_on_grid_and_offgrid_pairs_together() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sample = |extra: &[&str], setup: &str, out: &Path| {
+        let mut a = vec!["-q", "sample", "sca", setup, "-o", s(out)];
+        a.extend_from_slice(extra);
+        let o = tandem(&a);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let (grid, random) = (d.join("grid"), d.join("random"));
+    let setup = "kinematics/dual-iiwa.toml";
+    sample(&["--step", "60", "--max-per-label", "300"], setup, &grid);
+    sample(&["--random", "300000", "--seed", "4"], setup, &random);
+    let rows = |p: &Path| -> u64 {
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(p.join("meta.json")).unwrap()).unwrap();
+        m["rows"].as_u64().unwrap()
+    };
+    let (n_grid, n_random) = (rows(&grid), rows(&random));
+    assert!(n_random > 100, "{n_random} off-grid pairs");
+    let model = d.join("both.tndm");
+    let out = tandem(&[
+        "train",
+        "svm",
+        s(&grid),
+        s(&random),
+        "-o",
+        s(&model),
+        "--kmax",
+        "60",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let info = json(&tandem(&["model", "info", s(&model), "--json"]));
+    let param = |name: &str| {
+        info["meta"]["params"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p[0] == name)
+            .map(|p| p[1].as_str().unwrap().to_string())
+            .unwrap()
+    };
+    assert_eq!(param("n_points"), (n_grid + n_random).to_string());
+    assert_eq!(param("data"), format!("{}, {}", s(&grid), s(&random)));
+    // The union's identity differs from either part's.
+    let single = d.join("grid.tndm");
+    let out = tandem(&["train", "svm", s(&grid), "-o", s(&single), "--kmax", "60"]);
+    assert!(out.status.success());
+    let hash = |m: &Path| {
+        json(&tandem(&["model", "info", s(m), "--json"]))["meta"]["dataset_hash"].clone()
+    };
+    assert_ne!(hash(&model), hash(&single));
+
+    // A dataset of another setup (the right arm moved) is refused, naming its meta.json.
+    let other = d.join("kin");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::copy(
+        common::root().join("kinematics/iiwa7.toml"),
+        other.join("iiwa7.toml"),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(common::root().join(setup))
+        .unwrap()
+        .replace("[0.0, -1.3, 0.144383]", "[0.0, -1.2, 0.144383]");
+    assert_ne!(
+        text,
+        std::fs::read_to_string(common::root().join(setup)).unwrap()
+    );
+    std::fs::write(other.join("moved.toml"), text).unwrap();
+    let moved = d.join("moved");
+    sample(
+        &["--step", "60", "--max-per-label", "300"],
+        s(&other.join("moved.toml")),
+        &moved,
+    );
+    let out = tandem(&[
+        "train",
+        "svm",
+        s(&grid),
+        s(&moved),
+        "-o",
+        s(&d.join("x.tndm")),
+        "--kmax",
+        "60",
+    ]);
+    common::assert_input_error(&out, &["moved/meta.json", "setup.sha256"]);
+    assert!(!d.join("x.tndm").exists());
+}

@@ -1,7 +1,15 @@
-//! `tandem run`: the main job. From one setup it samples the SCA dataset, splits it,
-//! trains the CPSP boundary and evaluates it against gates, samples and fits one
-//! workspace GMM per arm, fits the demonstration DS, exports every runtime file and
-//! writes one report (`<out>/report.md`, SVGs under `<out>/report/`).
+//! `tandem run`: the main job. From one setup it samples the SCA dataset on the grid
+//! and at random off-grid configurations, splits both, trains the CPSP boundary on the
+//! two training halves, evaluates it on both test halves against gates, verifies it in
+//! closed loop (`verify sca`), samples and fits one workspace GMM per arm, fits the
+//! demonstration DS, exports every runtime file and writes one report
+//! (`<out>/report.md`, SVGs under `<out>/report/`).
+//!
+//! Why off-grid pairs: the reference grid has two values of q5 and three of q6, while
+//! the controller moves every joint continuously. A boundary trained on grid pairs alone
+//! called 1.5% of off-grid collided pairs free and let spheres overlap in 4 of 201
+//! closed-loop scenarios; with half its budget spent on off-grid pairs it called 0.25%
+//! free and kept every scenario apart (BENCHMARKS.md, "Closed-loop verification").
 //!
 //! Every stage is a `tandem` subcommand run on the run's own output directory, and the
 //! run prints that command, so any stage can be repeated or tuned by hand. A stage is
@@ -36,8 +44,9 @@ pub struct RunArgs {
     /// Output directory of the run.
     #[arg(long, default_value = "tandem-run")]
     out: PathBuf,
-    /// Coarse grids and small budgets: the whole run in a few minutes (40 deg grid,
-    /// 6,000 pairs per label, 300 basis vectors, K = 1..6).
+    /// Coarse grids and small budgets: the whole run in under a minute (40 deg grid,
+    /// 6,000 pairs per label, 12,000 off-grid pairs, 1000 basis vectors, 50 closed-loop
+    /// scenarios, K = 1..6).
     #[arg(long)]
     quick: bool,
     /// Grid step of the SCA dataset (degrees; default 30, quick 40).
@@ -46,23 +55,43 @@ pub struct RunArgs {
     /// Keep at most N pairs per label while sampling (default: all; quick 6000).
     #[arg(long, value_name = "N")]
     max_per_label: Option<u64>,
-    /// Train the boundary on a stratified subsample of N pairs of the training half
-    /// (default 100,000; quick: the whole training half).
+    /// Train the boundary on a stratified subsample of N pairs of the grid's training
+    /// half (default 50,000; quick: the whole training half).
     #[arg(long, value_name = "N")]
     train_points: Option<u64>,
     /// Evaluate on a stratified subsample of N pairs of the test half (default
     /// 1,000,000; quick: the whole test half).
     #[arg(long, value_name = "N")]
     test_points: Option<u64>,
-    /// Basis budget of the boundary (default 3000, the paper's; quick 300).
+    /// Random off-grid configuration pairs drawn for the boundary (`sample sca --random`;
+    /// default 120,000,000, about 330,000 labelled; quick 10,000,000; 0: grid only).
+    #[arg(long, value_name = "N")]
+    random_pairs: Option<u64>,
+    /// Train the boundary on a stratified subsample of N pairs of the off-grid training
+    /// half as well (default 150,000; quick 12,000).
+    #[arg(long, value_name = "N")]
+    random_train_points: Option<u64>,
+    /// Basis budget of the boundary (default 3000, the paper's; quick 1000).
     #[arg(long, value_name = "K")]
     kmax: Option<usize>,
+    /// Safety offset subtracted from the boundary's Gamma (`train svm --gamma-offset`;
+    /// default 1: pairs are called free one SVM margin above the decision surface, and
+    /// the paper's controller holds the learned Gamma at 3).
+    #[arg(long, value_name = "X", allow_negative_numbers = true)]
+    gamma_offset: Option<f64>,
     /// Gate: largest test FPR of the boundary (default 0.03; quick 0.06).
     #[arg(long, value_name = "X")]
     max_fpr: Option<f64>,
     /// Gate: smallest test TPR of the boundary (default 0.95; quick 0.90).
     #[arg(long, value_name = "Y")]
     min_tpr: Option<f64>,
+    /// Closed-loop verification: random colliding scenarios on top of Fig. 14 (default
+    /// 200; quick 50; 0: no verification stage).
+    #[arg(long, value_name = "N")]
+    scenarios: Option<usize>,
+    /// Gate: scenarios in which spheres may overlap (default 0; quick 5, a small model).
+    #[arg(long, value_name = "N")]
+    max_failures: Option<usize>,
     /// Workspace grid: values per joint (default 9, the reference's; quick 6).
     #[arg(long, value_name = "N")]
     workspace_values: Option<usize>,
@@ -96,9 +125,14 @@ struct Plan {
     test_fraction: f64,
     train_points: Option<u64>,
     test_points: Option<u64>,
+    random_pairs: u64,
+    random_train_points: Option<u64>,
     kmax: usize,
+    gamma_offset: f64,
     max_fpr: f64,
     min_tpr: f64,
+    scenarios: usize,
+    max_failures: usize,
     workspace_values: usize,
     /// Values per joint of the held-out workspace grid: a different grid, so its points
     /// are not the training points.
@@ -118,11 +152,25 @@ impl Plan {
             step: a.step.unwrap_or(if q { 40.0 } else { 30.0 }),
             max_per_label: a.max_per_label.or(q.then_some(6000)),
             test_fraction: 0.5,
-            train_points: a.train_points.or((!q).then_some(100_000)),
+            train_points: a.train_points.or((!q).then_some(50_000)),
             test_points: a.test_points.or((!q).then_some(1_000_000)),
-            kmax: a.kmax.unwrap_or(if q { 300 } else { 3000 }),
+            random_pairs: a
+                .random_pairs
+                .unwrap_or(if q { 10_000_000 } else { 120_000_000 }),
+            random_train_points: a
+                .random_train_points
+                .or(Some(if q { 12_000 } else { 150_000 })),
+            kmax: a.kmax.unwrap_or(if q { 1000 } else { 3000 }),
+            gamma_offset: a.gamma_offset.unwrap_or(1.0),
             max_fpr: a.max_fpr.unwrap_or(if q { 0.06 } else { 0.03 }),
             min_tpr: a.min_tpr.unwrap_or(if q { 0.90 } else { 0.95 }),
+            scenarios: a.scenarios.unwrap_or(if q { 50 } else { 200 }),
+            // The quick model (1000 basis vectors on 18 k pairs, Gamma offset 1) let
+            // spheres overlap in 0 and 1 of 201 scenarios (seeds 0, 1; 3 and 4 without
+            // the offset; 0 of its own 51). The gate allows 5, so that a regression of
+            // the controller or of the learner still fails it; the default model is
+            // held to 0.
+            max_failures: a.max_failures.unwrap_or(if q { 5 } else { 0 }),
             workspace_values,
             workspace_heldout_values: workspace_values - 1,
             gmm_k: a
@@ -139,6 +187,9 @@ impl Plan {
     fn check(&self) -> Result<()> {
         if !(self.step.is_finite() && self.step > 0.0) {
             anyhow::bail!("--step: expected a positive angle in degrees");
+        }
+        if !self.gamma_offset.is_finite() {
+            anyhow::bail!("--gamma-offset: expected a finite number");
         }
         if self.workspace_values < 3 {
             anyhow::bail!("--workspace-values: expected at least 3");
@@ -374,6 +425,12 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
         total: 5
             + usize::from(plan.train_points.is_some())
             + usize::from(plan.test_points.is_some())
+            + if plan.random_pairs > 0 {
+                3 + usize::from(plan.random_train_points.is_some())
+            } else {
+                0
+            }
+            + usize::from(plan.scenarios > 0)
             + 5 * arms.len()
             + 4,
         records: Vec::new(),
@@ -427,31 +484,114 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
     )?;
     let train = subsample(&mut r, "sca-train", &train_half, plan.train_points, seed(3))?;
     let test = subsample(&mut r, "sca-test", &test_half, plan.test_points, seed(4))?;
+    // Off-grid pairs: random configurations within the grid's joint spans.
+    let random = (plan.random_pairs > 0)
+        .then(|| -> Result<[PathBuf; 2]> {
+            let rnd = data.join("sca-random");
+            r.stage(
+                "sca-random",
+                argv![
+                    "sample",
+                    "sca",
+                    s(&setup_path),
+                    "--random",
+                    plan.random_pairs,
+                    "--seed",
+                    seed(9),
+                    "-o",
+                    s(&rnd),
+                    "--force"
+                ],
+                &[&setup_path],
+                &[&rnd],
+            )?;
+            let [rnd_train, rnd_test] = [
+                PathBuf::from(format!("{}-train", rnd.display())),
+                PathBuf::from(format!("{}-test", rnd.display())),
+            ];
+            r.stage(
+                "sca-random-split",
+                argv![
+                    "dataset",
+                    "split",
+                    s(&rnd),
+                    "--test-fraction",
+                    plan.test_fraction,
+                    "--seed",
+                    seed(10),
+                    "-o",
+                    s(&rnd),
+                    "--force"
+                ],
+                &[&rnd],
+                &[&rnd_train, &rnd_test],
+            )?;
+            let rnd_train = subsample(
+                &mut r,
+                "sca-random-train",
+                &rnd_train,
+                plan.random_train_points,
+                seed(11),
+            )?;
+            Ok([rnd_train, rnd_test])
+        })
+        .transpose()?;
     let boundary = models.join("boundary.tndm");
-    r.stage(
-        "boundary",
-        argv![
-            "train",
-            "svm",
-            s(&train),
-            "--kmax",
-            plan.kmax,
-            "--seed",
-            seed(5),
-            "-o",
-            s(&boundary),
-            "--force"
-        ],
-        &[&train],
-        &[&boundary],
-    )?;
-    r.eval(
-        "boundary-eval",
-        "boundary",
-        &boundary,
-        &test,
-        argv!["--max-fpr", plan.max_fpr, "--min-tpr", plan.min_tpr],
-    )?;
+    let mut training = vec![train.clone()];
+    training.extend(random.as_ref().map(|[t, _]| t.clone()));
+    let mut a = argv!["train", "svm"];
+    a.extend(training.iter().map(|p| s(p)));
+    a.extend(argv![
+        "--kmax",
+        plan.kmax,
+        "--gamma-offset",
+        plan.gamma_offset,
+        "--seed",
+        seed(5),
+        "-o",
+        s(&boundary),
+        "--force"
+    ]);
+    let inputs: Vec<&Path> = training.iter().map(PathBuf::as_path).collect();
+    r.stage("boundary", a, &inputs, &[&boundary])?;
+    let gates = argv!["--max-fpr", plan.max_fpr, "--min-tpr", plan.min_tpr];
+    r.eval("boundary-eval", "boundary", &boundary, &test, gates.clone())?;
+    if let Some([_, rnd_test]) = &random {
+        r.eval(
+            "boundary-offgrid-eval",
+            "boundary-offgrid",
+            &boundary,
+            rnd_test,
+            gates,
+        )?;
+    }
+    if plan.scenarios > 0 {
+        let [md, js, plots] = section_files(&report, "verify");
+        r.stage(
+            "verify",
+            argv![
+                "verify",
+                "sca",
+                s(&setup_path),
+                s(&boundary),
+                "--scenarios",
+                plan.scenarios,
+                "--seed",
+                seed(12),
+                "--max-failures",
+                plan.max_failures,
+                "--markdown",
+                s(&md),
+                "--json",
+                s(&js),
+                "--plots",
+                s(&plots),
+                "--force"
+            ],
+            &[&setup_path, &boundary],
+            &[&md, &js, &plots],
+        )?;
+    }
     let svmgrad = export.join("boundary-svmgrad.txt");
     r.stage(
         "boundary-export",
@@ -595,6 +735,8 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
 
     // One report of everything the run trained.
     let names: Vec<String> = std::iter::once("boundary".to_string())
+        .chain(random.is_some().then(|| "boundary-offgrid".to_string()))
+        .chain((plan.scenarios > 0).then(|| "verify".to_string()))
         .chain(arms.iter().map(|a| format!("workspace-{a}")))
         .chain(std::iter::once("ds".to_string()))
         .collect();
@@ -628,8 +770,9 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
             "failed_gates": failed,
             "outputs": {
                 "sca_dataset": sca,
-                "train": train,
+                "train": training,
                 "test": test,
+                "offgrid_test": random.as_ref().map(|[_, t]| t),
                 "boundary": boundary,
                 "workspace_models": workspace_models,
                 "ds_model": ds,
@@ -732,9 +875,18 @@ fn assemble_report(
     writeln!(t, "# tandem run: {}\n\n{verdict}\n", setup.name)?;
     writeln!(
         t,
-        "SCA grid {} deg, boundary k_max {}, gates FPR <= {} and TPR >= {}; workspace \
-         grid {} values per joint, K in {}.\n",
-        plan.step, plan.kmax, plan.max_fpr, plan.min_tpr, plan.workspace_values, plan.gmm_k
+        "SCA grid {} deg and {} random off-grid pairs drawn, boundary k_max {}, gates \
+         FPR <= {} and TPR >= {}; closed loop: {} random scenarios + Fig. 14, at most {} \
+         failing; workspace grid {} values per joint, K in {}.\n",
+        plan.step,
+        plan.random_pairs,
+        plan.kmax,
+        plan.max_fpr,
+        plan.min_tpr,
+        plan.scenarios,
+        plan.max_failures,
+        plan.workspace_values,
+        plan.gmm_k
     )?;
     writeln!(
         t,
@@ -757,8 +909,14 @@ fn assemble_report(
         let body = std::fs::read_to_string(md).with_context(|| format!("{}", md.display()))?;
         writeln!(t)?;
         // `tandem eval` writes its section at heading level 3, under the `##` above.
-        t.push_str(body.trim_end());
-        t.push('\n');
+        // Images are linked below, relative to the report; a section's own links
+        // (`verify sca` writes them) are relative to where it was run.
+        for line in body.trim_end().lines() {
+            if !line.starts_with("![") {
+                t.push_str(line);
+                t.push('\n');
+            }
+        }
         let mut svgs: Vec<PathBuf> = std::fs::read_dir(plots)
             .with_context(|| format!("{}", plots.display()))?
             .filter_map(|e| e.ok().map(|e| e.path()))

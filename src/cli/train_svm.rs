@@ -16,11 +16,24 @@ use super::{table, GlobalArgs, Outcome};
 
 #[derive(Debug, clap::Args)]
 pub struct SvmArgs {
-    /// Training dataset directory (`tandem sample sca`, `dataset split`/`subsample`).
-    pub data: PathBuf,
+    /// Training dataset directories (`tandem sample sca`, `dataset split`/`subsample`)
+    /// of one arm pair; several are used together (e.g. grid pairs and `--random` ones).
+    #[arg(required = true, num_args = 1..)]
+    pub data: Vec<PathBuf>,
     /// Output model file (.tndm).
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Subtract X from the learned Gamma (the bias becomes b - X), a safety margin that
+    /// goes with the model into every export: a pair is called free only X above the
+    /// SVM's decision surface, and a controller holding Gamma >= 2 (paper 001 eq. 17d)
+    /// holds the learned Gamma at 2 + X. `tandem run` uses 1 (measured: BENCHMARKS.md).
+    #[arg(
+        long,
+        value_name = "X",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub gamma_offset: f64,
     #[arg(long, value_enum, default_value_t = MethodArg::Cpsp)]
     pub method: MethodArg,
     /// Basis budget of CPSP (the paper: 3000).
@@ -101,9 +114,19 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
             args.output.display()
         );
     }
+    if !args.gamma_offset.is_finite() {
+        anyhow::bail!(
+            "--gamma-offset: expected a finite number, got {}",
+            args.gamma_offset
+        );
+    }
     let quiet = global.quiet || args.json;
-    let ds = ScaDataset::open(&args.data)?;
-    let (x, y) = ds.load_xy()?;
+    let sets = args
+        .data
+        .iter()
+        .map(|d| ScaDataset::open(d))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (x, y) = ScaDataset::load_xy_union(&sets)?;
     let method = match args.method {
         MethodArg::Cpsp => TrainMethod::Cpsp(
             CpspParams::new(args.kmax, args.c, args.sigma)
@@ -199,7 +222,9 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let boundary = RbfBoundary::try_from(&model).context("converting the model")?;
+    let boundary = RbfBoundary::try_from(&model)
+        .and_then(|b| b.with_gamma_offset(args.gamma_offset))
+        .context("converting the model")?;
 
     let reproducible = std::env::var_os("SOURCE_DATE_EPOCH").is_some();
     let mut meta = super::train::meta_now();
@@ -208,9 +233,10 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
     } else {
         t0.elapsed().as_secs_f64()
     };
-    meta.dataset_hash = format!("sha256:{}", ds.identity_hash()?);
+    meta.dataset_hash = format!("sha256:{}", ScaDataset::union_identity_hash(&sets)?);
+    let data: Vec<String> = args.data.iter().map(|d| d.display().to_string()).collect();
     let mut meta = meta
-        .with_param("data", args.data.display())
+        .with_param("data", data.join(", "))
         .with_param("n_points", x.nrows())
         .with_param("method", format!("{:?}", args.method).to_lowercase())
         .with_param("c", method.c())
@@ -218,9 +244,10 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
         .with_param("kmax", args.kmax)
         .with_param("epsilon", args.epsilon)
         .with_param("bias", args.bias)
+        .with_param("gamma_offset", args.gamma_offset)
         .with_param("line_search", !args.no_line_search)
         .with_param("seed", args.seed)
-        .with_param("setup_sha256", &ds.meta.setup.sha256);
+        .with_param("setup_sha256", &sets[0].meta.setup.sha256);
     if let Some(r) = &report {
         meta = meta
             .with_param("iterations", r.iterations)
@@ -238,6 +265,7 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
         "n_points": x.nrows(),
         "c": method.c(),
         "sigma": method.sigma(),
+        "gamma_offset": args.gamma_offset,
         "n_basis": model.n_basis(),
         "iterations": report.as_ref().map(|r| r.iterations),
         "converged": report.as_ref().map(|r| r.converged),

@@ -486,6 +486,63 @@ impl ScaDataset {
         Ok((x, y))
     }
 
+    /// Features and labels of several datasets of the same arm pair, one after another
+    /// (e.g. grid pairs and off-grid random pairs for one boundary). Every dataset must
+    /// have the first one's setup and feature names.
+    pub fn load_xy_union(
+        sets: &[ScaDataset],
+    ) -> Result<(ndarray::Array2<f64>, ndarray::Array1<f64>), DatasetError> {
+        let first = sets
+            .first()
+            .ok_or_else(|| DatasetError::Usage("no training dataset given".into()))?;
+        for s in &sets[1..] {
+            if s.meta.feature_names != first.meta.feature_names {
+                return Err(invalid(
+                    &s.dir.join(META),
+                    format!(
+                        "feature_names: expected those of {} ({} features)",
+                        first.dir.display(),
+                        first.meta.feature_dim()
+                    ),
+                ));
+            }
+            if s.meta.setup.sha256 != first.meta.setup.sha256 {
+                return Err(invalid(
+                    &s.dir.join(META),
+                    format!(
+                        "setup.sha256: expected the setup of {} ({})",
+                        first.dir.display(),
+                        &first.meta.setup.sha256[..12]
+                    ),
+                ));
+            }
+        }
+        let parts = sets
+            .iter()
+            .map(|s| s.load_xy())
+            .collect::<Result<Vec<_>, _>>()?;
+        let xs: Vec<_> = parts.iter().map(|(x, _)| x.view()).collect();
+        let ys: Vec<_> = parts.iter().map(|(_, y)| y.view()).collect();
+        let x = ndarray::concatenate(ndarray::Axis(0), &xs)
+            .map_err(|e| invalid(&first.dir, e.to_string()))?;
+        let y = ndarray::concatenate(ndarray::Axis(0), &ys)
+            .map_err(|e| invalid(&first.dir, e.to_string()))?;
+        Ok((x, y))
+    }
+
+    /// The identity of a union of datasets: [`ScaDataset::identity_hash`] of a single
+    /// one, else SHA-256 of their identity hashes joined by newlines, in order.
+    pub fn union_identity_hash(sets: &[ScaDataset]) -> Result<String, DatasetError> {
+        if let [one] = sets {
+            return one.identity_hash();
+        }
+        let hashes = sets
+            .iter()
+            .map(|s| s.identity_hash())
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(sha256_hex(hashes.join("\n").as_bytes()))
+    }
+
     /// SHA-256 of `meta.json`: the dataset's identity (it records the setup hash, the
     /// sampling parameters, the counts and any split or subsample).
     pub fn identity_hash(&self) -> Result<String, DatasetError> {

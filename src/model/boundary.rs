@@ -353,6 +353,23 @@ impl RbfBoundary {
         self.bias
     }
 
+    /// The same boundary with `offset` subtracted from Gamma everywhere (the bias
+    /// lowered by `offset`). A safety margin that travels with the model into every
+    /// export: a pair is called free only `offset` above the SVM's decision surface, and
+    /// a controller holding Gamma >= 2 (paper 001 eq. 17d) holds the learned Gamma at
+    /// `2 + offset`. The gradient is unchanged.
+    pub fn with_gamma_offset(mut self, offset: f64) -> Result<Self, ValidationError> {
+        let bias = self.bias - offset;
+        if !bias.is_finite() {
+            return Err(ValidationError::new(
+                "bias",
+                format!("expected a finite bias after the offset {offset}, got {bias}"),
+            ));
+        }
+        self.bias = bias;
+        Ok(self)
+    }
+
     /// The basis, `basis_count x dim`, row-major.
     pub fn basis(&self) -> &[f64] {
         &self.basis
