@@ -911,11 +911,17 @@ fn assemble_report(
         // `tandem eval` writes its section at heading level 3, under the `##` above.
         // Images are linked below, relative to the report; a section's own links
         // (`verify sca` writes them) are relative to where it was run.
-        for line in body.trim_end().lines() {
-            if !line.starts_with("![") {
-                t.push_str(line);
-                t.push('\n');
+        let kept: Vec<&str> = body.lines().filter(|l| !l.starts_with("![")).collect();
+        let text = kept.join("\n");
+        let mut blank = false;
+        for line in text.trim_end().lines() {
+            // One blank line where the removed links left several.
+            if line.trim().is_empty() && blank {
+                continue;
             }
+            blank = line.trim().is_empty();
+            t.push_str(line);
+            t.push('\n');
         }
         let mut svgs: Vec<PathBuf> = std::fs::read_dir(plots)
             .with_context(|| format!("{}", plots.display()))?
