@@ -662,3 +662,68 @@ fn works_in_other_dimensions() {
         assert!(theta[hi] > 0.999);
     }
 }
+
+#[test]
+fn given_initial_centres_replace_the_seeding_and_fix_the_result() {
+    let (data, _) = sample_truth(3000, 21);
+    // Centres off the true means, so EM has work to do from them.
+    let centres: Vec<f64> = TRUTH
+        .means
+        .iter()
+        .flat_map(|m| m.iter().map(|v| v + 0.3))
+        .collect();
+    let params = |seed| {
+        GmmParams::new(3)
+            .seed(seed)
+            .n_restarts(2)
+            .initial_centres(centres.clone())
+    };
+    let a = params(0).fit(data.view()).unwrap();
+    let b = params(99).fit(data.view()).unwrap();
+    // The seed only drives the k-means++ seeding, which the given centres replace.
+    assert_eq!(bits(&a.model), bits(&b.model));
+    assert_eq!(a.restart_log_likelihoods[0], a.restart_log_likelihoods[1]);
+    let order = match_components(&a.model);
+    for (k, &j) in order.iter().enumerate() {
+        assert!(
+            dist(a.model.mean(j).unwrap(), &TRUTH.means[k]) < 0.1,
+            "component {k}"
+        );
+    }
+    // A poor start (two centres in one cluster) is used as given: EM starts where the
+    // k-means++ seeding, which finds the three clusters here, does not.
+    let poor = vec![0.0, 0.0, 0.0, 0.2, 0.0, 0.0, 1.5, 1.5, 0.0];
+    let from_poor = GmmParams::new(3)
+        .initial_centres(poor)
+        .fit(data.view())
+        .unwrap();
+    let seeded = GmmParams::new(3).seed(99).fit(data.view()).unwrap();
+    assert_eq!(
+        seeded.log_likelihood_history[0],
+        a.log_likelihood_history[0]
+    );
+    assert!(
+        from_poor.log_likelihood_history[0] < seeded.log_likelihood_history[0] - 0.1,
+        "{} vs {}",
+        from_poor.log_likelihood_history[0],
+        seeded.log_likelihood_history[0]
+    );
+
+    // Wrong shapes and non-finite centres are parameter errors naming the field.
+    for bad in [vec![0.0; 8], vec![0.0; 6], vec![f64::NAN; 9]] {
+        let e = GmmParams::new(3)
+            .initial_centres(bad.clone())
+            .fit(data.view())
+            .unwrap_err();
+        assert!(
+            matches!(
+                e,
+                GmmError::InvalidParameter {
+                    name: "initial_centres",
+                    ..
+                }
+            ),
+            "{bad:?}: {e}"
+        );
+    }
+}

@@ -332,4 +332,53 @@ fn bad_input_exits_2_with_one_line() {
         ],
         "nodata",
     );
+    // Initial centres: their count must be the one K, their columns the data's.
+    let data = sample(tmp.path(), "1");
+    let centres = tmp.path().join("centres.npy");
+    let mut npy = b"\x93NUMPY\x01\x00".to_vec();
+    let header = "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 3), }";
+    let pad = 128 - 10 - header.len() - 1;
+    npy.extend_from_slice(&((header.len() + pad + 1) as u16).to_le_bytes());
+    npy.extend_from_slice(header.as_bytes());
+    npy.extend(std::iter::repeat_n(b' ', pad));
+    npy.push(b'\n');
+    for v in [0.1f64, 0.0, 0.5, -0.1, 0.2, 0.6] {
+        npy.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(&centres, npy).unwrap();
+    let model = tmp.path().join("c.tndm");
+    let fit = |k: &str| {
+        tandem(&[
+            "train",
+            "gmm",
+            s(&data),
+            "-o",
+            s(&model),
+            "--k",
+            k,
+            "--init-centres",
+            s(&centres),
+            "--json",
+        ])
+    };
+    fails_with_one_line(
+        &[
+            "train",
+            "gmm",
+            s(&data),
+            "-o",
+            s(&model),
+            "--k",
+            "1..3",
+            "--init-centres",
+            s(&centres),
+        ],
+        "expected --k 2",
+    );
+    let out = fit("2");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

@@ -55,6 +55,11 @@ pub struct GmmArgs {
     /// Seed of the k-means++ seeding.
     #[arg(long, value_name = "S", default_value_t = 0)]
     pub seed: u64,
+    /// Start EM from these centres (K x d NPY, f32 or f64) instead of k-means++ and
+    /// Lloyd, for a comparison with another implementation from the same start
+    /// (`scripts/bench-gmm-sklearn.py --same-init`). Needs one K, the file's rows.
+    #[arg(long, value_name = "FILE")]
+    pub init_centres: Option<PathBuf>,
     /// Density quantile of the training points taken as the threshold delta.
     #[arg(long, value_name = "Q", default_value_t = tandem::model::DEFAULT_THRESHOLD_QUANTILE)]
     pub quantile: f64,
@@ -121,12 +126,30 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
         SelectArg::Bic => Criterion::Bic,
         SelectArg::Aic => Criterion::Aic,
     };
-    let base = GmmParams::new(*k_range.start())
+    let mut base = GmmParams::new(*k_range.start())
         .reg(args.reg)
         .tol(args.tol)
         .max_iter(args.max_iter)
         .n_restarts(args.restarts)
         .seed(args.seed);
+    if let Some(path) = &args.init_centres {
+        let c = load_points(path).with_context(|| format!("reading {}", path.display()))?;
+        let (rows, dim) = c.points.dim();
+        if k_range.start() != k_range.end() || *k_range.start() != rows {
+            anyhow::bail!(
+                "--init-centres: {} holds {rows} centres; expected --k {rows} (one K)",
+                path.display()
+            );
+        }
+        if dim != loaded.points.ncols() {
+            anyhow::bail!(
+                "--init-centres: {} has {dim} columns; expected {} (the data's)",
+                path.display(),
+                loaded.points.ncols()
+            );
+        }
+        base = base.initial_centres(c.points.iter().copied().collect());
+    }
     let mut bar = Progress::new(global.quiet || args.json, "K fitted");
     let mut k_seconds: Vec<f64> = Vec::new();
     let mut last = Instant::now();

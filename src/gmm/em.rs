@@ -153,8 +153,25 @@ impl GmmParams {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         rng.set_stream(restart as u64);
 
-        let centres = kmeans_plus_plus(data, self.n_components, &mut rng);
-        let centres = lloyd(data, centres, self.n_components, self.lloyd_iters);
+        let centres = match &self.initial_centres {
+            Some(c) if c.len() != self.n_components * data.ncols() => {
+                return Err(GmmError::InvalidParameter {
+                    name: "initial_centres",
+                    expected: "n_components x dim numbers",
+                    got: format!(
+                        "{} for {} components of dimension {}",
+                        c.len(),
+                        self.n_components,
+                        data.ncols()
+                    ),
+                })
+            }
+            Some(c) => c.clone(),
+            None => {
+                let seeded = kmeans_plus_plus(data, self.n_components, &mut rng);
+                lloyd(data, seeded, self.n_components, self.lloyd_iters)
+            }
+        };
         let hard = hard_assignment_stats(data, &centres, self.n_components, centre);
         let fallback = init_fallback(&hard, &centres, self.reg);
         let mut model = m_step(&hard, centre, self.reg, &fallback)?;

@@ -46,6 +46,11 @@ pub struct GmmParams {
     pub lloyd_iters: usize,
     /// Seed of the k-means++ seeding.
     pub seed: u64,
+    /// Start EM from these `n_components x dim` centres (row-major) and their hard
+    /// assignment, as after k-means, instead of k-means++ and Lloyd: for comparisons with
+    /// another implementation from the same start. Every restart then starts alike.
+    #[serde(default)]
+    pub initial_centres: Option<Vec<f64>>,
 }
 
 impl GmmParams {
@@ -60,6 +65,7 @@ impl GmmParams {
             n_restarts: DEFAULT_N_RESTARTS,
             lloyd_iters: DEFAULT_LLOYD_ITERS,
             seed: 0,
+            initial_centres: None,
         }
     }
 
@@ -110,6 +116,13 @@ impl GmmParams {
         self
     }
 
+    /// Starts EM from given centres (`n_components x dim`, row-major) instead of the
+    /// k-means++ seeding and Lloyd iterations; see [`GmmParams::initial_centres`].
+    pub fn initial_centres(mut self, centres: Vec<f64>) -> Self {
+        self.initial_centres = Some(centres);
+        self
+    }
+
     /// Validates the parameters: `n_components >= 1`, `reg` finite and `>= 0`, `tol`
     /// finite and `> 0`, `max_iter >= 1`, `n_restarts >= 1`.
     pub fn check(&self) -> Result<(), GmmError> {
@@ -132,6 +145,18 @@ impl GmmParams {
         }
         if self.n_restarts < 1 {
             return Err(invalid("n_restarts", "at least 1", "0".into()));
+        }
+        if let Some(c) = &self.initial_centres {
+            if c.is_empty() || c.len() % self.n_components != 0 {
+                return Err(invalid(
+                    "initial_centres",
+                    "n_components rows of equal length",
+                    format!("{} numbers for {} components", c.len(), self.n_components),
+                ));
+            }
+            if let Some(v) = c.iter().find(|v| !v.is_finite()) {
+                return Err(invalid("initial_centres", "finite numbers", v.to_string()));
+            }
         }
         Ok(())
     }
