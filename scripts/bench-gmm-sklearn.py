@@ -22,7 +22,6 @@ Installs numpy and scikit-learn with pip (--user) if they are missing.
 """
 
 import argparse
-import importlib
 import json
 import os
 import subprocess
@@ -31,15 +30,7 @@ import tempfile
 import time
 
 
-def ensure(module, package):
-    try:
-        return importlib.import_module(module)
-    except ImportError:
-        subprocess.check_call(
-            [sys.executable, "-m", "pip", "install", "--quiet", "--user", package]
-        )
-        importlib.invalidate_caches()
-        return importlib.import_module(module)
+from pyensure import ensure
 
 
 def parse_k(text):
