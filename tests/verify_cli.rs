@@ -189,3 +189,46 @@ fn collisions_fail_the_gate_with_reports() {
     assert_eq!(w["summary"]["failures"], 2);
     assert_eq!(w["results"][1]["scenario"], v["results"][1]["scenario"]);
 }
+
+#[test]
+fn exact_boundary_keeps_the_arms_apart_and_excludes_models() {
+    let out = tandem(&[
+        "verify",
+        "sca",
+        "kinematics/dual-iiwa.toml",
+        "--exact-boundary",
+        "--scenarios",
+        "2",
+        "--seed",
+        "3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["summary"]["scenarios"], 3);
+    assert_eq!(v["summary"]["failures"], 0);
+    assert_eq!(v["summary"]["unconstrained_collisions"], 3);
+    // Gamma +1 at 0.3 m, held at 2: the spheres stay well apart.
+    assert!(v["summary"]["min_distance"].as_f64().unwrap() > 0.05, "{v}");
+
+    let d = tempfile::tempdir().unwrap();
+    let free = free_everywhere(d.path());
+    for args in [
+        vec!["verify", "sca", "kinematics/dual-iiwa.toml"],
+        vec![
+            "verify",
+            "sca",
+            "kinematics/dual-iiwa.toml",
+            s(&free),
+            "--exact-boundary",
+        ],
+    ] {
+        let out = tandem(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
+    }
+}

@@ -9,7 +9,7 @@ use clap::Subcommand;
 use tandem::kinematics::Setup;
 use tandem::model::{Model, ModelFile, PairBoundaryEvaluator, PairOptions};
 use tandem::report::verify::{verify_markdown, verify_plots};
-use tandem::verify::{verify_sca, VerifyParams, VerifyRun};
+use tandem::verify::{verify_sca, DistanceBoundary, VerifyParams, VerifyRun};
 
 use super::{table, write_text, GlobalArgs, Outcome, Progress};
 
@@ -26,8 +26,14 @@ pub struct ScaArgs {
     /// Setup file (the arms, their pairs and collision spheres).
     pub setup: PathBuf,
     /// Boundary model (.tndm), one per arm pair of the setup, in the setup's pair order.
-    #[arg(required = true, num_args = 1..)]
+    #[arg(num_args = 0.., required_unless_present = "exact_boundary")]
     pub models: Vec<PathBuf>,
+    /// Use the sphere distances themselves instead of learned models (a smooth minimum
+    /// distance scaled so that Gamma is -1 at contact and +1 at 0.3 m): what the
+    /// controller does with a perfect boundary, to tell its own limits (deadlocks) from
+    /// the model's.
+    #[arg(long, conflicts_with = "models")]
+    pub exact_boundary: bool,
     /// Random scenarios (on top of the Fig. 14 case).
     #[arg(long, default_value_t = 200)]
     pub scenarios: usize,
@@ -197,7 +203,6 @@ const PLOT_FILES: [&str; 4] = [
 
 fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
     let setup = Setup::from_file(&args.setup)?;
-    let boundaries = load_boundaries(&setup, &args.models)?;
     let params = params(&args);
     params.check().context("verify sca")?;
     for path in [&args.markdown, &args.json].into_iter().flatten() {
@@ -213,7 +218,16 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
     let to_stdout = args.json.as_deref() == Some(Path::new("-"));
     let quiet = global.quiet || to_stdout;
     let bar = Progress::new(quiet, "scenarios");
-    let run = verify_sca(&setup, &boundaries, &params, &|d, t| bar.update(d, t))?;
+    let progress = |d, t| bar.update(d, t);
+    let run = if args.exact_boundary {
+        let exact: Vec<DistanceBoundary> = (0..setup.pairs.len())
+            .map(|k| DistanceBoundary::with_defaults(setup.arm_pair(k)))
+            .collect();
+        verify_sca(&setup, &exact, &params, &progress)?
+    } else {
+        let boundaries = load_boundaries(&setup, &args.models)?;
+        verify_sca(&setup, &boundaries, &params, &progress)?
+    };
     drop(bar);
     let worst = run.worst(args.worst);
     let mut images = Vec::new();
@@ -234,11 +248,14 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
         }
     }
     if let Some(p) = &args.markdown {
-        let models: Vec<String> = args
-            .models
-            .iter()
-            .map(|m| format!("`{}`", m.display()))
-            .collect();
+        let models: Vec<String> = if args.exact_boundary {
+            vec!["the exact sphere-distance boundary".into()]
+        } else {
+            args.models
+                .iter()
+                .map(|m| format!("`{}`", m.display()))
+                .collect()
+        };
         let title = format!("{} on `{}`", models.join(", "), args.setup.display());
         let md = verify_markdown(&title, &run, &worst, &images, args.max_failures);
         write_text(p, &md, args.force)?;
