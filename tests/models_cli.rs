@@ -1,26 +1,17 @@
 //! Model commands through the binary: fit lpvds, model info, export, import svmgrad,
 //! check svmgrad-data, and bad input (exit 2, one line naming the file).
 
+mod common;
+use common::tandem;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use ndarray::arr2;
 use tandem::model::{
     parse_matrix, read_matrix, read_svmgrad, write_svmgrad, write_svmgrad_test_data, Model,
     ModelFile, ModelKind, RbfBoundary, SvmGradTestData, LPVDS_FILES,
 };
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn tandem(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("run tandem")
-}
 
 fn ok(out: &Output) -> String {
     assert_eq!(

@@ -2,23 +2,18 @@
 //! to end: a small grid, K = 1..4, reload, thread-count independence, readMatrix
 //! export, and bad input refused with one line and exit code 2.
 
+mod common;
+use common::s;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use tandem::dataset::load_points;
 use tandem::model::{read_matrix, Model, ModelFile, ModelKind, WORKSPACE_FILES};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
+/// Every model file of this test is written at a fixed creation time.
 fn tandem(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tandem"))
-        .args(args)
-        .current_dir(root())
-        .env("SOURCE_DATE_EPOCH", "1700000000")
-        .output()
-        .expect("run tandem")
+    common::tandem_with_env(args, &[("SOURCE_DATE_EPOCH", "1700000000")])
 }
 
 fn ok(args: &[&str]) -> Output {
@@ -33,10 +28,6 @@ fn ok(args: &[&str]) -> Output {
 
 fn json(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&ok(args).stdout).expect("JSON output")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 fn fails_with_one_line(args: &[&str], needle: &str) {

@@ -10,8 +10,15 @@ pub fn root() -> PathBuf {
 
 /// Runs `tandem` from the repository root.
 pub fn tandem(args: &[&str]) -> Output {
+    tandem_with_env(args, &[])
+}
+
+/// Runs `tandem` from the repository root with extra environment variables (e.g.
+/// `SOURCE_DATE_EPOCH` for byte-identical model files).
+pub fn tandem_with_env(args: &[&str], env: &[(&str, &str)]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_tandem"))
         .args(args)
+        .envs(env.iter().copied())
         .current_dir(root())
         .output()
         .expect("run tandem")
