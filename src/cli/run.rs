@@ -302,10 +302,23 @@ impl Runner<'_> {
         data: &Path,
         options: Vec<String>,
     ) -> Result<()> {
-        let [md, js, plots] = section_files(&self.out.join("report"), section);
         let mut a = argv!["eval", s(model), s(data)];
         a.extend(options);
-        a.extend(argv![
+        self.section_stage(name, section, a, &[model, data])
+    }
+
+    /// A stage whose command writes report section `section` (`--markdown`, `--json`,
+    /// `--plots`, as `tandem eval` and `tandem verify sca` do): those flags are appended
+    /// to `argv` and the three paths are its outputs.
+    fn section_stage(
+        &mut self,
+        name: &str,
+        section: &str,
+        mut argv: Vec<String>,
+        inputs: &[&Path],
+    ) -> Result<()> {
+        let [md, js, plots] = section_files(&self.out.join("report"), section);
+        argv.extend(argv![
             "--markdown",
             s(&md),
             "--json",
@@ -314,7 +327,7 @@ impl Runner<'_> {
             s(&plots),
             "--force"
         ]);
-        self.stage(name, a, &[model, data], &[&md, &js, &plots])
+        self.stage(name, argv, inputs, &[&md, &js, &plots])
     }
 
     /// Records a stage the plan did not need.
@@ -566,8 +579,8 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
         )?;
     }
     if plan.scenarios > 0 {
-        let [md, js, plots] = section_files(&report, "verify");
-        r.stage(
+        r.section_stage(
+            "verify",
             "verify",
             argv![
                 "verify",
@@ -579,17 +592,9 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
                 "--seed",
                 seed(12),
                 "--max-failures",
-                plan.max_failures,
-                "--markdown",
-                s(&md),
-                "--json",
-                s(&js),
-                "--plots",
-                s(&plots),
-                "--force"
+                plan.max_failures
             ],
             &[&setup_path, &boundary],
-            &[&md, &js, &plots],
         )?;
     }
     let svmgrad = export.join("boundary-svmgrad.txt");
