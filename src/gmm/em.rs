@@ -89,6 +89,23 @@ pub(crate) fn validate_data(data: &ArrayView2<f64>, n_components: usize) -> Resu
 }
 
 impl GmmParams {
+    /// Given initial centres must be `n_components x dim` ([`GmmParams::check`] has seen
+    /// that they are whole rows of finite numbers; only the data tells `dim`).
+    fn check_initial_centres(&self, dim: usize) -> Result<(), GmmError> {
+        match &self.initial_centres {
+            Some(c) if c.len() != self.n_components * dim => Err(GmmError::InvalidParameter {
+                name: "initial_centres",
+                expected: "n_components x dim numbers",
+                got: format!(
+                    "{} for {} components of dimension {dim}",
+                    c.len(),
+                    self.n_components
+                ),
+            }),
+            _ => Ok(()),
+        }
+    }
+
     /// Fits the mixture to `data` (n x d, one point per row): `n_restarts` independent
     /// EM runs, keeping the one with the highest final mean log-likelihood (ties: the
     /// lowest restart index).
@@ -101,6 +118,7 @@ impl GmmParams {
     pub fn fit(&self, data: ArrayView2<f64>) -> Result<FitReport, GmmError> {
         self.check()?;
         validate_data(&data, self.n_components)?;
+        self.check_initial_centres(data.ncols())?;
         let centre = column_means(&data);
         let mut best: Option<RunResult> = None;
         let mut restart_log_likelihoods = Vec::with_capacity(self.n_restarts);
@@ -134,6 +152,7 @@ impl GmmParams {
     ) -> Result<FitReport, GmmError> {
         self.check()?;
         validate_data(&data, self.n_components)?;
+        self.check_initial_centres(data.ncols())?;
         let centre = column_means(&data);
         let run = self.run_em(&data, &centre, restart)?;
         let ll = run.final_log_likelihood();
@@ -154,18 +173,6 @@ impl GmmParams {
         rng.set_stream(restart as u64);
 
         let centres = match &self.initial_centres {
-            Some(c) if c.len() != self.n_components * data.ncols() => {
-                return Err(GmmError::InvalidParameter {
-                    name: "initial_centres",
-                    expected: "n_components x dim numbers",
-                    got: format!(
-                        "{} for {} components of dimension {}",
-                        c.len(),
-                        self.n_components,
-                        data.ncols()
-                    ),
-                })
-            }
             Some(c) => c.clone(),
             None => {
                 let seeded = kmeans_plus_plus(data, self.n_components, &mut rng);
