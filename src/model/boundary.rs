@@ -1023,6 +1023,45 @@ pub struct PairBoundaryEvaluator {
     feature_gradient: Vec<f64>,
 }
 
+/// Checks the joint vectors of a pair evaluation: each arm's joint count, finite values.
+/// Every evaluator of `Gamma(q_i, q_j)` calls it first (the learned one here, the
+/// verifier's exact stand-in).
+pub fn check_pair_joints(pair: &ArmPair, qi: &[f64], qj: &[f64]) -> Result<(), ValidationError> {
+    for (name, q, n) in [
+        ("q_i", qi, pair.first.dof()),
+        ("q_j", qj, pair.second.dof()),
+    ] {
+        if q.len() != n {
+            return Err(ValidationError::new(
+                name,
+                format!("expected {n} joint values, got {}", q.len()),
+            ));
+        }
+        check_finite(name, q)?;
+    }
+    Ok(())
+}
+
+/// Checks the output buffers of `dGamma/dq_i`, `dGamma/dq_j`: each arm's joint count.
+pub fn check_pair_gradients(
+    pair: &ArmPair,
+    grad_qi: &[f64],
+    grad_qj: &[f64],
+) -> Result<(), ValidationError> {
+    for (name, g, n) in [
+        ("grad_q_i", grad_qi, pair.first.dof()),
+        ("grad_q_j", grad_qj, pair.second.dof()),
+    ] {
+        if g.len() != n {
+            return Err(ValidationError::new(
+                name,
+                format!("expected {n} values, got {}", g.len()),
+            ));
+        }
+    }
+    Ok(())
+}
+
 impl PairBoundaryEvaluator {
     /// Fails when the boundary's dimension is not the pair's feature dimension.
     pub fn new(
@@ -1071,25 +1110,9 @@ impl PairBoundaryEvaluator {
         &self.feature_gradient
     }
 
-    fn check_q(&self, qi: &[f64], qj: &[f64]) -> Result<(), ValidationError> {
-        for (name, q, n) in [
-            ("q_i", qi, self.pair.first.dof()),
-            ("q_j", qj, self.pair.second.dof()),
-        ] {
-            if q.len() != n {
-                return Err(ValidationError::new(
-                    name,
-                    format!("expected {n} joint values, got {}", q.len()),
-                ));
-            }
-            check_finite(name, q)?;
-        }
-        Ok(())
-    }
-
     /// `Gamma(f(q_i, q_j))`.
     pub fn gamma(&mut self, qi: &[f64], qj: &[f64]) -> Result<f64, ValidationError> {
-        self.check_q(qi, qj)?;
+        check_pair_joints(&self.pair, qi, qj)?;
         self.pair.features(
             qi,
             qj,
@@ -1108,18 +1131,8 @@ impl PairBoundaryEvaluator {
         grad_qi: &mut [f64],
         grad_qj: &mut [f64],
     ) -> Result<f64, ValidationError> {
-        self.check_q(qi, qj)?;
-        for (name, g, n) in [
-            ("grad_q_i", &*grad_qi, self.pair.first.dof()),
-            ("grad_q_j", &*grad_qj, self.pair.second.dof()),
-        ] {
-            if g.len() != n {
-                return Err(ValidationError::new(
-                    name,
-                    format!("expected {n} values, got {}", g.len()),
-                ));
-            }
-        }
+        check_pair_joints(&self.pair, qi, qj)?;
+        check_pair_gradients(&self.pair, grad_qi, grad_qj)?;
         self.pair.features(
             qi,
             qj,

@@ -26,8 +26,8 @@ pub mod workspace;
 pub mod yaml;
 
 pub use boundary::{
-    BasisPrecision, PairBoundaryEvaluator, PairOptions, RbfBoundary, F32_EXP_ULPS, F32_MAX_DIM,
-    LANES,
+    check_pair_gradients, check_pair_joints, BasisPrecision, PairBoundaryEvaluator, PairOptions,
+    RbfBoundary, F32_EXP_ULPS, F32_MAX_DIM, LANES,
 };
 pub use error::{ModelError, ValidationError};
 pub use file::{

@@ -5,7 +5,9 @@
 //! training a model.
 
 use crate::kinematics::{ArmPair, ArmState};
-use crate::model::{PairBoundaryEvaluator, ValidationError};
+use crate::model::{
+    check_pair_gradients, check_pair_joints, PairBoundaryEvaluator, ValidationError,
+};
 
 /// `Gamma` and its joint-space gradient for one arm pair, in tandem's convention: the SVM
 /// decision value, > 0 on the free side, < 0 on the collided side, about +1 on the
@@ -89,20 +91,8 @@ impl PairBoundary for DistanceBoundary {
         grad_qi: &mut [f64],
         grad_qj: &mut [f64],
     ) -> Result<f64, ValidationError> {
-        for (name, q, g, n) in [
-            ("q_i", qi, &*grad_qi, self.pair.first.dof()),
-            ("q_j", qj, &*grad_qj, self.pair.second.dof()),
-        ] {
-            if q.len() != n || g.len() != n {
-                return Err(ValidationError::new(
-                    name,
-                    format!("expected {n} joint values and gradient entries"),
-                ));
-            }
-            if q.iter().any(|v| !v.is_finite()) {
-                return Err(ValidationError::new(name, "a value is not finite"));
-            }
-        }
+        check_pair_joints(&self.pair, qi, qj)?;
+        check_pair_gradients(&self.pair, grad_qi, grad_qj)?;
         self.pair.first.forward(qi, &mut self.si);
         self.pair.second.forward(qj, &mut self.sj);
         let (pi, pj) = (&self.si.points, &self.sj.points);
