@@ -8,62 +8,18 @@
 //! features of the same configuration).
 //!
 //! The machine this runs on is shared, so times are the benchmark thread's CPU time
-//! (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)` on Linux, wall time elsewhere): time
-//! spent waiting for a core is not counted.
-
-use std::hint::black_box;
-use std::time::{Duration, Instant};
+//! (`tandem::verify::thread_cpu_seconds`: `clock_gettime(CLOCK_THREAD_CPUTIME_ID)` on
+//! Linux, wall time elsewhere): time spent waiting for a core is not counted.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::hint::black_box;
 use tandem::kinematics::Setup;
 use tandem::model::{BasisPrecision, PairBoundaryEvaluator, PairOptions, RbfBoundary};
 
-#[cfg(all(target_os = "linux", target_pointer_width = "64"))]
-mod cpu_clock {
-    #[repr(C)]
-    struct Timespec {
-        tv_sec: i64,
-        tv_nsec: i64,
-    }
-
-    extern "C" {
-        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-    }
-
-    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-
-    pub fn now_ns() -> Option<u64> {
-        let mut ts = Timespec {
-            tv_sec: 0,
-            tv_nsec: 0,
-        };
-        // SAFETY: `ts` is a valid, writable timespec for the duration of the call.
-        let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-        (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
-    }
-}
-
-/// Nanoseconds this thread has run on a CPU.
-fn thread_cpu_ns() -> Option<u64> {
-    #[cfg(all(target_os = "linux", target_pointer_width = "64"))]
-    return cpu_clock::now_ns();
-    #[cfg(not(all(target_os = "linux", target_pointer_width = "64")))]
-    None
-}
-
-/// Time of `iters` calls of `f`: CPU time when available, else wall time.
-fn cpu_time(iters: u64, mut f: impl FnMut()) -> Duration {
-    let (c0, w0) = (thread_cpu_ns(), Instant::now());
-    for _ in 0..iters {
-        f();
-    }
-    match (c0, thread_cpu_ns()) {
-        (Some(a), Some(b)) => Duration::from_nanos(b.saturating_sub(a)),
-        _ => w0.elapsed(),
-    }
-}
+mod common;
+use common::{cpu_time, synthetic_basis};
 
 fn bench(c: &mut Criterion) {
     let setup = Setup::embedded_default().expect("embedded setup");
@@ -78,19 +34,7 @@ fn bench(c: &mut Criterion) {
             .map(|j| rng.random_range(j.limits.lower..j.limits.upper))
             .collect()
     };
-    // Basis vectors at feature vectors of random configurations, as a trained model's.
-    let (mut si, mut sj) = (pair.first.new_state(), pair.second.new_state());
-    let mut f = vec![0.0; d];
-    let mut basis = Vec::with_capacity(k * d);
-    for _ in 0..k {
-        let (qi, qj) = (
-            random_q(&mut rng, &pair.first),
-            random_q(&mut rng, &pair.second),
-        );
-        pair.features(&qi, &qj, &mut si, &mut sj, &mut f);
-        basis.extend_from_slice(&f);
-    }
-    let weights = (0..k).map(|_| rng.random_range(-10.0..10.0)).collect();
+    let (basis, weights) = synthetic_basis(&pair, k, &mut rng, random_q);
     let boundary = RbfBoundary::new(d, 0.7333, 0.0, basis, weights).expect("valid boundary");
     let qi = random_q(&mut rng, &pair.first);
     let qj = random_q(&mut rng, &pair.second);

@@ -13,26 +13,16 @@
 //! (`tandem::verify::thread_cpu_seconds`, wall time where it is unavailable).
 
 use std::hint::black_box;
-use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tandem::kinematics::{Arm, Setup};
 use tandem::model::{PairBoundaryEvaluator, PairOptions, RbfBoundary};
-use tandem::verify::{thread_cpu_seconds, Controller, GammaMode, VerifyParams};
+use tandem::verify::{Controller, GammaMode, VerifyParams};
 
-/// Time of `iters` calls of `f`: CPU time when available, else wall time.
-fn cpu_time(iters: u64, mut f: impl FnMut()) -> Duration {
-    let (c0, w0) = (thread_cpu_seconds(), Instant::now());
-    for _ in 0..iters {
-        f();
-    }
-    match (c0, thread_cpu_seconds()) {
-        (Some(a), Some(b)) => Duration::from_secs_f64((b - a).max(0.0)),
-        _ => w0.elapsed(),
-    }
-}
+mod common;
+use common::{cpu_time, synthetic_basis};
 
 fn random_q(rng: &mut ChaCha8Rng, arm: &Arm) -> Vec<f64> {
     arm.robot
@@ -48,19 +38,7 @@ fn bench(c: &mut Criterion) {
     let d = pair.feature_dim();
     let k = 3000;
     let mut rng = ChaCha8Rng::seed_from_u64(3000);
-    // Basis vectors at feature vectors of random configurations, as a trained model's.
-    let (mut si, mut sj) = (pair.first.new_state(), pair.second.new_state());
-    let mut f = vec![0.0; d];
-    let mut basis = Vec::with_capacity(k * d);
-    for _ in 0..k {
-        let (qi, qj) = (
-            random_q(&mut rng, &pair.first),
-            random_q(&mut rng, &pair.second),
-        );
-        pair.features(&qi, &qj, &mut si, &mut sj, &mut f);
-        basis.extend_from_slice(&f);
-    }
-    let weights: Vec<f64> = (0..k).map(|_| rng.random_range(-10.0..10.0)).collect();
+    let (basis, weights) = synthetic_basis(&pair, k, &mut rng, random_q);
     let (qi, qj) = (
         random_q(&mut rng, &pair.first),
         random_q(&mut rng, &pair.second),
