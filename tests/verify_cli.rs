@@ -87,18 +87,25 @@ fn collisions_fail_the_gate_with_reports() {
         d.path().join("plots"),
         d.path().join("r.json"),
     );
-    let out = tandem(&[
+    // Fig. 14 and one random scenario, 4 s each, with the free-everywhere boundary.
+    let verify = |extra: &[&str]| {
+        let mut a = vec![
+            "verify",
+            "sca",
+            "kinematics/dual-iiwa.toml",
+            s(&free),
+            "--scenarios",
+            "1",
+            "--seed",
+            "3",
+            "--duration",
+            "4",
+        ];
+        a.extend_from_slice(extra);
+        tandem(&a)
+    };
+    let out = verify(&[
         "-q",
-        "verify",
-        "sca",
-        "kinematics/dual-iiwa.toml",
-        s(&free),
-        "--scenarios",
-        "1",
-        "--seed",
-        "3",
-        "--duration",
-        "4",
         "--markdown",
         s(&md),
         "--plots",
@@ -146,43 +153,14 @@ fn collisions_fail_the_gate_with_reports() {
     }
 
     // The gate's threshold: two failed scenarios pass `--max-failures 2`, not 1.
-    let gate = |n: &str| {
-        tandem(&[
-            "-q",
-            "verify",
-            "sca",
-            "kinematics/dual-iiwa.toml",
-            s(&free),
-            "--scenarios",
-            "1",
-            "--seed",
-            "3",
-            "--duration",
-            "4",
-            "--max-failures",
-            n,
-        ])
-    };
+    let gate = |n: &str| verify(&["-q", "--max-failures", n]);
     let out = gate("2");
     assert_eq!(out.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&out.stderr).contains("the gate allows 2"));
     assert_eq!(gate("1").status.code(), Some(1));
 
     // --no-gamma on the same scenarios, JSON on stdout.
-    let out = tandem(&[
-        "verify",
-        "sca",
-        "kinematics/dual-iiwa.toml",
-        s(&free),
-        "--scenarios",
-        "1",
-        "--seed",
-        "3",
-        "--duration",
-        "4",
-        "--no-gamma",
-        "--json",
-    ]);
+    let out = verify(&["--no-gamma", "--json"]);
     assert_eq!(out.status.code(), Some(1));
     let w: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(w["summary"]["gamma_constraint"], false);
