@@ -3,7 +3,7 @@
 
 use tandem::kinematics::Setup;
 use tandem::sca::{
-    GridSampleParams, PairRecord, PairSink, PairingMode, PreparedPair, Shard, Subsample,
+    GridSampleParams, PairRows, PairSink, PairingMode, PreparedPair, Shard, Subsample,
 };
 
 /// Keeps a digest of everything written, in order.
@@ -14,14 +14,17 @@ struct Collect {
 }
 
 impl PairSink for Collect {
-    fn write(&mut self, r: &PairRecord<'_>) -> Result<(), String> {
-        self.rows.push((r.grid.unwrap(), r.label.as_i8()));
-        self.feature_sum += r
-            .features
-            .iter()
-            .flat_map(|f| f.iter())
-            .map(|&v| v as f64)
-            .sum::<f64>();
+    fn write(&mut self, rows: &PairRows<'_>) -> Result<(), String> {
+        for i in 0..rows.len() {
+            self.rows
+                .push((rows.grid(i).unwrap(), rows.label(i).as_i8()));
+            self.feature_sum += rows
+                .features(i)
+                .iter()
+                .flat_map(|f| f.iter())
+                .map(|&v| v as f64)
+                .sum::<f64>();
+        }
         Ok(())
     }
 }
@@ -129,4 +132,50 @@ fn max_per_label_keeps_the_smallest_hashes_of_each_label() {
     }
     want.sort();
     assert_eq!(sub.rows, want);
+}
+
+/// Fails on its `fail_at`-th run of rows.
+struct Failing {
+    fail_at: usize,
+    calls: usize,
+}
+
+impl PairSink for Failing {
+    fn write(&mut self, _rows: &PairRows<'_>) -> Result<(), String> {
+        self.calls += 1;
+        if self.calls == self.fail_at {
+            return Err("disk full".into());
+        }
+        Ok(())
+    }
+}
+
+/// The sink runs on its own thread while labelling goes on: its first error stops the
+/// run and is returned, whether it comes early or on the last rows.
+#[test]
+fn a_sink_error_stops_sampling_and_is_returned() {
+    let setup = Setup::embedded_default().unwrap();
+    let prep = PreparedPair::new(&setup, 0, Some(40f64.to_radians()), false).unwrap();
+    let mut total = Failing {
+        fail_at: usize::MAX,
+        calls: 0,
+    };
+    prep.sample_grid(&params(PairingMode::Pruned), &mut total, &mut |_, _| {})
+        .unwrap();
+    for fail_at in [1, total.calls / 2, total.calls] {
+        let mut sink = Failing { fail_at, calls: 0 };
+        let e = prep
+            .sample_grid(&params(PairingMode::Pruned), &mut sink, &mut |_, _| {})
+            .expect_err("the sink failed");
+        assert!(e.to_string().contains("disk full"), "{e}");
+        assert_eq!(sink.calls, fail_at, "writes after the failure");
+    }
+    // With a per-label maximum the rows are written at the end, from the caller's thread.
+    let mut p = params(PairingMode::Pruned);
+    p.subsample = Subsample::MaxPerLabel(100);
+    let mut sink = Failing {
+        fail_at: 1,
+        calls: 0,
+    };
+    assert!(prep.sample_grid(&p, &mut sink, &mut |_, _| {}).is_err());
 }

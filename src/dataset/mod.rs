@@ -5,6 +5,7 @@
 pub mod npy;
 pub mod output;
 pub mod sca;
+pub mod stream;
 pub mod workspace;
 
 pub use output::{write_file_atomic, AtomicDir, AtomicFile, OutputError};

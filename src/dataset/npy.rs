@@ -6,8 +6,10 @@
 //! front of raw little-endian C-order data, so tandem writes it directly.
 
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
+
+use super::stream::StreamFile;
 
 /// Element types tandem stores.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -94,7 +96,7 @@ fn header(dtype: Dtype, rows: u64, cols: Option<usize>) -> Vec<u8> {
 /// Streams rows of a 1-D (`cols = None`) or 2-D array into an NPY file.
 pub struct NpyWriter {
     path: PathBuf,
-    out: BufWriter<File>,
+    out: StreamFile,
     dtype: Dtype,
     cols: Option<usize>,
     rows: u64,
@@ -102,8 +104,7 @@ pub struct NpyWriter {
 
 impl NpyWriter {
     pub fn create(path: &Path, dtype: Dtype, cols: Option<usize>) -> Result<Self, NpyError> {
-        let file = File::create(path).map_err(io(path))?;
-        let mut out = BufWriter::with_capacity(1 << 20, file);
+        let mut out = StreamFile::create(path).map_err(io(path))?;
         out.write_all(&header(dtype, 0, cols)).map_err(io(path))?;
         Ok(NpyWriter {
             path: path.to_path_buf(),
@@ -122,36 +123,35 @@ impl NpyWriter {
         self.out.write_all(bytes).map_err(io(&self.path))
     }
 
-    /// Appends one row of f32 values (given in pieces that together make a row).
-    pub fn push_f32(&mut self, parts: &[&[f32]]) -> Result<(), NpyError> {
-        debug_assert_eq!(self.dtype, Dtype::F32);
-        let mut buf = [0u8; 4 * 64];
-        let mut n = 0;
-        for part in parts {
-            for v in *part {
-                if n == buf.len() {
-                    self.row_bytes(&buf)?;
-                    n = 0;
-                }
-                buf[n..n + 4].copy_from_slice(&v.to_le_bytes());
-                n += 4;
-            }
-        }
-        self.row_bytes(&buf[..n])?;
-        self.rows += 1;
+    /// Appends `rows` rows, `fill(i, bytes)` writing every byte of row `i` (little
+    /// endian): rows are built in place in the output buffer, not copied into it.
+    #[inline]
+    pub fn extend_rows_with(
+        &mut self,
+        rows: usize,
+        fill: impl FnMut(usize, &mut [u8]),
+    ) -> Result<(), NpyError> {
+        let row_len = self.cols.unwrap_or(1) * self.dtype.size();
+        self.out
+            .write_rows(row_len, rows, fill)
+            .map_err(io(&self.path))?;
+        self.rows += rows as u64;
         Ok(())
+    }
+
+    /// Appends one row of f32 values.
+    pub fn push_f32(&mut self, row: &[f32]) -> Result<(), NpyError> {
+        debug_assert_eq!(self.dtype, Dtype::F32);
+        debug_assert_eq!(Some(row.len()), self.cols);
+        self.extend_rows_with(1, |_, dst| {
+            for (d, v) in dst.chunks_exact_mut(4).zip(row) {
+                d.copy_from_slice(&v.to_le_bytes());
+            }
+        })
     }
 
     pub fn push_i8(&mut self, v: i8) -> Result<(), NpyError> {
         self.row_bytes(&v.to_le_bytes())?;
-        self.rows += 1;
-        Ok(())
-    }
-
-    pub fn push_u64(&mut self, values: &[u64]) -> Result<(), NpyError> {
-        for v in values {
-            self.row_bytes(&v.to_le_bytes())?;
-        }
         self.rows += 1;
         Ok(())
     }
@@ -165,22 +165,14 @@ impl NpyWriter {
 
     /// Writes the final row count into the header and flushes to disk.
     pub fn finish(self) -> Result<(), NpyError> {
-        let path = self.path;
-        let mut file = self.out.into_inner().map_err(|e| NpyError::Io {
-            path: path.clone(),
-            source: e.into_error(),
-        })?;
         let h = header(self.dtype, self.rows, self.cols);
         if h.len() != header(self.dtype, 0, self.cols).len() {
             return Err(NpyError::Format {
-                path,
+                path: self.path,
                 message: "row count too large for the reserved header".into(),
             });
         }
-        file.seek(SeekFrom::Start(0)).map_err(io(&path))?;
-        file.write_all(&h).map_err(io(&path))?;
-        file.sync_all().map_err(io(&path))?;
-        Ok(())
+        self.out.finish(&h).map_err(io(&self.path))
     }
 }
 
@@ -335,8 +327,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a.npy");
         let mut w = NpyWriter::create(&p, Dtype::F32, Some(3)).unwrap();
-        w.push_f32(&[&[1.0, 2.0], &[3.0]]).unwrap();
-        w.push_f32(&[&[4.0, 5.0, 6.0]]).unwrap();
+        w.push_f32(&[1.0, 2.0, 3.0]).unwrap();
+        w.push_f32(&[4.0, 5.0, 6.0]).unwrap();
         w.finish().unwrap();
         let mut r = NpyReader::open(&p).unwrap();
         assert_eq!((r.rows, r.cols, r.dtype), (2, Some(3), Dtype::F32));

@@ -13,7 +13,7 @@ use super::npy::{Dtype, NpyError, NpyReader, NpyWriter};
 use super::output::{AtomicDir, AtomicFile, OutputError};
 use crate::kinematics::{JointKind, LabelRule, Setup};
 use crate::sca::{
-    pair_hash, BoundaryLabel, GridSampleParams, PairRecord, PairSink, PreparedPair, SampleError,
+    pair_hash, BoundaryLabel, GridSampleParams, PairRows, PairSink, PreparedPair, SampleError,
     SampleSummary, Shard, Subsample,
 };
 
@@ -331,20 +331,49 @@ impl ScaWriter {
 }
 
 impl PairSink for ScaWriter {
-    fn write(&mut self, r: &PairRecord<'_>) -> Result<(), String> {
+    fn write(&mut self, rows: &PairRows<'_>) -> Result<(), String> {
+        let n = rows.len();
         let res = (|| -> Result<(), NpyError> {
-            self.features.push_f32(&r.features)?;
-            self.labels.push_i8(r.label.as_i8())?;
-            if let (Some(w), Some(g)) = (&mut self.pairs, r.grid) {
-                w.push_u64(&g)?;
+            self.features.extend_rows_with(n, |i, dst| {
+                let [a, b] = rows.features(i);
+                let (da, db) = dst.split_at_mut(4 * a.len());
+                f32_bytes(a, da);
+                f32_bytes(b, db);
+            })?;
+            self.labels
+                .extend_rows_with(n, |i, dst| dst[0] = rows.label(i).as_i8() as u8)?;
+            if let Some(w) = &mut self.pairs {
+                w.extend_rows_with(n, |i, dst| {
+                    let g = rows.grid(i).unwrap_or_default();
+                    dst[..8].copy_from_slice(&g[0].to_le_bytes());
+                    dst[8..].copy_from_slice(&g[1].to_le_bytes());
+                })?;
             }
-            if let (Some(w), Some(j)) = (&mut self.joints, r.joints) {
-                w.push_f32(&j)?;
+            if let Some(w) = &mut self.joints {
+                w.extend_rows_with(n, |i, dst| {
+                    let [a, b] = rows.joints(i).unwrap_or_default();
+                    let (da, db) = dst.split_at_mut(4 * a.len());
+                    f32_bytes(a, da);
+                    f32_bytes(b, db);
+                })?;
             }
             Ok(())
         })();
-        self.counts[r.label.index()] += 1;
+        for (total, n) in self.counts.iter_mut().zip(rows.counts()) {
+            *total += n;
+        }
         res.map_err(|e| e.to_string())
+    }
+}
+
+/// Little-endian bytes of `v` into `dst` (of exactly `4 * v.len()` bytes).
+#[inline]
+fn f32_bytes(v: &[f32], dst: &mut [u8]) {
+    #[cfg(target_endian = "little")]
+    dst.copy_from_slice(bytemuck::cast_slice(v));
+    #[cfg(not(target_endian = "little"))]
+    for (d, x) in dst.chunks_exact_mut(4).zip(v) {
+        d.copy_from_slice(&x.to_le_bytes());
     }
 }
 

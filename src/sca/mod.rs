@@ -12,6 +12,6 @@ pub use grid::{grid_summary, ArmGrid, GridError, GridSummary, JointGrid};
 pub use label::{BoundaryLabel, PairLabeler};
 pub use pairing::{ArmConfigs, PairingMode};
 pub use sample::{
-    axis_span, pair_hash, sample_random, GridSampleParams, PairRecord, PairSink, PreparedPair,
+    axis_span, pair_hash, sample_random, GridSampleParams, PairRows, PairSink, PreparedPair,
     SampleError, SampleSummary, Shard, Subsample,
 };

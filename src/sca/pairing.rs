@@ -134,42 +134,70 @@ pub struct BlockResult {
     pub labelled: [u64; 2],
 }
 
-/// Uniform grid over the second arm's points.
+/// Uniform grid over the second arm's points. Points near the base repeat across
+/// configurations (a point that only q1..q4 move takes one position for every value of
+/// q5..q7), so each distinct position is stored once as a site with the ascending list
+/// of configurations that put a point there: a query tests distances per site, not per
+/// configuration (at 30 deg about 30x fewer tests).
 #[derive(Debug, Clone)]
 pub struct PointIndex {
     origin: [f64; 3],
     cell: f64,
     dims: [usize; 3],
-    /// Start of each cell's entries (CSR), one more than the cell count.
+    /// Start of each cell's sites (CSR), one more than the cell count.
     start: Vec<u32>,
-    entries: Vec<IndexEntry>,
+    sites: Vec<Site>,
+    /// The configurations of every site, site after site.
+    configs: Vec<u32>,
     reach: f64,
 }
 
 #[derive(Debug, Clone, Copy)]
-struct IndexEntry {
+struct Site {
     p: [f64; 3],
-    config: u32,
+    /// This site's range in `configs`.
+    configs: [u32; 2],
 }
 
 impl PointIndex {
     /// Indexes every point of every configuration of `arm`; cells are `reach / 2` wide so
-    /// a query visits at most 5 x 5 x 5 cells and few points outside the sphere.
+    /// a query visits at most 5 x 5 x 5 cells and few sites outside the sphere.
     pub fn new(arm: &ArmConfigs, reach: f64) -> Self {
         let m = arm.points;
         let cell = reach / 2.0;
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for c in 0..arm.len() {
+        let point = |c: usize, k: usize| {
             let s = arm.soa_of(c);
-            for axis in 0..3 {
-                for v in &s[axis * m..(axis + 1) * m] {
-                    lo[axis] = lo[axis].min(*v);
-                    hi[axis] = hi[axis].max(*v);
+            [s[k], s[m + k], s[2 * m + k]]
+        };
+        // Distinct positions (bitwise) in order of first appearance, with their
+        // configurations in ascending order.
+        let mut site_of: std::collections::HashMap<[u64; 3], usize> =
+            std::collections::HashMap::new();
+        let mut positions: Vec<[f64; 3]> = Vec::new();
+        let mut members: Vec<Vec<u32>> = Vec::new();
+        for c in 0..arm.len() {
+            for k in 0..m {
+                let p = point(c, k);
+                let id = *site_of.entry(p.map(f64::to_bits)).or_insert_with(|| {
+                    positions.push(p);
+                    members.push(Vec::new());
+                    positions.len() - 1
+                });
+                // Two points of one configuration at the same place count once.
+                if members[id].last() != Some(&(c as u32)) {
+                    members[id].push(c as u32);
                 }
             }
         }
-        if arm.is_empty() {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in &positions {
+            for axis in 0..3 {
+                lo[axis] = lo[axis].min(p[axis]);
+                hi[axis] = hi[axis].max(p[axis]);
+            }
+        }
+        if positions.is_empty() {
             lo = [0.0; 3];
             hi = [0.0; 3];
         }
@@ -180,44 +208,39 @@ impl PointIndex {
         };
         let ncells = dims[0] * dims[1] * dims[2];
         let mut count = vec![0u32; ncells + 1];
-        let point = |c: usize, k: usize| {
-            let s = arm.soa_of(c);
-            [s[k], s[m + k], s[2 * m + k]]
-        };
-        for c in 0..arm.len() {
-            for k in 0..m {
-                count[cell_of(point(c, k)) + 1] += 1;
-            }
+        for p in &positions {
+            count[cell_of(*p) + 1] += 1;
         }
         for i in 0..ncells {
             count[i + 1] += count[i];
         }
         let start = count.clone();
         let mut fill = count;
-        let mut entries = vec![
-            IndexEntry {
+        let mut sites = vec![
+            Site {
                 p: [0.0; 3],
-                config: 0
+                configs: [0, 0]
             };
-            arm.len() * m
+            positions.len()
         ];
-        for c in 0..arm.len() {
-            for k in 0..m {
-                let p = point(c, k);
-                let cell = cell_of(p);
-                entries[fill[cell] as usize] = IndexEntry {
-                    p,
-                    config: c as u32,
-                };
-                fill[cell] += 1;
-            }
+        let mut configs = Vec::with_capacity(members.iter().map(Vec::len).sum());
+        for (p, list) in positions.iter().zip(&members) {
+            let cell = cell_of(*p);
+            let from = configs.len() as u32;
+            configs.extend_from_slice(list);
+            sites[fill[cell] as usize] = Site {
+                p: *p,
+                configs: [from, configs.len() as u32],
+            };
+            fill[cell] += 1;
         }
         PointIndex {
             origin: lo,
             cell,
             dims,
             start,
-            entries,
+            sites,
+            configs,
             reach,
         }
     }
@@ -264,12 +287,15 @@ impl PointIndex {
                     }
                     let cell = row + k;
                     let (s, e) = (self.start[cell] as usize, self.start[cell + 1] as usize);
-                    for entry in &self.entries[s..e] {
-                        let d2 = (entry.p[0] - p[0]).powi(2)
-                            + (entry.p[1] - p[1]).powi(2)
-                            + (entry.p[2] - p[2]).powi(2);
+                    for site in &self.sites[s..e] {
+                        let d2 = (site.p[0] - p[0]).powi(2)
+                            + (site.p[1] - p[1]).powi(2)
+                            + (site.p[2] - p[2]).powi(2);
                         if d2 <= r2 {
-                            hit(entry.config);
+                            let [from, to] = site.configs;
+                            for &c in &self.configs[from as usize..to as usize] {
+                                hit(c);
+                            }
                         }
                     }
                 }

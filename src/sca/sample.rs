@@ -88,20 +88,131 @@ impl GridSampleParams {
     }
 }
 
-/// One kept pair as written to a dataset.
+/// A run of kept pairs handed to a [`PairSink`], row after row.
 #[derive(Debug, Clone, Copy)]
-pub struct PairRecord<'a> {
-    /// Points of the first arm then the second, xyz each, world frame.
-    pub features: [&'a [f32]; 2],
-    pub joints: Option<[&'a [f32]; 2]>,
-    /// Grid indices of the two configurations (grid sampling only).
-    pub grid: Option<[u64; 2]>,
-    pub label: BoundaryLabel,
+pub enum PairRows<'a> {
+    /// Grid sampling: indices into the two arms' configuration tables (the sink gathers
+    /// each row's points from them, so rows are copied once, straight into the file).
+    Indexed {
+        configs: [&'a ArmConfigs; 2],
+        pairs: &'a [KeptPair],
+    },
+    /// Random sampling: rows built by the worker that drew them.
+    Owned(&'a OwnedRows),
 }
 
-/// Where kept pairs go (the dataset stage writes them to files).
-pub trait PairSink {
-    fn write(&mut self, record: &PairRecord<'_>) -> Result<(), String>;
+impl PairRows<'_> {
+    /// Number of pairs.
+    pub fn len(&self) -> usize {
+        match self {
+            PairRows::Indexed { pairs, .. } => pairs.len(),
+            PairRows::Owned(o) => o.labels.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Pair `i`'s points: the first arm's then the second's, xyz each, world frame.
+    #[inline]
+    pub fn features(&self, i: usize) -> [&[f32]; 2] {
+        match self {
+            PairRows::Indexed { configs, pairs } => {
+                let p = pairs[i];
+                [
+                    configs[0].features_of(p.first as usize),
+                    configs[1].features_of(p.second as usize),
+                ]
+            }
+            PairRows::Owned(o) => {
+                let row = &o.features[i * o.dims[0]..(i + 1) * o.dims[0]];
+                let (a, b) = row.split_at(o.split[0]);
+                [a, b]
+            }
+        }
+    }
+
+    #[inline]
+    pub fn label(&self, i: usize) -> BoundaryLabel {
+        match self {
+            PairRows::Indexed { pairs, .. } => pairs[i].label,
+            PairRows::Owned(o) => o.labels[i],
+        }
+    }
+
+    /// Grid indices of pair `i`'s two configurations (grid sampling only).
+    #[inline]
+    pub fn grid(&self, i: usize) -> Option<[u64; 2]> {
+        match self {
+            PairRows::Indexed { configs, pairs } => {
+                let p = pairs[i];
+                Some([
+                    configs[0].grid_index[p.first as usize],
+                    configs[1].grid_index[p.second as usize],
+                ])
+            }
+            PairRows::Owned(_) => None,
+        }
+    }
+
+    /// Joint values of pair `i`'s two configurations (when kept).
+    #[inline]
+    pub fn joints(&self, i: usize) -> Option<[&[f32]; 2]> {
+        match self {
+            PairRows::Indexed { configs, pairs } => {
+                let p = pairs[i];
+                configs[0]
+                    .joints_of(p.first as usize)
+                    .zip(configs[1].joints_of(p.second as usize))
+                    .map(|(a, b)| [a, b])
+            }
+            PairRows::Owned(o) => {
+                let row = &o.joints[i * o.dims[1]..(i + 1) * o.dims[1]];
+                let (a, b) = row.split_at(o.split[1]);
+                Some([a, b])
+            }
+        }
+    }
+
+    /// Pairs per label: collided, boundary.
+    pub fn counts(&self) -> [u64; 2] {
+        let n = self.len();
+        let boundary = (0..n)
+            .filter(|&i| self.label(i) == BoundaryLabel::Boundary)
+            .count() as u64;
+        [n as u64 - boundary, boundary]
+    }
+}
+
+/// Rows of random sampling, stored whole: features and joint values, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OwnedRows {
+    features: Vec<f32>,
+    joints: Vec<f32>,
+    labels: Vec<BoundaryLabel>,
+    /// Values per row of features and joints, and where the second arm's start.
+    dims: [usize; 2],
+    split: [usize; 2],
+}
+
+impl OwnedRows {
+    /// No rows yet, for arms of `points` collision points and `dofs` joints.
+    fn new(points: [usize; 2], dofs: [usize; 2]) -> Self {
+        OwnedRows {
+            features: Vec::new(),
+            joints: Vec::new(),
+            labels: Vec::new(),
+            dims: [3 * (points[0] + points[1]), dofs[0] + dofs[1]],
+            split: [3 * points[0], dofs[0]],
+        }
+    }
+}
+
+/// Where kept pairs go (the dataset stage writes them to files). Runs of rows arrive
+/// in the canonical order, on one thread (not necessarily the caller's).
+pub trait PairSink: Send {
+    fn write(&mut self, rows: &PairRows<'_>) -> Result<(), String>;
 }
 
 /// What a sampling run did.
@@ -208,9 +319,10 @@ impl<'s> PreparedPair<'s> {
         let hash = |x: usize, y: usize| pair_hash(seed, a.grid_index[x], b.grid_index[y]);
 
         // Blocks of first-arm configurations, decided in parallel a window at a time and
-        // handed on in order: memory stays bounded and the output order is canonical.
+        // handed on in order: memory stays bounded (a window's kept pairs, as indices)
+        // and the output order is canonical.
         const BLOCK: usize = 8;
-        const WINDOW: usize = 512;
+        const WINDOW: usize = 128;
         let blocks: Vec<std::ops::Range<usize>> = range
             .clone()
             .step_by(BLOCK)
@@ -236,67 +348,82 @@ impl<'s> PreparedPair<'s> {
             ]),
             _ => None,
         };
+        // Writing window w overlaps labelling window w + 1: the sink runs on its own
+        // thread, fed the kept pairs of each window in order. With a per-label maximum
+        // the kept pairs are only known at the end, so nothing is written until then.
         let mut done = 0u64;
-        for window in blocks.chunks(WINDOW) {
-            let limits = bottom.as_ref().map(|h| h.each_ref().map(BottomK::limit));
-            let keep = |x: usize, y: usize, label: BoundaryLabel| match (params.subsample, limits) {
-                (Subsample::All, _) => true,
-                (Subsample::KeepFraction(f), _) => {
-                    (hash(x, y) as f64) < f * 18_446_744_073_709_551_616.0
-                }
-                (Subsample::MaxPerLabel(_), Some(l)) => hash(x, y) <= l[label.index()],
-                (Subsample::MaxPerLabel(_), None) => true,
-            };
-            let results: Vec<BlockResult> = window
-                .par_iter()
-                .map(|r| enumerator.block(r.clone(), &keep))
-                .collect();
-            for r in &results {
-                summary.examined += r.examined;
-                for l in 0..2 {
-                    summary.labelled[l] += r.labelled[l];
-                }
-                match &mut bottom {
-                    None => {
-                        for p in &r.kept {
-                            self.emit(p, sink)?;
-                            summary.kept[p.label.index()] += 1;
+        let stream = bottom.is_none();
+        std::thread::scope(|scope| {
+            let (feed, windows) = std::sync::mpsc::sync_channel::<Vec<BlockResult>>(1);
+            let writer = stream.then(|| {
+                let sink = &mut *sink;
+                scope.spawn(move || -> Result<(), SampleError> {
+                    for block in windows.iter().flatten() {
+                        let rows = PairRows::Indexed {
+                            configs: [a, b],
+                            pairs: &block.kept,
+                        };
+                        sink.write(&rows).map_err(SampleError::Sink)?;
+                    }
+                    Ok(())
+                })
+            });
+            for window in blocks.chunks(WINDOW) {
+                let limits = bottom.as_ref().map(|h| h.each_ref().map(BottomK::limit));
+                let keep =
+                    |x: usize, y: usize, label: BoundaryLabel| match (params.subsample, limits) {
+                        (Subsample::All, _) => true,
+                        (Subsample::KeepFraction(f), _) => {
+                            (hash(x, y) as f64) < f * 18_446_744_073_709_551_616.0
+                        }
+                        (Subsample::MaxPerLabel(_), Some(l)) => hash(x, y) <= l[label.index()],
+                        (Subsample::MaxPerLabel(_), None) => true,
+                    };
+                let results: Vec<BlockResult> = window
+                    .par_iter()
+                    .map(|r| enumerator.block(r.clone(), &keep))
+                    .collect();
+                for block in &results {
+                    summary.examined += block.examined;
+                    for l in 0..2 {
+                        summary.labelled[l] += block.labelled[l];
+                    }
+                    for p in &block.kept {
+                        match &mut bottom {
+                            None => summary.kept[p.label.index()] += 1,
+                            Some(heaps) => heaps[p.label.index()]
+                                .offer(hash(p.first as usize, p.second as usize), p),
                         }
                     }
-                    Some(heaps) => {
-                        for p in &r.kept {
-                            heaps[p.label.index()]
-                                .offer(hash(p.first as usize, p.second as usize), p);
-                        }
-                    }
                 }
+                // A closed feed means the writer failed: its error is collected below.
+                if stream && feed.send(results).is_err() {
+                    break;
+                }
+                done += window.iter().map(|r| r.len() as u64).sum::<u64>();
+                progress(done * b.len() as u64, summary.decided);
             }
-            done += window.iter().map(|r| r.len() as u64).sum::<u64>();
-            progress(done * b.len() as u64, summary.decided);
-        }
+            drop(feed);
+            match writer {
+                Some(w) => w.join().unwrap_or_else(|e| std::panic::resume_unwind(e)),
+                None => Ok(()),
+            }
+        })?;
         if let Some(heaps) = bottom {
             let mut chosen: Vec<KeptPair> =
                 heaps.into_iter().flat_map(BottomK::into_pairs).collect();
             chosen.sort_unstable_by_key(|p| (p.first, p.second));
             for p in &chosen {
-                self.emit(p, sink)?;
                 summary.kept[p.label.index()] += 1;
             }
+            let rows = PairRows::Indexed {
+                configs: [a, b],
+                pairs: &chosen,
+            };
+            sink.write(&rows).map_err(SampleError::Sink)?;
         }
         summary.seconds = start.elapsed().as_secs_f64();
         Ok(summary)
-    }
-
-    fn emit(&self, p: &KeptPair, sink: &mut dyn PairSink) -> Result<(), SampleError> {
-        let [a, b] = &self.configs;
-        let (x, y) = (p.first as usize, p.second as usize);
-        let record = PairRecord {
-            features: [a.features_of(x), b.features_of(y)],
-            joints: a.joints_of(x).zip(b.joints_of(y)).map(|(p, q)| [p, q]),
-            grid: Some([a.grid_index[x], b.grid_index[y]]),
-            label: p.label,
-        };
-        sink.write(&record).map_err(SampleError::Sink)
     }
 }
 
@@ -360,13 +487,6 @@ pub fn axis_span(axis: &GridAxisSpec) -> (f64, f64) {
     }
 }
 
-/// An owned kept pair of random sampling.
-struct RandomPair {
-    features: Vec<f32>,
-    joints: Vec<f32>,
-    label: BoundaryLabel,
-}
-
 /// Draws `count` configuration pairs uniformly within each joint's grid span (off the
 /// grid), keeps those whose end effectors pass the filters, labels them with the
 /// setup's rule and streams the kept ones (with joint values) to `sink`. Draw `i` comes
@@ -386,6 +506,8 @@ pub fn sample_random(
     let arms = [&setup.arms[i], &setup.arms[j]];
     let spans: [Vec<(f64, f64)>; 2] = arms.map(|a| a.grid.iter().map(axis_span).collect());
     let labeler = PairLabeler::new(&setup.labels, &arms[0].arm.robot, &arms[1].arm.robot);
+    let points = arms.map(|a| a.arm.point_count());
+    let dofs = arms.map(|a| a.arm.dof());
     let mut summary = SampleSummary {
         first_arm: arms[0].arm.name.clone(),
         second_arm: arms[1].arm.name.clone(),
@@ -402,7 +524,7 @@ pub fn sample_random(
     let mut first_chunk = 0;
     while first_chunk < chunks {
         let last = (first_chunk + WINDOW).min(chunks);
-        let results: Vec<(u64, [u64; 2], Vec<RandomPair>)> = (first_chunk..last)
+        let results: Vec<(u64, [u64; 2], OwnedRows)> = (first_chunk..last)
             .into_par_iter()
             .map(|c| {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -411,7 +533,7 @@ pub fn sample_random(
                 let mut q = arms.map(|a| vec![0.0; a.arm.dof()]);
                 let mut soa = arms.map(|a| vec![0.0; 3 * a.arm.point_count()]);
                 let (mut passing, mut accepted) = (0u64, [0u64; 2]);
-                let mut kept = Vec::new();
+                let mut kept = OwnedRows::new(points, dofs);
                 for _ in c * CHUNK..((c + 1) * CHUNK).min(count) {
                     let mut pass = true;
                     for s in 0..2 {
@@ -440,20 +562,15 @@ pub fn sample_random(
                         }
                     }
                     if let Some(label) = labeler.label(&soa[0], &soa[1]) {
-                        let features = states
-                            .iter()
-                            .flat_map(|st| {
+                        for st in &states {
+                            kept.features.extend(
                                 st.points
                                     .iter()
-                                    .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
-                            })
-                            .collect();
-                        let joints = q.iter().flatten().map(|&v| v as f32).collect();
-                        kept.push(RandomPair {
-                            features,
-                            joints,
-                            label,
-                        });
+                                    .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]),
+                            );
+                        }
+                        kept.joints.extend(q.iter().flatten().map(|&v| v as f32));
+                        kept.labels.push(label);
                     }
                 }
                 (passing, accepted, kept)
@@ -466,18 +583,11 @@ pub fn sample_random(
             for (total, n) in summary.accepted_configurations.iter_mut().zip(accepted) {
                 *total += n;
             }
-            for p in kept {
-                let split = 3 * arms[0].arm.point_count();
-                let jsplit = arms[0].arm.dof();
-                let record = PairRecord {
-                    features: [&p.features[..split], &p.features[split..]],
-                    joints: Some([&p.joints[..jsplit], &p.joints[jsplit..]]),
-                    grid: None,
-                    label: p.label,
-                };
-                sink.write(&record).map_err(SampleError::Sink)?;
-                summary.labelled[p.label.index()] += 1;
-                summary.kept[p.label.index()] += 1;
+            let rows = PairRows::Owned(&kept);
+            sink.write(&rows).map_err(SampleError::Sink)?;
+            for (l, n) in rows.counts().into_iter().enumerate() {
+                summary.labelled[l] += n;
+                summary.kept[l] += n;
             }
         }
         progress((last * CHUNK).min(count), count);
