@@ -682,7 +682,8 @@ fn given_initial_centres_replace_the_seeding_and_fix_the_result() {
     let b = params(99).fit(data.view()).unwrap();
     // The seed only drives the k-means++ seeding, which the given centres replace.
     assert_eq!(bits(&a.model), bits(&b.model));
-    assert_eq!(a.restart_log_likelihoods[0], a.restart_log_likelihoods[1]);
+    // Both restarts would start alike: one EM runs.
+    assert_eq!(a.restart_log_likelihoods.len(), 1);
     let order = match_components(&a.model);
     for (k, &j) in order.iter().enumerate() {
         assert!(

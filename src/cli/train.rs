@@ -189,7 +189,7 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
         .with_param("k_range", format!("{}..{}", k_range.start(), k_range.end()))
         .with_param("criterion", crit)
         .with_param("selected_k", best_k)
-        .with_param("restarts", args.restarts)
+        .with_param("restarts", base.effective_restarts())
         .with_param("reg", args.reg)
         .with_param("tol", args.tol)
         .with_param("max_iter", args.max_iter)

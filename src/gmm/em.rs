@@ -108,7 +108,8 @@ impl GmmParams {
 
     /// Fits the mixture to `data` (n x d, one point per row): `n_restarts` independent
     /// EM runs, keeping the one with the highest final mean log-likelihood (ties: the
-    /// lowest restart index).
+    /// lowest restart index). From given initial centres every restart would start (and
+    /// end) alike, so one EM runs ([`GmmParams::effective_restarts`]).
     ///
     /// Runs in the current rayon thread pool; the result is bit-identical for any number
     /// of threads.
@@ -121,8 +122,9 @@ impl GmmParams {
         self.check_initial_centres(data.ncols())?;
         let centre = column_means(&data);
         let mut best: Option<RunResult> = None;
-        let mut restart_log_likelihoods = Vec::with_capacity(self.n_restarts);
-        for restart in 0..self.n_restarts {
+        let restarts = self.effective_restarts();
+        let mut restart_log_likelihoods = Vec::with_capacity(restarts);
+        for restart in 0..restarts {
             let run = self.run_em(&data, &centre, restart)?;
             let ll = run.final_log_likelihood();
             restart_log_likelihoods.push(ll);

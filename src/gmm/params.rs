@@ -48,7 +48,8 @@ pub struct GmmParams {
     pub seed: u64,
     /// Start EM from these `n_components x dim` centres (row-major) and their hard
     /// assignment, as after k-means, instead of k-means++ and Lloyd: for comparisons with
-    /// another implementation from the same start. Every restart then starts alike.
+    /// another implementation from the same start. Every restart would then start alike,
+    /// so a fit runs one EM.
     #[serde(default)]
     pub initial_centres: Option<Vec<f64>>,
 }
@@ -121,6 +122,16 @@ impl GmmParams {
     pub fn initial_centres(mut self, centres: Vec<f64>) -> Self {
         self.initial_centres = Some(centres);
         self
+    }
+
+    /// EM runs a fit makes: `n_restarts`, or 1 from given initial centres (the restarts
+    /// differ only in their seeding, which the centres replace).
+    pub fn effective_restarts(&self) -> usize {
+        if self.initial_centres.is_some() {
+            self.n_restarts.min(1)
+        } else {
+            self.n_restarts
+        }
     }
 
     /// Validates the parameters: `n_components >= 1`, `reg` finite and `>= 0`, `tol`
