@@ -3,7 +3,7 @@
 //! files; bad input is refused with one line and exit code 2.
 
 mod common;
-use common::{assert_input_error, ok, root, s, tandem};
+use common::{assert_input_error, ok, root, s, tandem, tandem_with_env};
 
 use std::path::Path;
 use std::process::Command;
@@ -68,10 +68,32 @@ fn pruned_brute_force_and_threads_give_identical_bytes() {
         "--threads",
         "1",
     ]);
+    // Through the page cache instead of direct I/O: the same bytes.
+    let e = d.path().join("e");
+    let out = tandem_with_env(
+        &[
+            "-q",
+            "sample",
+            "sca",
+            SETUP,
+            "--step",
+            "40",
+            "--keep-joints",
+            "-o",
+            s(&e),
+        ],
+        &[("TANDEM_DIRECT_IO", "0")],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let want = dir_bytes(&a);
     assert_eq!(want.len(), 5, "features, labels, pairs, joints, meta");
     assert_eq!(want, dir_bytes(&b));
     assert_eq!(want, dir_bytes(&c));
+    assert_eq!(want, dir_bytes(&e));
 }
 
 #[test]
