@@ -7,7 +7,8 @@
 //! bytes are gathered in aligned blocks which a writer thread hands straight to the
 //! device while the caller produces the next ones. The last, partial block is padded,
 //! written, and the file truncated to its true length. Where the filesystem refuses
-//! `O_DIRECT` at open (tmpfs before Linux 6.6, some network filesystems), off Linux, or
+//! `O_DIRECT` at open (tmpfs before Linux 6.6, some network filesystems) or reports
+//! alignments that 4 KiB blocks do not meet (statx `STATX_DIOALIGN`), off Linux, or
 //! with `TANDEM_DIRECT_IO=0` in the environment (for a filesystem that accepts the flag
 //! but then fails aligned writes), the file is written through a plain buffered writer;
 //! the bytes are the same.
@@ -52,11 +53,12 @@ impl StreamFile {
                 .custom_flags(libc::O_DIRECT)
                 .open(path)
             {
-                Ok(file) => {
+                Ok(file) if direct_io_fits(&file) => {
                     return Ok(StreamFile {
                         inner: Inner::Direct(DirectFile::new(file)),
                     })
                 }
+                Ok(_) => {}
                 Err(e) if e.raw_os_error() == Some(libc::EINVAL) => {}
                 Err(e) => return Err(e),
             }
@@ -136,6 +138,31 @@ impl StreamFile {
 }
 
 #[cfg(target_os = "linux")]
+/// Whether direct writes of [`ALIGN`]-aligned blocks from [`ALIGN`]-aligned memory suit
+/// `file`, as far as the kernel says (statx `STATX_DIOALIGN`, Linux 6.1+; where it says
+/// nothing, the open that accepted `O_DIRECT` is taken at its word).
+#[cfg(target_os = "linux")]
+fn direct_io_fits(file: &File) -> bool {
+    use std::os::fd::AsRawFd;
+    // SAFETY: `statx` only writes into `info`, a plain C struct for which all-zero bytes
+    // are a valid value; the empty path with AT_EMPTY_PATH names the open file itself.
+    let mut info: libc::statx = unsafe { std::mem::zeroed() };
+    let rc = unsafe {
+        libc::statx(
+            file.as_raw_fd(),
+            c"".as_ptr(),
+            libc::AT_EMPTY_PATH,
+            libc::STATX_DIOALIGN,
+            &mut info,
+        )
+    };
+    if rc != 0 || info.stx_mask & libc::STATX_DIOALIGN == 0 {
+        return true;
+    }
+    let fits = |a: u32| a != 0 && ALIGN % a as usize == 0;
+    fits(info.stx_dio_mem_align) && fits(info.stx_dio_offset_align)
+}
+
 /// A heap buffer whose usable part starts on an [`ALIGN`] boundary (a `Vec<u8>` with
 /// slack, so no allocator tricks are needed).
 struct AlignedBuf {
