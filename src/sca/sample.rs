@@ -3,7 +3,6 @@
 //! at random configurations off the grid. Kept pairs stream to a [`PairSink`] in a
 //! canonical order, so the output depends on nothing but the inputs and the seed.
 
-use std::collections::BinaryHeap;
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
@@ -427,11 +426,17 @@ impl<'s> PreparedPair<'s> {
     }
 }
 
-/// The `n` smallest (hash, first, second) of one label.
+/// The `n` smallest (hash, first, second) of one label. Candidates collect in a buffer
+/// that is cut back to the `n` smallest (a selection, linear time) whenever it holds half
+/// as many again: a bottom-k stream of 10^8 pairs makes ~10^7 replacements, which a
+/// binary heap of 2.7 M entries paid for with a cache-missing sift each (half the time
+/// of a 20 deg run).
 struct BottomK {
     n: usize,
     label: BoundaryLabel,
-    heap: BinaryHeap<(u64, u32, u32)>,
+    items: Vec<(u64, u32, u32)>,
+    /// The largest hash among the `n` kept after the last cut (`u64::MAX` before one).
+    limit: u64,
 }
 
 impl BottomK {
@@ -439,32 +444,41 @@ impl BottomK {
         BottomK {
             n: n.min(usize::MAX as u64) as usize,
             label,
-            heap: BinaryHeap::new(),
+            items: Vec::new(),
+            limit: u64::MAX,
         }
     }
 
     /// Pairs hashing above this can no longer be chosen.
     fn limit(&self) -> u64 {
-        if self.heap.len() < self.n {
-            u64::MAX
-        } else {
-            self.heap.peek().map(|t| t.0).unwrap_or(u64::MAX)
-        }
+        self.limit
     }
 
     fn offer(&mut self, hash: u64, p: &KeptPair) {
-        let item = (hash, p.first, p.second);
-        if self.heap.len() < self.n {
-            self.heap.push(item);
-        } else if self.heap.peek().is_some_and(|top| item < *top) {
-            self.heap.pop();
-            self.heap.push(item);
+        if hash > self.limit {
+            return;
+        }
+        self.items.push((hash, p.first, p.second));
+        if self.items.len() > self.n.saturating_add(self.n / 2) {
+            self.cut();
         }
     }
 
-    fn into_pairs(self) -> impl Iterator<Item = KeptPair> {
+    /// Keeps the `n` smallest items.
+    fn cut(&mut self) {
+        if self.items.len() <= self.n {
+            return;
+        }
+        // n >= 1 (checked by GridSampleParams::check), so n - 1 is an index.
+        self.items.select_nth_unstable(self.n - 1);
+        self.items.truncate(self.n);
+        self.limit = self.items[self.n - 1].0;
+    }
+
+    fn into_pairs(mut self) -> impl Iterator<Item = KeptPair> {
+        self.cut();
         let label = self.label;
-        self.heap
+        self.items
             .into_iter()
             .map(move |(_, first, second)| KeptPair {
                 first,
