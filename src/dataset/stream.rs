@@ -58,7 +58,9 @@ impl StreamFile {
                         inner: Inner::Direct(DirectFile::new(file)),
                     })
                 }
+                // Accepted, but 4 KiB blocks would not meet the reported alignment.
                 Ok(_) => {}
+                // This filesystem does not do direct I/O.
                 Err(e) if e.raw_os_error() == Some(libc::EINVAL) => {}
                 Err(e) => return Err(e),
             }
