@@ -373,3 +373,99 @@ fn bad_input_exits_2_with_one_line() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// `--reuse-fit`: the two arms of the default setup have byte-identical workspace points
+/// (same robot and grid, base frame), so the second arm's model takes the first's fit;
+/// the result equals a fresh fit except for the record of the reuse. A different
+/// parameter or other points mean a fit, and a note saying why.
+#[test]
+fn reuse_fit_equals_a_fresh_fit_and_only_when_everything_matches() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = |arm: &str, values: &str| {
+        let out = tmp.path().join(format!("ws-{arm}-{values}"));
+        ok(&[
+            "-q",
+            "sample",
+            "workspace",
+            SETUP,
+            "--arm",
+            arm,
+            "--values-per-joint",
+            values,
+            "-o",
+            s(&out),
+        ]);
+        out
+    };
+    let (left, right, other) = (data("left", "5"), data("right", "5"), data("right", "4"));
+    let fit = |d: &Path, name: &str, extra: &[&str]| {
+        let model = tmp.path().join(name);
+        let mut args = vec![
+            "train",
+            "gmm",
+            s(d),
+            "-o",
+            s(&model),
+            "--k",
+            "1..3",
+            "--restarts",
+            "2",
+            "--seed",
+            "7",
+        ];
+        args.extend(extra);
+        (
+            String::from_utf8_lossy(&ok(&args).stdout).into_owned(),
+            model,
+        )
+    };
+    let (_, left_model) = fit(&left, "left.tndm", &[]);
+    let (_, fresh) = fit(&right, "fresh.tndm", &[]);
+    let (said, reused) = fit(&right, "reused.tndm", &["--reuse-fit", s(&left_model)]);
+    assert!(said.contains("reused the fit of"), "{said}");
+    let (a, b) = (
+        ModelFile::load(&fresh).unwrap(),
+        ModelFile::load(&reused).unwrap(),
+    );
+    assert_eq!(a.model, b.model);
+    let without_reuse: Vec<_> = b
+        .meta
+        .params
+        .iter()
+        .filter(|(k, _)| k != "reused_fit")
+        .cloned()
+        .collect();
+    assert_eq!(a.meta.params, without_reuse);
+    assert_eq!(a.meta.dataset_hash, b.meta.dataset_hash);
+    assert!(b.meta.param("reused_fit").unwrap().contains("left.tndm"));
+    assert_eq!(b.meta.param("arm"), Some("right"));
+
+    // Another regulariser, or other points: fitted, with the reason.
+    let (said, _) = fit(
+        &right,
+        "reg.tndm",
+        &["--reuse-fit", s(&left_model), "--reg", "0.002"],
+    );
+    assert!(
+        said.contains("not reusing") && said.contains("its reg is 0.001, not 0.002"),
+        "{said}"
+    );
+    let (said, _) = fit(&other, "other.tndm", &["--reuse-fit", s(&left_model)]);
+    assert!(
+        said.contains("not reusing") && said.contains("other data"),
+        "{said}"
+    );
+    // Not a workspace model: an input error.
+    fails_with_one_line(
+        &[
+            "train",
+            "gmm",
+            s(&right),
+            "-o",
+            s(&tmp.path().join("x.tndm")),
+            "--reuse-fit",
+            s(&tmp.path().join("missing.tndm")),
+        ],
+        "--reuse-fit",
+    );
+}

@@ -614,7 +614,7 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
     )?;
 
     // Reachable workspace, one GMM per arm.
-    let mut workspace_models = Vec::new();
+    let mut workspace_models: Vec<PathBuf> = Vec::new();
     for name in &arms {
         let ws = data.join(format!("workspace-{name}"));
         let heldout = data.join(format!("workspace-{name}-heldout"));
@@ -641,25 +641,28 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
             )?;
         }
         let model = models.join(format!("workspace-{name}.tndm"));
-        r.stage(
-            &format!("workspace-{name}-gmm"),
-            argv![
-                "train",
-                "gmm",
-                s(&ws),
-                "--k",
-                plan.gmm_k,
-                "--restarts",
-                plan.gmm_restarts,
-                "--seed",
-                seed(6),
-                "-o",
-                s(&model),
-                "--force"
-            ],
-            &[&ws],
-            &[&model],
-        )?;
+        let mut fit = argv![
+            "train",
+            "gmm",
+            s(&ws),
+            "--k",
+            plan.gmm_k,
+            "--restarts",
+            plan.gmm_restarts,
+            "--seed",
+            seed(6),
+            "-o",
+            s(&model),
+            "--force"
+        ];
+        let mut inputs = vec![ws.as_path()];
+        // Identical arms on identical grids have bit-identical base-frame points: the
+        // first arm's fit serves (train gmm checks the points and parameters).
+        if let Some(first) = workspace_models.first() {
+            fit.extend(argv!["--reuse-fit", s(first)]);
+            inputs.push(first.as_path());
+        }
+        r.stage(&format!("workspace-{name}-gmm"), fit, &inputs, &[&model])?;
         let mut gates = argv!["--seed", seed(8)];
         if let Some(g) = plan.min_reachable_above {
             gates.extend(argv!["--min-reachable-above", g]);

@@ -11,9 +11,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Subcommand;
-use tandem::dataset::load_points;
+use tandem::dataset::{load_points, LoadedPoints};
 use tandem::gmm::{Criterion, GmmParams};
-use tandem::model::{fit_workspace_model, Model, ModelFile, ModelMeta};
+use tandem::model::{fit_workspace_model, Model, ModelFile, ModelKind, ModelMeta};
 
 use super::{table, GlobalArgs, Outcome, Progress};
 
@@ -60,6 +60,13 @@ pub struct GmmArgs {
     /// (`scripts/bench-gmm-sklearn.py --same-init`). Needs one K, the file's rows.
     #[arg(long, value_name = "FILE")]
     pub init_centres: Option<PathBuf>,
+    /// Take the fit of this workspace model instead of fitting, when it was fitted on
+    /// points with the same SHA-256 and with the same parameters (K range, criterion,
+    /// restarts, reg, tol, max iterations, seed, quantile, initial centres): the fit is
+    /// deterministic, so it would come out bit for bit the same. Otherwise fits as
+    /// usual, saying why. `tandem run` passes the first arm's model for the others.
+    #[arg(long, value_name = "MODEL")]
+    pub reuse_fit: Option<PathBuf>,
     /// Density quantile of the training points taken as the threshold delta.
     #[arg(long, value_name = "Q", default_value_t = tandem::model::DEFAULT_THRESHOLD_QUANTILE)]
     pub quantile: f64,
@@ -126,6 +133,7 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
         SelectArg::Bic => Criterion::Bic,
         SelectArg::Aic => Criterion::Aic,
     };
+    let mut init_sha = None;
     let mut base = GmmParams::new(*k_range.start())
         .reg(args.reg)
         .tol(args.tol)
@@ -149,6 +157,47 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
             );
         }
         base = base.initial_centres(c.points.iter().copied().collect());
+        init_sha = Some(format!("sha256:{}", c.sha256));
+    }
+    let crit = match criterion {
+        Criterion::Bic => "bic",
+        Criterion::Aic => "aic",
+    };
+    // The parameters that decide the fit, as the model records them.
+    let mut fit_params: Vec<(&str, String)> = vec![
+        ("k_range", format!("{}..{}", k_range.start(), k_range.end())),
+        ("criterion", crit.into()),
+        ("restarts", base.effective_restarts().to_string()),
+        ("reg", args.reg.to_string()),
+        ("tol", args.tol.to_string()),
+        ("max_iter", args.max_iter.to_string()),
+        ("seed", args.seed.to_string()),
+        ("threshold_quantile", args.quantile.to_string()),
+    ];
+    if let Some(sha) = &init_sha {
+        fit_params.push(("init_centres", sha.clone()));
+    }
+    let dataset_hash = format!("sha256:{}", loaded.sha256);
+    if let Some(path) = &args.reuse_fit {
+        let earlier = ModelFile::load_kind(path, ModelKind::WorkspaceGmm)
+            .with_context(|| format!("--reuse-fit {}", path.display()))?;
+        let same = earlier
+            .meta
+            .same_fit(&dataset_hash, &fit_params)
+            .and_then(|()| match (earlier.meta.param("init_centres"), &init_sha) {
+                (Some(c), None) => Err(format!("it started from initial centres {c}")),
+                _ => Ok(()),
+            });
+        match same {
+            Ok(()) => {
+                return reuse_fit(&args, global, t0, &loaded, earlier, &fit_params, path);
+            }
+            Err(why) => {
+                if !global.quiet && !args.json {
+                    println!("not reusing the fit of {}: {why}", path.display());
+                }
+            }
+        }
     }
     let mut bar = Progress::new(global.quiet || args.json, "K fitted");
     let mut k_seconds: Vec<f64> = Vec::new();
@@ -178,33 +227,38 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
     } else {
         t0.elapsed().as_secs_f64()
     };
-    meta.dataset_hash = format!("sha256:{}", loaded.sha256);
-    let crit = match criterion {
-        Criterion::Bic => "bic",
-        Criterion::Aic => "aic",
+    meta.dataset_hash = dataset_hash;
+    let param = |key: &str| {
+        fit_params
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, v)| v.clone())
+            .expect("a fit parameter")
     };
     let mut meta = meta
         .with_param("data", args.data.display())
         .with_param("n_points", loaded.points.nrows())
-        .with_param("k_range", format!("{}..{}", k_range.start(), k_range.end()))
+        .with_param("k_range", param("k_range"))
         .with_param("criterion", crit)
-        .with_param("selected_k", best_k)
-        .with_param("restarts", base.effective_restarts())
-        .with_param("reg", args.reg)
-        .with_param("tol", args.tol)
-        .with_param("max_iter", args.max_iter)
-        .with_param("seed", args.seed)
-        .with_param("threshold_quantile", args.quantile)
+        .with_param("selected_k", best_k);
+    for key in [
+        "restarts",
+        "reg",
+        "tol",
+        "max_iter",
+        "seed",
+        "threshold_quantile",
+    ] {
+        meta = meta.with_param(key, param(key));
+    }
+    meta = meta
         .with_param("threshold_pdf", fit.threshold.pdf)
         .with_param("threshold_log_pdf", fit.threshold.log_density)
         .with_param("selection", serde_json::to_string(&sel.rows)?);
-    if let Some(m) = &loaded.meta {
-        meta = meta
-            .with_param("setup", &m.setup_name)
-            .with_param("setup_sha256", &m.setup.sha256)
-            .with_param("arm", &m.arm)
-            .with_param("frame", &m.frame);
+    if let Some(sha) = &init_sha {
+        meta = meta.with_param("init_centres", sha);
     }
+    meta = with_data_origin(meta, &loaded);
     let file = ModelFile::new(meta, Model::WorkspaceGmm(fit.model.clone()));
     file.save(&args.output, args.force)?;
 
@@ -267,6 +321,91 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
             fit.threshold.n_at_or_above,
             fit.threshold.n_points,
             t0.elapsed().as_secs_f64(),
+            args.output.display()
+        );
+    }
+    Ok(Outcome::Success)
+}
+
+/// The workspace dataset's setup, arm and frame, when the data is a tandem dataset.
+fn with_data_origin(mut meta: ModelMeta, loaded: &LoadedPoints) -> ModelMeta {
+    if let Some(m) = &loaded.meta {
+        meta = meta
+            .with_param("setup", &m.setup_name)
+            .with_param("setup_sha256", &m.setup.sha256)
+            .with_param("arm", &m.arm)
+            .with_param("frame", &m.frame);
+    }
+    meta
+}
+
+/// Writes `earlier`'s mixture, selection and threshold as this data's model: the
+/// parameters that decide the fit are equal and the points bit-identical, so a refit
+/// would give the same mixture. The metadata names this data and records the reuse.
+fn reuse_fit(
+    args: &GmmArgs,
+    global: &GlobalArgs,
+    t0: Instant,
+    loaded: &LoadedPoints,
+    earlier: ModelFile,
+    fit_params: &[(&str, String)],
+    path: &std::path::Path,
+) -> Result<Outcome> {
+    let copied = |key: &str| {
+        earlier
+            .meta
+            .param(key)
+            .map(str::to_owned)
+            .with_context(|| format!("--reuse-fit {}: it records no {key}", path.display()))
+    };
+    let file_sha = tandem::dataset::sca::sha256_hex(
+        &std::fs::read(path).with_context(|| format!("--reuse-fit {}", path.display()))?,
+    );
+    let mut meta = meta_now();
+    meta.training_seconds = if std::env::var_os("SOURCE_DATE_EPOCH").is_some() {
+        0.0
+    } else {
+        t0.elapsed().as_secs_f64()
+    };
+    meta.dataset_hash = earlier.meta.dataset_hash.clone();
+    let mut meta = meta
+        .with_param("data", args.data.display())
+        .with_param("n_points", loaded.points.nrows());
+    for key in ["k_range", "criterion", "selected_k"] {
+        meta = meta.with_param(key, copied(key)?);
+    }
+    for (key, value) in fit_params.iter().skip(2) {
+        if *key == "init_centres" {
+            continue;
+        }
+        meta = meta.with_param(*key, value);
+    }
+    for key in ["threshold_pdf", "threshold_log_pdf", "selection"] {
+        meta = meta.with_param(key, copied(key)?);
+    }
+    if let Some(c) = earlier.meta.param("init_centres") {
+        meta = meta.with_param("init_centres", c);
+    }
+    meta = with_data_origin(meta, loaded).with_param(
+        "reused_fit",
+        format!("{} (sha256:{file_sha})", path.display()),
+    );
+    let selected_k = copied("selected_k")?;
+    ModelFile::new(meta, earlier.model).save(&args.output, args.force)?;
+    if args.json {
+        let v = serde_json::json!({
+            "path": args.output,
+            "n_points": loaded.points.nrows(),
+            "selected_k": selected_k.parse::<usize>().ok(),
+            "reused_fit": path,
+            "seconds": t0.elapsed().as_secs_f64(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else if !global.quiet {
+        println!(
+            "{} points: reused the fit of {} (same points and parameters): K = {selected_k} -> {}",
+            loaded.points.nrows(),
+            path.display(),
             args.output.display()
         );
     }

@@ -141,6 +141,30 @@ impl ModelMeta {
             .map(|(_, v)| v.as_str())
     }
 
+    /// Whether a model with this metadata came from the same fit: trained on data with
+    /// hash `dataset_hash` and with every parameter in `params` as given (the parameters
+    /// that decide a deterministic fit). `Err` says the first difference.
+    pub fn same_fit(&self, dataset_hash: &str, params: &[(&str, String)]) -> Result<(), String> {
+        if self.dataset_hash != dataset_hash {
+            return Err(format!(
+                "it was fitted on other data ({}, not {dataset_hash})",
+                if self.dataset_hash.is_empty() {
+                    "unknown"
+                } else {
+                    &self.dataset_hash
+                }
+            ));
+        }
+        for (key, want) in params {
+            match self.param(key) {
+                Some(got) if got == want => {}
+                Some(got) => return Err(format!("its {key} is {got}, not {want}")),
+                None => return Err(format!("it records no {key}")),
+            }
+        }
+        Ok(())
+    }
+
     fn validate(&self) -> Result<(), ValidationError> {
         if !(self.training_seconds.is_finite() && self.training_seconds >= 0.0) {
             return Err(ValidationError::new(
