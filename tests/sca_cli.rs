@@ -29,49 +29,10 @@ const SETUP: &str = "kinematics/dual-iiwa.toml";
 #[test]
 fn pruned_brute_force_and_threads_give_identical_bytes() {
     let d = tempfile::tempdir().unwrap();
-    let (a, b, c) = (d.path().join("a"), d.path().join("b"), d.path().join("c"));
-    ok(&[
-        "-q",
-        "sample",
-        "sca",
-        SETUP,
-        "--step",
-        "40",
-        "--keep-joints",
-        "-o",
-        s(&a),
-        "--threads",
-        "2",
-    ]);
-    ok(&[
-        "-q",
-        "sample",
-        "sca",
-        SETUP,
-        "--step",
-        "40",
-        "--keep-joints",
-        "-o",
-        s(&b),
-        "--brute-force",
-    ]);
-    ok(&[
-        "-q",
-        "sample",
-        "sca",
-        SETUP,
-        "--step",
-        "40",
-        "--keep-joints",
-        "-o",
-        s(&c),
-        "--threads",
-        "1",
-    ]);
-    // Through the page cache instead of direct I/O: the same bytes.
-    let e = d.path().join("e");
-    let out = tandem_with_env(
-        &[
+    // The 40 deg grid with joints into `name`, with extra flags and environment.
+    let sample = |name: &str, extra: &[&str], env: &[(&str, &str)]| {
+        let out = d.path().join(name);
+        let mut args = vec![
             "-q",
             "sample",
             "sca",
@@ -79,21 +40,23 @@ fn pruned_brute_force_and_threads_give_identical_bytes() {
             "--step",
             "40",
             "--keep-joints",
-            "-o",
-            s(&e),
-        ],
-        &[("TANDEM_DIRECT_IO", "0")],
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let want = dir_bytes(&a);
+        ];
+        args.extend(["-o", s(&out)]);
+        args.extend(extra);
+        let run = tandem_with_env(&args, env);
+        assert!(
+            run.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        dir_bytes(&out)
+    };
+    let want = sample("a", &["--threads", "2"], &[]);
     assert_eq!(want.len(), 5, "features, labels, pairs, joints, meta");
-    assert_eq!(want, dir_bytes(&b));
-    assert_eq!(want, dir_bytes(&c));
-    assert_eq!(want, dir_bytes(&e));
+    assert_eq!(want, sample("b", &["--brute-force"], &[]));
+    assert_eq!(want, sample("c", &["--threads", "1"], &[]));
+    // Through the page cache instead of direct I/O: the same bytes.
+    assert_eq!(want, sample("e", &[], &[("TANDEM_DIRECT_IO", "0")]));
 }
 
 #[test]
