@@ -20,6 +20,20 @@ fn err<E: std::fmt::Debug>(e: E) -> PlotError {
     PlotError(format!("{e:?}"))
 }
 
+/// The legend every chart draws: framed, on translucent white, at `position`.
+fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<(), PlotError> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.9))
+        .draw()
+        .map_err(err)
+}
+
 const SIZE: (u32, u32) = (720, 440);
 const COLLIDED: RGBColor = RGBColor(200, 40, 40);
 const FREE: RGBColor = RGBColor(30, 100, 200);
@@ -92,12 +106,7 @@ pub fn gamma_histogram(e: &BoundaryEvaluation, title: &str) -> Result<String, Pl
         chart
             .draw_series(LineSeries::new([(0.0, 0.0), (0.0, top)], BLACK))
             .map_err(err)?;
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.9))
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
         root.present().map_err(err)?;
     }
     Ok(out)
@@ -147,12 +156,7 @@ pub fn threshold_sweep(e: &BoundaryEvaluation, title: &str) -> Result<String, Pl
             .map_err(err)?
             .label("TPR")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 14, y)], FREE));
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.9))
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
         root.present().map_err(err)?;
     }
     Ok(out)
@@ -222,13 +226,7 @@ pub fn compare(models: &[(String, &BoundaryEvaluation)], title: &str) -> Result<
                     Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.9))
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
         let mut nsv = ChartBuilder::on(&right)
             .caption("N_sv", ("sans-serif", 18))
             .margin(12)
@@ -330,13 +328,7 @@ pub fn log_pdf_histogram(e: &WorkspaceEvaluation, title: &str) -> Result<String,
             .map_err(err)?
             .label("threshold log(delta)")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 14, y)], BLACK));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.9))
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         root.present().map_err(err)?;
     }
     Ok(out)
@@ -505,13 +497,7 @@ pub fn lpv_reproductions(
                     .map_err(err)?
                     .label("target")
                     .legend(|(x, y)| Cross::new((x + 7, y), 5, BLACK.stroke_width(2)));
-                chart
-                    .configure_series_labels()
-                    .position(SeriesLabelPosition::UpperRight)
-                    .border_style(BLACK)
-                    .background_style(WHITE.mix(0.9))
-                    .draw()
-                    .map_err(err)?;
+                draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
             }
         }
         root.present().map_err(err)?;
@@ -683,13 +669,7 @@ pub fn traces(
                 .label(s.label)
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 14, y)], color));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.9))
-            .draw()
-            .map_err(err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         root.present().map_err(err)?;
     }
     Ok(out)
