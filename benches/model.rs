@@ -12,14 +12,14 @@
 //! Linux, wall time elsewhere): time spent waiting for a core is not counted.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
 use tandem::kinematics::Setup;
 use tandem::model::{BasisPrecision, PairBoundaryEvaluator, PairOptions, RbfBoundary};
 
 mod common;
-use common::{cpu_time, synthetic_basis};
+use common::{cpu_time, random_q, synthetic_basis};
 
 fn bench(c: &mut Criterion) {
     let setup = Setup::embedded_default().expect("embedded setup");
@@ -27,13 +27,7 @@ fn bench(c: &mut Criterion) {
     let d = pair.feature_dim();
     let k = 3000;
     let mut rng = ChaCha8Rng::seed_from_u64(3000);
-    let random_q = |rng: &mut ChaCha8Rng, arm: &tandem::kinematics::Arm| -> Vec<f64> {
-        arm.robot
-            .joints()
-            .iter()
-            .map(|j| rng.random_range(j.limits.lower..j.limits.upper))
-            .collect()
-    };
+    let random_q = |rng: &mut ChaCha8Rng, arm: &tandem::kinematics::Arm| random_q(rng, arm, 1.0);
     let (basis, weights) = synthetic_basis(&pair, k, &mut rng, random_q);
     let boundary = RbfBoundary::new(d, 0.7333, 0.0, basis, weights).expect("valid boundary");
     let qi = random_q(&mut rng, &pair.first);

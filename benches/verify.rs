@@ -15,7 +15,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tandem::kinematics::{Arm, Setup};
 use tandem::model::{PairBoundaryEvaluator, PairOptions, RbfBoundary};
@@ -24,12 +24,9 @@ use tandem::verify::{Controller, GammaMode, VerifyParams};
 mod common;
 use common::{cpu_time, synthetic_basis};
 
+/// Configurations inside 80 % of the joint ranges, away from the limits.
 fn random_q(rng: &mut ChaCha8Rng, arm: &Arm) -> Vec<f64> {
-    arm.robot
-        .joints()
-        .iter()
-        .map(|j| rng.random_range(j.limits.lower * 0.8..j.limits.upper * 0.8))
-        .collect()
+    common::random_q(rng, arm, 0.8)
 }
 
 fn bench(c: &mut Criterion) {

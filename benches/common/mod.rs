@@ -22,6 +22,16 @@ pub fn cpu_time(iters: u64, mut f: impl FnMut()) -> Duration {
     }
 }
 
+/// A configuration of `arm` uniform within `share` of every joint's limits (1.0: the
+/// full range; `x * 1.0` is exact, so that draws the same values as the bare limits).
+pub fn random_q(rng: &mut ChaCha8Rng, arm: &Arm, share: f64) -> Vec<f64> {
+    arm.robot
+        .joints()
+        .iter()
+        .map(|j| rng.random_range(j.limits.lower * share..j.limits.upper * share))
+        .collect()
+}
+
 /// A synthetic boundary's basis and weights, as a trained model's: `k` basis vectors at
 /// the feature vectors of random configurations (`random_q` per arm), then `k` weights
 /// uniform in [-10, 10], all drawn from `rng` in that order.
