@@ -220,45 +220,18 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
     bar.finish();
     let sel = &fit.selection;
     let best_k = sel.best_n_components();
-    let reproducible = std::env::var_os("SOURCE_DATE_EPOCH").is_some();
-    let mut meta = meta_now();
-    meta.training_seconds = if reproducible {
-        0.0
-    } else {
-        t0.elapsed().as_secs_f64()
-    };
-    meta.dataset_hash = dataset_hash;
-    let param = |key: &str| {
-        fit_params
-            .iter()
-            .find(|(k, _)| *k == key)
-            .map(|(_, v)| v.clone())
-            .expect("a fit parameter")
-    };
-    let mut meta = meta
-        .with_param("data", args.data.display())
-        .with_param("n_points", loaded.points.nrows())
-        .with_param("k_range", param("k_range"))
-        .with_param("criterion", crit)
-        .with_param("selected_k", best_k);
-    for key in [
-        "restarts",
-        "reg",
-        "tol",
-        "max_iter",
-        "seed",
-        "threshold_quantile",
-    ] {
-        meta = meta.with_param(key, param(key));
-    }
-    meta = meta
-        .with_param("threshold_pdf", fit.threshold.pdf)
-        .with_param("threshold_log_pdf", fit.threshold.log_density)
-        .with_param("selection", serde_json::to_string(&sel.rows)?);
-    if let Some(sha) = &init_sha {
-        meta = meta.with_param("init_centres", sha);
-    }
-    meta = with_data_origin(meta, &loaded);
+    let meta = gmm_meta(
+        &args,
+        &loaded,
+        &fit_params,
+        &FitOutcome {
+            selected_k: best_k.to_string(),
+            threshold_pdf: fit.threshold.pdf.to_string(),
+            threshold_log_pdf: fit.threshold.log_density.to_string(),
+            selection: serde_json::to_string(&sel.rows)?,
+        },
+        t0,
+    );
     let file = ModelFile::new(meta, Model::WorkspaceGmm(fit.model.clone()));
     file.save(&args.output, args.force)?;
 
@@ -327,8 +300,61 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
     Ok(Outcome::Success)
 }
 
-/// The workspace dataset's setup, arm and frame, when the data is a tandem dataset.
-fn with_data_origin(mut meta: ModelMeta, loaded: &LoadedPoints) -> ModelMeta {
+/// What a fit chose, in the form the model metadata records it.
+struct FitOutcome {
+    selected_k: String,
+    threshold_pdf: String,
+    threshold_log_pdf: String,
+    selection: String,
+}
+
+/// A workspace model's metadata: this data, the fit parameters (`fit_params`, in their
+/// order), what the fit chose, and the dataset's setup, arm and frame when it is a
+/// tandem dataset. With `SOURCE_DATE_EPOCH` set the training time is recorded as 0.
+fn gmm_meta(
+    args: &GmmArgs,
+    loaded: &LoadedPoints,
+    fit_params: &[(&str, String)],
+    outcome: &FitOutcome,
+    t0: Instant,
+) -> ModelMeta {
+    let param = |key: &str| {
+        fit_params
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, v)| v.as_str())
+    };
+    let mut meta = meta_now();
+    meta.training_seconds = if std::env::var_os("SOURCE_DATE_EPOCH").is_some() {
+        0.0
+    } else {
+        t0.elapsed().as_secs_f64()
+    };
+    meta.dataset_hash = format!("sha256:{}", loaded.sha256);
+    let fixed = |key| param(key).expect("a fit parameter");
+    let mut meta = meta
+        .with_param("data", args.data.display())
+        .with_param("n_points", loaded.points.nrows())
+        .with_param("k_range", fixed("k_range"))
+        .with_param("criterion", fixed("criterion"))
+        .with_param("selected_k", &outcome.selected_k);
+    for key in [
+        "restarts",
+        "reg",
+        "tol",
+        "max_iter",
+        "seed",
+        "threshold_quantile",
+    ] {
+        meta = meta.with_param(key, fixed(key));
+    }
+    meta = meta
+        .with_param("threshold_pdf", &outcome.threshold_pdf)
+        .with_param("threshold_log_pdf", &outcome.threshold_log_pdf)
+        .with_param("selection", &outcome.selection);
+    if let Some(sha) = param("init_centres") {
+        meta = meta.with_param("init_centres", sha);
+    }
     if let Some(m) = &loaded.meta {
         meta = meta
             .with_param("setup", &m.setup_name)
@@ -361,36 +387,17 @@ fn reuse_fit(
     let file_sha = tandem::dataset::sca::sha256_hex(
         &std::fs::read(path).with_context(|| format!("--reuse-fit {}", path.display()))?,
     );
-    let mut meta = meta_now();
-    meta.training_seconds = if std::env::var_os("SOURCE_DATE_EPOCH").is_some() {
-        0.0
-    } else {
-        t0.elapsed().as_secs_f64()
+    let outcome = FitOutcome {
+        selected_k: copied("selected_k")?,
+        threshold_pdf: copied("threshold_pdf")?,
+        threshold_log_pdf: copied("threshold_log_pdf")?,
+        selection: copied("selection")?,
     };
-    meta.dataset_hash = earlier.meta.dataset_hash.clone();
-    let mut meta = meta
-        .with_param("data", args.data.display())
-        .with_param("n_points", loaded.points.nrows());
-    for key in ["k_range", "criterion", "selected_k"] {
-        meta = meta.with_param(key, copied(key)?);
-    }
-    for (key, value) in fit_params.iter().skip(2) {
-        if *key == "init_centres" {
-            continue;
-        }
-        meta = meta.with_param(*key, value);
-    }
-    for key in ["threshold_pdf", "threshold_log_pdf", "selection"] {
-        meta = meta.with_param(key, copied(key)?);
-    }
-    if let Some(c) = earlier.meta.param("init_centres") {
-        meta = meta.with_param("init_centres", c);
-    }
-    meta = with_data_origin(meta, loaded).with_param(
+    let meta = gmm_meta(args, loaded, fit_params, &outcome, t0).with_param(
         "reused_fit",
         format!("{} (sha256:{file_sha})", path.display()),
     );
-    let selected_k = copied("selected_k")?;
+    let selected_k = outcome.selected_k;
     ModelFile::new(meta, earlier.model).save(&args.output, args.force)?;
     if args.json {
         let v = serde_json::json!({
