@@ -220,11 +220,10 @@ type Job = (u64, AlignedBuf);
 #[cfg(target_os = "linux")]
 struct DirectFile {
     file: Arc<File>,
-    /// The block being filled, and the file offset it starts at.
+    /// The block being filled, and the file offset it starts at: every block before it
+    /// was full, so `offset + current.len` is the file's true length.
     current: AlignedBuf,
     offset: u64,
-    /// Bytes written so far (the file's true length).
-    written: u64,
     /// The first [`ALIGN`] bytes as sent, kept to patch the header into at the end.
     first: Option<AlignedBuf>,
     spare: Vec<AlignedBuf>,
@@ -263,7 +262,6 @@ impl DirectFile {
             file,
             current: AlignedBuf::new(BLOCK),
             offset: 0,
-            written: 0,
             first: None,
             spare: Vec::new(),
             in_flight: 0,
@@ -275,7 +273,6 @@ impl DirectFile {
 
     #[inline]
     fn write_all(&mut self, mut bytes: &[u8]) -> io::Result<()> {
-        self.written += bytes.len() as u64;
         while !bytes.is_empty() {
             let n = self.current.fill(bytes);
             bytes = &bytes[n..];
@@ -314,7 +311,6 @@ impl DirectFile {
                 fill(i + k, row);
             }
             cur.len += fit * row_len;
-            self.written += (fit * row_len) as u64;
             i += fit;
             if self.current.len == self.current.capacity() {
                 self.send_current()?;
@@ -368,7 +364,8 @@ impl DirectFile {
     }
 
     fn finish(mut self, head: &[u8]) -> io::Result<()> {
-        if (head.len() as u64) > self.written {
+        let length = self.offset + self.current.len as u64;
+        if (head.len() as u64) > length {
             return Err(io::Error::new(
                 io::ErrorKind::InvalidInput,
                 "a patched head longer than the file",
@@ -397,7 +394,7 @@ impl DirectFile {
             first.bytes_mut()[..head.len()].copy_from_slice(head);
             self.file.write_all_at(first.bytes(), 0)?;
         }
-        self.file.set_len(self.written)?;
+        self.file.set_len(length)?;
         self.file.sync_all()
     }
 }
