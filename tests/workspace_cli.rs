@@ -338,8 +338,8 @@ fn bad_input_exits_2_with_one_line() {
     }
     std::fs::write(&centres, npy).unwrap();
     let model = tmp.path().join("c.tndm");
-    let fit = |k: &str| {
-        tandem(&[
+    let args = |k: &'static str| {
+        vec![
             "train",
             "gmm",
             s(&data),
@@ -349,24 +349,10 @@ fn bad_input_exits_2_with_one_line() {
             k,
             "--init-centres",
             s(&centres),
-            "--json",
-        ])
+        ]
     };
-    fails_with_one_line(
-        &[
-            "train",
-            "gmm",
-            s(&data),
-            "-o",
-            s(&model),
-            "--k",
-            "1..3",
-            "--init-centres",
-            s(&centres),
-        ],
-        "expected --k 2",
-    );
-    let out = fit("2");
+    fails_with_one_line(&args("1..3"), "expected --k 2");
+    let out = tandem(&[args("2"), vec!["--json"]].concat());
     assert!(
         out.status.success(),
         "{}",
