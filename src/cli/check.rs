@@ -42,9 +42,9 @@ pub fn run(cmd: CheckCommand, _global: &GlobalArgs) -> Result<Outcome> {
             "max_gradient_diff": c.max_gradient_diff,
             "worst_gradient_sample": c.worst_gradient_sample,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!(
+        outln!(
             "{} samples: max |Gamma diff| {:.3e} (sample {}), max |gradient diff| {:.3e} (sample {})",
             c.samples,
             c.max_gamma_diff,

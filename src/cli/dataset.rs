@@ -68,10 +68,11 @@ pub enum FormatArg {
 }
 
 pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
-    let say = |s: String| {
+    let say = |s: String| -> Result<()> {
         if !global.quiet {
-            println!("{s}");
+            outln!("{s}");
         }
+        Ok(())
     };
     match cmd {
         DatasetCommand::Info { dataset, json } => {
@@ -83,9 +84,9 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
                 for r in v["robots"].as_array_mut().into_iter().flatten() {
                     r["text"] = serde_json::Value::Null;
                 }
-                println!("{}", serde_json::to_string_pretty(&v)?);
+                outln!("{}", serde_json::to_string_pretty(&v)?);
             } else {
-                print_info(&ds);
+                print_info(&ds)?;
             }
         }
         DatasetCommand::Split {
@@ -97,7 +98,7 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
         } => {
             let ds = ScaDataset::open(&dataset)?;
             let [a, b] = dataset::split(&ds, test_fraction, seed, &output, force)?;
-            say(format!("{} and {}", a.display(), b.display()));
+            say(format!("{} and {}", a.display(), b.display()))?;
         }
         DatasetCommand::Subsample {
             dataset,
@@ -109,7 +110,7 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
             let ds = ScaDataset::open(&dataset)?;
             say(dataset::subsample(&ds, n, seed, &output, force)?
                 .display()
-                .to_string());
+                .to_string())?;
         }
         DatasetCommand::Export {
             dataset,
@@ -124,7 +125,7 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
             };
             say(dataset::export(&ds, f, &output, force)?
                 .display()
-                .to_string());
+                .to_string())?;
         }
         DatasetCommand::Merge {
             shards,
@@ -135,15 +136,15 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
                 .iter()
                 .map(|p| ScaDataset::open(p))
                 .collect::<Result<Vec<_>, _>>()?;
-            say(dataset::merge(&sets, &output, force)?.display().to_string());
+            say(dataset::merge(&sets, &output, force)?.display().to_string())?;
         }
     }
     Ok(Outcome::Success)
 }
 
-fn print_info(ds: &ScaDataset) {
+fn print_info(ds: &ScaDataset) -> Result<()> {
     let m = &ds.meta;
-    println!(
+    outln!(
         "{}: SCA dataset of setup {} ({}), arms {} / {}",
         ds.dir.display(),
         m.setup_name,
@@ -181,8 +182,8 @@ fn print_info(ds: &ScaDataset) {
             format!("random: {drawn} pairs drawn, {drawn_passing_filters} passed the filters, seed {seed}")
         }
     };
-    println!("sampling: {sampling}");
-    println!(
+    outln!("sampling: {sampling}");
+    outln!(
         "labels: rule {:?}, band [{}, {}] m{}",
         m.rule,
         m.boundary[0],
@@ -209,8 +210,8 @@ fn print_info(ds: &ScaDataset) {
             c.kept.total().to_string(),
         ],
     ];
-    print!("\n{}", table(&["label", "labelled", "rows"], &rows));
-    println!(
+    out!("\n{}", table(&["label", "labelled", "rows"], &rows));
+    outln!(
         "\nrows {}, features {} (f32), joints {}, configurations per arm {} / {} (of {} / {}), pairs decided {}",
         m.rows,
         m.feature_dim(),
@@ -222,9 +223,13 @@ fn print_info(ds: &ScaDataset) {
         c.decided
     );
     for d in &m.derived_from {
-        println!(
+        outln!(
             "derived: {} of {} rows (seed {}, parameter {})",
-            d.operation, d.source_rows, d.seed, d.parameter
+            d.operation,
+            d.source_rows,
+            d.seed,
+            d.parameter
         );
     }
+    Ok(())
 }

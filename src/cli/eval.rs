@@ -271,7 +271,7 @@ fn finish(
     if let Some(p) = &args.json {
         let text = serde_json::to_string_pretty(&json)? + "\n";
         if p.as_path() == Path::new("-") {
-            print!("{text}");
+            out!("{text}");
         } else {
             write_text(p, &text, args.force)?;
         }
@@ -317,12 +317,12 @@ fn run_boundary(args: &EvalArgs, global: &GlobalArgs) -> Result<Outcome> {
     let section = report::boundary_section(&args.model, &args.data, &e, &gates)?;
     if !global.quiet && !to_stdout {
         let c = &e.confusion;
-        println!(
+        outln!(
             "FPR {:.4}%  TPR {:.4}%  ACC {:.4}%  F1 {:.4}  N_sv {}  ({} pairs: TP {} FN {} FP {} TN {}; {:.0} pairs/s)",
             100.0 * e.fpr, 100.0 * e.tpr, 100.0 * e.acc, e.f1, e.n_sv, e.rows, c.tp, c.fn_, c.fp, c.tn, e.throughput
         );
         if verdict.passed && (gates.max_fpr.is_some() || gates.min_tpr.is_some()) {
-            println!("gates passed");
+            outln!("gates passed");
         }
     }
     finish(args, metrics_json(&e, &verdict, &gates), &section, &verdict)
@@ -374,7 +374,7 @@ fn run_workspace(
             .iter()
             .map(|g| format!("{} {:.4}%", g.kind.describe(), 100.0 * g.share.fraction))
             .collect();
-        println!(
+        outln!(
             "reachable above delta {:.4}% ({} of {})  unreachable probes below {:.4}% ({} of {}: {})  K {}  delta {:.4e}  reach {:.4} m",
             100.0 * e.reachable_above.fraction,
             e.reachable_above.expected_side,
@@ -388,7 +388,7 @@ fn run_workspace(
             e.reach.radius
         );
         if verdict.passed {
-            println!("gates passed");
+            outln!("gates passed");
         }
     }
     let mut json = with_verdict(
@@ -435,7 +435,7 @@ fn run_lpvds(
                 }
             )
         });
-        println!(
+        outln!(
             "RMSE {:.4e}  e_dot {:.4e}  DTW {:.4e}  final distance max {:.4e}  converged {} of {}  certificate {cert}  (order {}, K {}, {} demonstrations)",
             e.rmse,
             e.e_dot,
@@ -448,7 +448,7 @@ fn run_lpvds(
             e.n_demonstrations
         );
         if verdict.passed {
-            println!("gates passed");
+            outln!("gates passed");
         }
     }
     let mut json = with_verdict(
@@ -490,7 +490,7 @@ pub fn run_report(cmd: ReportCommand, global: &GlobalArgs) -> Result<Outcome> {
                 j
             })
             .collect();
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else if !global.quiet {
         let rows: Vec<Vec<String>> = evals
             .iter()
@@ -505,11 +505,11 @@ pub fn run_report(cmd: ReportCommand, global: &GlobalArgs) -> Result<Outcome> {
                 ]
             })
             .collect();
-        print!(
+        out!(
             "{}",
             super::table(&["model", "ACC", "F1", "FPR", "TPR", "N_sv"], &rows)
         );
-        println!("chart: {}", output.display());
+        outln!("chart: {}", output.display());
     }
     Ok(Outcome::Success)
 }

@@ -84,7 +84,7 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> Result<Outcome> {
         }
     }
     if !global.quiet {
-        println!(
+        outln!(
             "{} {} -> {} ({})",
             file.kind(),
             args.model.display(),

@@ -252,11 +252,11 @@ fn print_summary(args: &LpvdsArgs, f: &LpvDsFit, seconds: f64, saved: bool) -> R
             "n_samples": r.n_samples,
             "seconds": seconds,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4e}"));
-    println!(
+    outln!(
         "LPV-DS order {}, {:?}: K = {}, certificate {:.3e} ({}), eps {:.1e}, RMSE {}, e_dot {}, DTW {}, all converged: {}; {} demonstrations, {} samples in {:.2} s{}",
         m.order().as_usize(),
         m.constraint(),

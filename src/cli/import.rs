@@ -35,7 +35,7 @@ pub fn run(cmd: ImportCommand, global: &GlobalArgs) -> Result<Outcome> {
         .save(&args.output, args.force)
         .context("saving the model")?;
     if !global.quiet {
-        println!(
+        outln!(
             "boundary D = {dim}, {count} basis vectors: {} -> {}",
             args.file.display(),
             args.output.display()

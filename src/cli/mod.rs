@@ -6,6 +6,23 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+/// `println!` that returns an error instead of panicking when stdout is gone (a closed
+/// pipe: `tandem robot show F | head -1`); [`main`] then exits quietly.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($t)*).map_err(anyhow::Error::from)?
+    }};
+}
+
+/// `print!` in the manner of [`outln!`].
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout().lock(), $($t)*).map_err(anyhow::Error::from)?
+    }};
+}
+
 mod check;
 mod dataset;
 mod eval;
@@ -108,18 +125,53 @@ pub fn main() -> ExitCode {
     match dispatch(cli) {
         Ok(Outcome::Success) => ExitCode::SUCCESS,
         Ok(Outcome::GateFailed) => ExitCode::from(1),
+        // The reader went away (`| head`): nothing more is wanted, as ripgrep does.
+        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            // One line: the context chain joined by ": ".
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", one_line(&e));
             ExitCode::from(2)
         }
     }
 }
 
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// The context chain joined by ": " on one line, each cause once: library errors
+/// embed their cause's text, so a cause already printed is not repeated.
+pub fn one_line(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line.replace('\n', " ")
+}
+
+/// Threads per core beyond which `--threads` is refused: more only adds switching.
+const MAX_THREADS_PER_CORE: usize = 8;
+
 fn dispatch(cli: Cli) -> Result<Outcome> {
     if let Some(n) = cli.global.threads {
         if n == 0 {
             anyhow::bail!("--threads: expected at least 1");
+        }
+        let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+        let limit = cores * MAX_THREADS_PER_CORE;
+        if n > limit {
+            anyhow::bail!(
+                "--threads {n}: expected at most {limit} ({MAX_THREADS_PER_CORE} per core on this machine's {cores} cores)"
+            );
         }
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)

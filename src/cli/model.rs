@@ -42,9 +42,9 @@ pub fn run(cmd: ModelCommand, _global: &GlobalArgs) -> Result<Outcome> {
             "details": details,
             "meta": meta_json(&info.meta),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        print!("{info}");
+        out!("{info}");
     }
     Ok(Outcome::Success)
 }

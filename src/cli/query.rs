@@ -94,10 +94,10 @@ pub fn run(cmd: QueryCommand, global: &GlobalArgs) -> Result<Outcome> {
                 "feasible": joint.feasible,
             },
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else if !global.quiet {
         for a in &arms {
-            println!(
+            outln!(
                 "{}: at ({:.6}, {:.6}, {:.6}) pdf {:e} (log {:.6}), threshold {:e}: {}",
                 a["model"].as_str().unwrap_or("?"),
                 a["position"][0].as_f64().unwrap_or(f64::NAN),
@@ -113,7 +113,7 @@ pub fn run(cmd: QueryCommand, global: &GlobalArgs) -> Result<Outcome> {
                 }
             );
         }
-        println!(
+        outln!(
             "joint: log product of pdfs {:.6} vs log product of thresholds {:.6}: {}",
             joint.log_pdf_product,
             joint.log_threshold_product,

@@ -105,14 +105,15 @@ fn show(file: &Path, as_json: bool) -> Result<Outcome> {
             "tool": {"xyz": tool.translation.vector.as_slice(), "rotation": tool.rotation.matrix().as_slice()},
             "units": "SI (m, rad, rad/s)",
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        outln!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(Outcome::Success);
     }
-    println!("{}: {}", robot.name, robot.description);
-    println!("chain: {source}, {} joints", robot.dof());
-    println!(
+    outln!("{}: {}", robot.name, robot.description);
+    outln!("chain: {source}, {} joints", robot.dof());
+    outln!(
         "joint signs vs ROS URDF ({}): {:?}",
-        robot.convention.name, robot.convention.ros_urdf_signs
+        robot.convention.name,
+        robot.convention.ros_urdf_signs
     );
     let rows: Vec<Vec<String>> = robot
         .joints()
@@ -128,14 +129,16 @@ fn show(file: &Path, as_json: bool) -> Result<Outcome> {
             ]
         })
         .collect();
-    print!(
+    out!(
         "\n{}",
         table(&["joint", "kind", "lower", "upper", "velocity"], &rows)
     );
     let t = robot.chain().tool().translation.vector;
-    println!(
+    outln!(
         "\ntool (from the last frame): ({:.4}, {:.4}, {:.4}) m",
-        t.x, t.y, t.z
+        t.x,
+        t.y,
+        t.z
     );
     let rows: Vec<Vec<String>> = robot
         .points()
@@ -148,7 +151,7 @@ fn show(file: &Path, as_json: bool) -> Result<Outcome> {
             ]
         })
         .collect();
-    print!("\n{}", table(&["point", "at", "radius"], &rows));
+    out!("\n{}", table(&["point", "at", "radius"], &rows));
     Ok(Outcome::Success)
 }
 
@@ -183,7 +186,7 @@ fn fk(file: &Path, q_text: &str, deg: bool, as_json: bool) -> Result<Outcome> {
             "frames": state.chain.frames.iter().map(|f| xyz(origin(f))).collect::<Vec<_>>(),
             "frame_names": robot.frame_names(),
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        outln!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(Outcome::Success);
     }
     let rows: Vec<Vec<String>> = state
@@ -193,14 +196,14 @@ fn fk(file: &Path, q_text: &str, deg: bool, as_json: bool) -> Result<Outcome> {
         .zip(robot.frame_names())
         .map(|(f, n)| vec![n.clone(), fmt_point(&origin(f))])
         .collect();
-    print!("{}", table(&["frame", "origin (m)"], &rows));
+    out!("{}", table(&["frame", "origin (m)"], &rows));
     let rows: Vec<Vec<String>> = state
         .points
         .iter()
         .zip(robot.points())
         .map(|(p, c)| vec![c.name.clone(), fmt_point(p)])
         .collect();
-    print!("\n{}", table(&["point", "position (m)"], &rows));
-    println!("\nend effector: {}", fmt_point(&state.end_effector()));
+    out!("\n{}", table(&["point", "position (m)"], &rows));
+    outln!("\nend effector: {}", fmt_point(&state.end_effector()));
     Ok(Outcome::Success)
 }

@@ -256,7 +256,7 @@ impl Runner<'_> {
             let gate_failed = fields.next() == Some("gate-failed");
             let seconds = fields.next().and_then(|t| t.parse().ok()).unwrap_or(0.0);
             if !self.quiet {
-                println!("[{index}/{}] {name}: current, skipped", self.total);
+                outln!("[{index}/{}] {name}: current, skipped", self.total);
             }
             self.records.push(StageRecord {
                 name: name.into(),
@@ -268,7 +268,7 @@ impl Runner<'_> {
             return Ok(());
         }
         if !self.quiet {
-            println!("\n[{index}/{}] {name}: {command}", self.total);
+            outln!("\n[{index}/{}] {name}: {command}", self.total);
         }
         // No stamp while the stage runs: an interrupted stage is redone.
         match std::fs::remove_file(&stamp) {
@@ -331,9 +331,9 @@ impl Runner<'_> {
     }
 
     /// Records a stage the plan did not need.
-    fn not_needed(&mut self, name: &str, why: &str) {
+    fn not_needed(&mut self, name: &str, why: &str) -> Result<()> {
         if !self.quiet {
-            println!("[{}/{}] {name}: {why}", self.records.len() + 1, self.total);
+            outln!("[{}/{}] {name}: {why}", self.records.len() + 1, self.total);
         }
         self.records.push(StageRecord {
             name: name.into(),
@@ -342,6 +342,7 @@ impl Runner<'_> {
             seconds: 0.0,
             gate_failed: false,
         });
+        Ok(())
     }
 }
 
@@ -789,10 +790,10 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
             },
             "seconds": started.elapsed().as_secs_f64(),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else if !quiet {
         let ran = r.records.iter().filter(|s| !s.skipped).count();
-        println!(
+        outln!(
             "\n{} stages ({ran} run, {} current) in {:.1} s; report: {}",
             r.records.len(),
             r.records.len() - ran,
@@ -800,9 +801,9 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
             report_md.display()
         );
         if failed.is_empty() {
-            println!("every gate passed");
+            outln!("every gate passed");
         } else {
-            println!("FAILED gates: {}", failed.join(", "));
+            outln!("FAILED gates: {}", failed.join(", "));
         }
     }
     Ok(if passed {
@@ -832,7 +833,7 @@ fn subsample(
         r.not_needed(
             name,
             &format!("{} has {rows} <= {n} pairs, used whole", full.display()),
-        );
+        )?;
         return Ok(full.to_path_buf());
     }
     let out = PathBuf::from(format!("{}-{n}", full.display()));

@@ -156,7 +156,7 @@ pub fn print_written(written: &[WrittenDataset], json: bool, quiet: bool) -> Res
             .iter()
             .map(|w| serde_json::json!({"path": w.path, "summary": w.summary, "seconds": w.summary.seconds}))
             .collect();
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     if quiet {
@@ -164,7 +164,7 @@ pub fn print_written(written: &[WrittenDataset], json: bool, quiet: bool) -> Res
     }
     for w in written {
         let s = &w.summary;
-        println!(
+        outln!(
             "{} / {}: {} + {} configurations, {} pairs decided, {} examined, kept {} collided + {} boundary (labelled {} + {}) in {:.2} s -> {}",
             s.first_arm,
             s.second_arm,

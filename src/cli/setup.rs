@@ -48,13 +48,13 @@ pub fn print_summary(setup: &Setup, summary: &GridSummary, json: bool, quiet: bo
             "arms": summary.arms,
             "pairs": summary.pairs,
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        outln!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
     if quiet {
         return Ok(());
     }
-    println!(
+    outln!(
         "{}: {} ({} arms, valid)",
         setup.name,
         setup.description,
@@ -80,7 +80,7 @@ pub fn print_summary(setup: &Setup, summary: &GridSummary, json: bool, quiet: bo
             ]
         })
         .collect();
-    print!(
+    out!(
         "\n{}",
         table(
             &[
@@ -104,9 +104,9 @@ pub fn print_summary(setup: &Setup, summary: &GridSummary, json: bool, quiet: bo
             ]
         })
         .collect();
-    print!("\n{}", table(&["pair", "brute-force pairs"], &rows));
+    out!("\n{}", table(&["pair", "brute-force pairs"], &rows));
     let b = setup.labels.boundary;
-    println!(
+    outln!(
         "\nlabels: rule {:?}, collided below {}, boundary band [{}, {}] m",
         setup.labels.rule,
         setup

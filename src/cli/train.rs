@@ -194,7 +194,7 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
             }
             Err(why) => {
                 if !global.quiet && !args.json {
-                    println!("not reusing the fit of {}: {why}", path.display());
+                    outln!("not reusing the fit of {}: {why}", path.display());
                 }
             }
         }
@@ -255,7 +255,7 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
             "rows": rows,
             "seconds": t0.elapsed().as_secs_f64(),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else if !global.quiet {
         let rows: Vec<Vec<String>> = sel
             .rows
@@ -278,14 +278,14 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
                 ]
             })
             .collect();
-        print!(
+        out!(
             "{}",
             table(
                 &["K", "mean log-lik", "BIC", "AIC", "iters", "converged", "s"],
                 &rows
             )
         );
-        println!(
+        outln!(
             "{} points: K = {best_k} by {}, threshold delta = {:e} (log {:.6}, {} of {} points at or above) in {:.2} s -> {}",
             loaded.points.nrows(),
             crit.to_uppercase(),
@@ -407,9 +407,9 @@ fn reuse_fit(
             "reused_fit": path,
             "seconds": t0.elapsed().as_secs_f64(),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else if !global.quiet {
-        println!(
+        outln!(
             "{} points: reused the fit of {} (same points and parameters): K = {selected_k} -> {}",
             loaded.points.nrows(),
             path.display(),

@@ -185,7 +185,7 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
                     ]
                 })
                 .collect();
-            print!(
+            out!(
                 "{}",
                 table(&["C", "sigma", "FPR", "TPR", "ACC", "F1", "basis"], &rows)
             );
@@ -274,9 +274,9 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
         "cv": cv_table,
     });
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        outln!("{}", serde_json::to_string_pretty(&summary)?);
     } else if !global.quiet {
-        println!(
+        outln!(
             "{}: {} basis vectors, C {}, sigma {}, {} points{} in {:.1} s",
             args.output.display(),
             model.n_basis(),

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Subcommand;
+use tandem::dataset::Owned;
 use tandem::kinematics::Setup;
 use tandem::model::{Model, ModelFile, PairBoundaryEvaluator, PairOptions};
 use tandem::report::verify::{verify_markdown, verify_plots};
@@ -120,9 +121,9 @@ fn params(args: &ScaArgs) -> VerifyParams {
     }
 }
 
-fn print_summary(run: &VerifyRun, worst: &[usize]) {
+fn print_summary(run: &VerifyRun, worst: &[usize]) -> Result<()> {
     let s = &run.summary;
-    println!(
+    outln!(
         "{} scenarios, Gamma constraint {}",
         s.scenarios,
         if s.gamma_constraint {
@@ -131,22 +132,25 @@ fn print_summary(run: &VerifyRun, worst: &[usize]) {
             "OFF (--no-gamma)"
         }
     );
-    println!("failures (spheres overlapped):   {}", s.failures);
-    println!(
+    outln!("failures (spheres overlapped):   {}", s.failures);
+    outln!(
         "unconstrained motion collided:   {} of {}",
-        s.unconstrained_collisions, s.scenarios
+        s.unconstrained_collisions,
+        s.scenarios
     );
-    println!(
+    outln!(
         "reachable without collision:     {} (reached {}); reached in all: {}",
-        s.reachable, s.reached, s.reached_total
+        s.reachable,
+        s.reached,
+        s.reached_total
     );
-    println!(
+    outln!(
         "smallest surface distance:       {:.4} m ({}); smallest Gamma {}",
         s.min_distance,
         s.worst,
         s.min_gamma.map_or("-".into(), |g| format!("{g:.3}"))
     );
-    println!(
+    outln!(
         "controller cycle:                mean {:.1} us, max {:.1} us (wall){} over {} cycles; {:.1} s in all",
         1e6 * s.mean_cycle_seconds,
         1e6 * s.max_cycle_seconds,
@@ -172,8 +176,8 @@ fn print_summary(run: &VerifyRun, worst: &[usize]) {
         })
         .collect();
     if !rows.is_empty() {
-        println!();
-        print!(
+        outln!();
+        out!(
             "{}",
             table(
                 &[
@@ -190,6 +194,7 @@ fn print_summary(run: &VerifyRun, worst: &[usize]) {
             )
         );
     }
+    Ok(())
 }
 
 /// Every file `--plots` may write (checked before the run, so that a long run does not
@@ -207,12 +212,12 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
     params.check().context("verify sca")?;
     for path in [&args.markdown, &args.json].into_iter().flatten() {
         if path != Path::new("-") {
-            tandem::dataset::output::check_destination(path, args.force)?;
+            tandem::dataset::check_destination(path, args.force, Owned::File)?;
         }
     }
     if let Some(dir) = &args.plots {
         for name in PLOT_FILES {
-            tandem::dataset::output::check_destination(&dir.join(name), args.force)?;
+            tandem::dataset::check_destination(&dir.join(name), args.force, Owned::File)?;
         }
     }
     let to_stdout = args.json.as_deref() == Some(Path::new("-"));
@@ -242,7 +247,7 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
     if let Some(p) = &args.json {
         let text = serde_json::to_string_pretty(&run)? + "\n";
         if to_stdout {
-            print!("{text}");
+            out!("{text}");
         } else {
             write_text(p, &text, args.force)?;
         }
@@ -261,7 +266,7 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
         write_text(p, &md, args.force)?;
     }
     if !quiet {
-        print_summary(&run, &worst);
+        print_summary(&run, &worst)?;
     }
     let s = &run.summary;
     if s.failures == 0 {

@@ -87,10 +87,10 @@ pub fn sample(args: SampleWorkspaceArgs, global: &GlobalArgs) -> Result<Outcome>
             "points_sha256": m.points_sha256,
             "seconds": w.seconds,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else if !global.quiet {
         let m = &w.meta;
-        println!(
+        outln!(
             "{}: {} configurations ({} values per joint), kept {} points, rejected {} in {:.2} s -> {}",
             m.arm,
             m.configurations,
@@ -163,9 +163,9 @@ pub fn run(cmd: WorkspaceCommand, global: &GlobalArgs) -> Result<Outcome> {
             "components": ws.gmm().n_components(),
             "threshold": ws.threshold(),
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else if !global.quiet {
-        println!(
+        outln!(
             "K = {}, threshold {:e}: wrote {} -> {}",
             ws.gmm().n_components(),
             ws.threshold(),

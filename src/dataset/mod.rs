@@ -8,7 +8,10 @@ pub mod sca;
 pub mod stream;
 pub mod workspace;
 
-pub use output::{write_file_atomic, AtomicDir, AtomicFile, OutputError};
+pub use output::{
+    check_destination, write_dir_atomic, write_file_atomic, write_file_atomic_as, AtomicDir,
+    AtomicFile, OutputError, Owned,
+};
 pub use sca::{
     export, grid_dataset_is_current, merge, sample_grid_to_dir, sample_random_to_dir, split,
     subsample, DatasetError, ExportFormat, LabelCounts, Sampling, ScaDataset, ScaMeta,

@@ -710,7 +710,7 @@ pub fn split(
     };
     let (train_path, test_path) = (name("-train"), name("-test"));
     for p in [&train_path, &test_path] {
-        super::output::check_destination(p, force)?;
+        super::output::check_destination(p, force, super::output::Owned::Dataset)?;
     }
     let op = |part: &str| Derivation {
         operation: format!("split:{part}"),

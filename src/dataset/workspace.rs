@@ -300,7 +300,7 @@ pub fn sample_workspace_to_dir(
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<WrittenWorkspace, DatasetError> {
     let t0 = Instant::now();
-    super::output::check_destination(dest, force)?;
+    super::output::check_destination(dest, force, super::output::Owned::Dataset)?;
     let ws = sample_workspace(setup, arm, params, progress)?;
     let out = AtomicDir::create(dest, force)?;
     let dir = out.path().to_path_buf();

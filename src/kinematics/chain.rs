@@ -322,6 +322,23 @@ impl Chain {
         Chain { joints, tool }
     }
 
+    /// An upper bound of the distance from the base to any frame or the end effector
+    /// at any q: the lengths of every fixed transform, the prismatic travel and the tool.
+    pub fn reach_bound(&self) -> f64 {
+        let joints: f64 = self
+            .joints
+            .iter()
+            .map(|j| {
+                let travel = match j.kind {
+                    JointKind::Prismatic => j.limits.lower.abs().max(j.limits.upper.abs()),
+                    JointKind::Revolute => 0.0,
+                };
+                j.pre.translation.vector.norm() + j.post.translation.vector.norm() + travel
+            })
+            .sum();
+        joints + self.tool.translation.vector.norm()
+    }
+
     pub fn dof(&self) -> usize {
         self.joints.len()
     }

@@ -11,7 +11,7 @@ use super::chain::{
     transform_xyz_rpy, Anchor, Chain, ChainJoint, JointKind, JointLimits, PointPlacement,
 };
 use super::error::{KinematicsError, Result};
-use super::units::Units;
+use super::units::{LengthUnit, Units};
 
 /// A sphere on the arm used for self-collision labels and features.
 #[derive(Debug, Clone, PartialEq)]
@@ -236,15 +236,53 @@ struct PointSpec {
 }
 
 fn check_finite(path: &Path, field: &str, values: &[f64]) -> Result<()> {
-    if values.iter().all(|v| v.is_finite()) {
-        Ok(())
-    } else {
-        Err(KinematicsError::invalid(
-            path,
-            field,
-            "expected finite numbers",
-        ))
+    check_named_finite(path, field, &[("", values)])
+}
+
+/// Names the first non-finite value: `joint[2].d`, or `tool.xyz[1]` for an array.
+fn check_named_finite(path: &Path, field: &str, named: &[(&str, &[f64])]) -> Result<()> {
+    for (name, values) in named {
+        for (i, v) in values.iter().enumerate() {
+            if !v.is_finite() {
+                let mut f = field.to_string();
+                if !name.is_empty() {
+                    f = format!("{f}.{name}");
+                }
+                if values.len() > 1 {
+                    f = format!("{f}[{i}]");
+                }
+                return Err(KinematicsError::invalid(
+                    path,
+                    f,
+                    format!("expected a finite number, got {v}"),
+                ));
+            }
+        }
     }
+    Ok(())
+}
+
+/// Longest plausible reach of one arm (m): well beyond any industrial or gantry arm, far
+/// below what a table typed in mm under `length = "m"` gives (an iiwa: 1,266 m).
+pub const MAX_PLAUSIBLE_REACH_M: f64 = 50.0;
+
+/// Refuses a chain whose reach bound is implausible for its length unit.
+fn check_reach(path: &Path, chain: &Chain, units: Units) -> Result<()> {
+    let reach = chain.reach_bound();
+    if !(reach.is_finite() && reach <= MAX_PLAUSIBLE_REACH_M) {
+        let unit = match units.length {
+            LengthUnit::M => "length = \"m\" (lengths in mm? then say length = \"mm\")",
+            LengthUnit::Mm => "length = \"mm\"",
+        };
+        return Err(KinematicsError::invalid(
+            path,
+            "units.length",
+            format!(
+                "the joint and tool lengths add up to {reach:.6e} m, more than the {MAX_PLAUSIBLE_REACH_M} m any arm reaches; check the unit ({unit})"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Checks joint limits shared by DH and URDF chains (values already in SI units).
@@ -340,6 +378,7 @@ impl RobotFile {
             Some(t) => tip * build_tool(path, t, units)?,
         };
         let chain = Chain::new(chain_joints, tool);
+        check_reach(path, &chain, units)?;
 
         let convention = match (self.convention, &source) {
             (Some(c), _) => {
@@ -463,7 +502,18 @@ fn build_dh_joints(
                 format!("duplicate joint name `{}`", j.name),
             ));
         }
-        check_finite(path, &field, &[j.a, j.d, j.alpha, j.theta0])?;
+        check_named_finite(
+            path,
+            &field,
+            &[
+                ("a", &[j.a]),
+                ("d", &[j.d]),
+                ("alpha", &[j.alpha]),
+                ("theta0", &[j.theta0]),
+                ("limit", &j.limit),
+                ("velocity", &[j.velocity]),
+            ],
+        )?;
         let a = units.length.to_m(j.a);
         let d = units.length.to_m(j.d);
         let alpha = units.angle.to_rad(j.alpha);

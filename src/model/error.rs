@@ -49,6 +49,10 @@ pub enum ModelError {
     /// The output exists and overwriting was not asked for.
     #[error("{}: already exists (use force / --force to overwrite)", path.display())]
     Exists { path: PathBuf },
+    /// The output path is taken (by an earlier output without `--force`, or by
+    /// something tandem did not write) or cannot be written.
+    #[error(transparent)]
+    Output(#[from] crate::dataset::OutputError),
     /// The first four bytes are not `TNDM`.
     #[error("{}: not a tandem model file (starts with {found:02x?}, expected \"TNDM\")", path.display())]
     BadMagic { path: PathBuf, found: Vec<u8> },

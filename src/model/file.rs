@@ -18,12 +18,13 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::dataset::output::Owned;
 use crate::gmm::GaussianMixture;
 
 use super::boundary::RbfBoundary;
 use super::error::{ModelError, ValidationError};
 use super::lpv::LpvDsModel;
-use super::text::{check_finite, write_file_atomic};
+use super::text::{check_finite, write_owned_file_atomic};
 use super::workspace::WorkspaceModel;
 
 /// First four bytes of every native model file.
@@ -534,7 +535,12 @@ impl ModelFile {
     /// refuses an existing `path` unless `force`. Metadata is validated first.
     pub fn save(&self, path: &Path, force: bool) -> Result<(), ModelError> {
         self.meta.validate().map_err(|e| e.in_file(path))?;
-        write_file_atomic(path, &self.to_bytes(), force)
+        write_owned_file_atomic(
+            path,
+            &self.to_bytes(),
+            force,
+            Owned::FileWithMagic(&MAGIC, "a tandem model file (TNDM header)"),
+        )
     }
 
     /// The summary `tandem model info` prints.

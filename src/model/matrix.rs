@@ -202,7 +202,7 @@ pub fn export_workspace_gmm(
     force: bool,
 ) -> Result<(), ModelError> {
     let files = workspace_gmm_files(model).map_err(export_err(dir))?;
-    write_dir_atomic(dir, &files, force)
+    write_dir_atomic(dir, &files, &WORKSPACE_FILES, force)
 }
 
 /// The files of an LPV-DS export, in the order of [`LPVDS_FILES`]: `A.txt` ((K*N) x N,
@@ -241,5 +241,5 @@ pub fn export_lpvds_matrices(
     force: bool,
 ) -> Result<(), ModelError> {
     let files = lpvds_matrix_files(model).map_err(export_err(dir))?;
-    write_dir_atomic(dir, &files, force)
+    write_dir_atomic(dir, &files, &LPVDS_FILES, force)
 }

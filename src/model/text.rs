@@ -4,9 +4,9 @@
 
 use std::fmt::Write as _;
 use std::fs;
-use std::io::Write as _;
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::path::Path;
+
+use crate::dataset::output::{self, Owned};
 
 use super::error::{ModelError, ValidationError};
 
@@ -90,125 +90,32 @@ pub(crate) fn parse_finite(token: &str) -> Result<f64, String> {
     }
 }
 
-static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
-
-/// A name beside `path` (same directory, so that the final rename stays on one file
-/// system) that no other writer in this or another process picks.
-fn sibling(path: &Path, tag: &str) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "model".into());
-    let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-    path.with_file_name(format!(".{name}.{tag}-{}-{n}", std::process::id()))
-}
-
-fn exists(path: &Path) -> bool {
-    fs::symlink_metadata(path).is_ok()
-}
-
-/// Writes `bytes` to `path` through a temporary file in the same directory that is
-/// synced and renamed into place, so a reader sees the old file or the whole new one.
-/// Refuses an existing `path` unless `force`.
+/// Writes `bytes` to `path` atomically (temporary file, fsync, rename), refusing an
+/// existing `path` unless `force`, and refusing anything but a regular file even then.
 pub(crate) fn write_file_atomic(path: &Path, bytes: &[u8], force: bool) -> Result<(), ModelError> {
-    if !force && exists(path) {
-        return Err(ModelError::Exists { path: path.into() });
-    }
-    create_parent(path)?;
-    let tmp = sibling(path, "tmp");
-    let result = (|| {
-        let mut f = fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)
-            .map_err(|e| ModelError::io(&tmp, "create a temporary file", e))?;
-        f.write_all(bytes)
-            .and_then(|()| f.sync_all())
-            .map_err(|e| ModelError::io(&tmp, "write", e))?;
-        drop(f);
-        if force {
-            fs::rename(&tmp, path).map_err(|e| ModelError::io(path, "rename into place", e))
-        } else {
-            // A hard link never replaces an existing file: no race between the check
-            // above and this point can lose someone else's file.
-            match fs::hard_link(&tmp, path) {
-                Ok(()) => {
-                    let _ = fs::remove_file(&tmp);
-                    Ok(())
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    Err(ModelError::Exists { path: path.into() })
-                }
-                // File systems without hard links: fall back to a checked rename.
-                Err(_) if !exists(path) => {
-                    fs::rename(&tmp, path).map_err(|e| ModelError::io(path, "rename into place", e))
-                }
-                Err(e) => Err(ModelError::io(path, "link into place", e)),
-            }
-        }
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    result
+    Ok(output::write_file_atomic(path, bytes, force)?)
 }
 
-/// Creates the directories above an output path, as users expect of `-o a/b/c`.
-fn create_parent(path: &Path) -> Result<(), ModelError> {
-    match path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        Some(parent) => {
-            fs::create_dir_all(parent).map_err(|e| ModelError::io(parent, "create a directory", e))
-        }
-        None => Ok(()),
-    }
+/// [`write_file_atomic`] for a destination that may only replace an `owned` file.
+pub(crate) fn write_owned_file_atomic(
+    path: &Path,
+    bytes: &[u8],
+    force: bool,
+    owned: Owned<'static>,
+) -> Result<(), ModelError> {
+    Ok(output::write_file_atomic_as(path, bytes, force, owned)?)
 }
 
-/// Writes a directory of `(file name, contents)` atomically: the files go to a temporary
-/// directory beside `dir`, which is renamed to `dir` at the end. With `force` an
-/// existing `dir` is moved aside first and removed after the rename.
+/// Writes a directory of `(file name, contents)` atomically (a temporary directory
+/// renamed into place); an existing `dir` is replaced (with `force`) only when it holds
+/// nothing but files named in `names`.
 pub(crate) fn write_dir_atomic(
     dir: &Path,
     files: &[(&str, String)],
+    names: &'static [&'static str],
     force: bool,
 ) -> Result<(), ModelError> {
-    let old_exists = exists(dir);
-    if old_exists && !force {
-        return Err(ModelError::Exists { path: dir.into() });
-    }
-    if old_exists && !dir.is_dir() {
-        return Err(ModelError::Export {
-            path: dir.into(),
-            message: "exists and is not a directory".into(),
-        });
-    }
-    create_parent(dir)?;
-    let tmp = sibling(dir, "tmp");
-    let result = (|| {
-        fs::create_dir(&tmp).map_err(|e| ModelError::io(&tmp, "create a directory", e))?;
-        for (name, text) in files {
-            let p = tmp.join(name);
-            let mut f = fs::File::create(&p).map_err(|e| ModelError::io(&p, "create", e))?;
-            f.write_all(text.as_bytes())
-                .and_then(|()| f.sync_all())
-                .map_err(|e| ModelError::io(&p, "write", e))?;
-        }
-        if old_exists {
-            let aside = sibling(dir, "old");
-            fs::rename(dir, &aside).map_err(|e| ModelError::io(dir, "move aside", e))?;
-            if let Err(e) = fs::rename(&tmp, dir) {
-                let _ = fs::rename(&aside, dir);
-                return Err(ModelError::io(dir, "rename into place", e));
-            }
-            let _ = fs::remove_dir_all(&aside);
-            Ok(())
-        } else {
-            fs::rename(&tmp, dir).map_err(|e| ModelError::io(dir, "rename into place", e))
-        }
-    })();
-    if result.is_err() {
-        let _ = fs::remove_dir_all(&tmp);
-    }
-    result
+    Ok(output::write_dir_atomic(dir, files, names, force)?)
 }
 
 /// Reads a whole text file, naming it on failure.

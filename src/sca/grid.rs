@@ -12,9 +12,18 @@ pub enum GridError {
     BadStep(f64),
     #[error("joint {joint}: the grid has no values")]
     Empty { joint: usize },
-    #[error("the grid has more than 2^63 configurations")]
-    TooLarge,
+    #[error("the grid has {count:.3e} configurations per arm, more than the {} a run can enumerate; use a coarser --step or fewer values", MAX_CONFIGURATIONS)]
+    TooLarge { count: f64 },
+    #[error("joint {}: the grid step gives {count:.3e} values, more than {}; use a coarser step", joint + 1, MAX_AXIS_VALUES)]
+    TooManyValues { joint: usize, count: f64 },
 }
+
+/// Values one joint may take on a grid (1 deg steps over a full turn need 361).
+pub const MAX_AXIS_VALUES: usize = 1 << 20;
+
+/// Configurations one arm's grid may have: configurations are indexed by u32 once
+/// filtered, and walking 2^32 of them already takes minutes.
+pub const MAX_CONFIGURATIONS: u64 = 1 << 32;
 
 /// The values every joint takes on the grid (rad for revolute joints, m for prismatic).
 #[derive(Debug, Clone, PartialEq)]
@@ -40,7 +49,7 @@ impl JointGrid {
             .iter()
             .zip(kinds)
             .map(|(axis, kind)| match axis {
-                GridAxisSpec::Values(v) => v.clone(),
+                GridAxisSpec::Values(v) => (v.len() as f64, Some(v.clone())),
                 GridAxisSpec::Range { from, to, step } => {
                     let step = match (step_override, kind) {
                         (Some(s), JointKind::Revolute) => s,
@@ -49,7 +58,9 @@ impl JointGrid {
                     range_values(*from, *to, step)
                 }
             })
-            .collect();
+            .enumerate()
+            .map(|(joint, (count, values))| values.ok_or(GridError::TooManyValues { joint, count }))
+            .collect::<Result<_, _>>()?;
         Self::from_axes(axes)
     }
 
@@ -62,8 +73,10 @@ impl JointGrid {
             }
             len = len
                 .checked_mul(a.len() as u64)
-                .filter(|l| *l < (1 << 63))
-                .ok_or(GridError::TooLarge)?;
+                .filter(|l| *l <= MAX_CONFIGURATIONS)
+                .ok_or_else(|| GridError::TooLarge {
+                    count: axes.iter().map(|a| a.len() as f64).product(),
+                })?;
         }
         Ok(JointGrid { axes, len })
     }
@@ -108,9 +121,18 @@ impl JointGrid {
 
 /// `from, from + step, ...` up to `to` inclusive, tolerant of rounding in degree
 /// conversions (REFERENCE.md §8: values start at the lower limit and step up).
-fn range_values(from: f64, to: f64, step: f64) -> Vec<f64> {
-    let n = ((to - from) / step + 1e-9).floor() as usize + 1;
-    (0..n).map(|k| from + k as f64 * step).collect()
+/// The value count, and the values unless they would exceed [`MAX_AXIS_VALUES`]
+/// (checked before anything is allocated).
+fn range_values(from: f64, to: f64, step: f64) -> (f64, Option<Vec<f64>>) {
+    let count = ((to - from) / step + 1e-9).floor() + 1.0;
+    if !(count <= MAX_AXIS_VALUES as f64) {
+        return (count, None);
+    }
+    let n = count as usize;
+    (
+        count,
+        Some((0..n).map(|k| from + k as f64 * step).collect()),
+    )
 }
 
 /// One arm's grid together with the arm and its filters.
@@ -206,15 +228,37 @@ mod tests {
             (-170f64).to_radians(),
             170f64.to_radians(),
             20f64.to_radians(),
-        );
+        )
+        .1
+        .unwrap();
         assert_eq!(v.len(), 18);
         let v = range_values(
             (-120f64).to_radians(),
             120f64.to_radians(),
             40f64.to_radians(),
-        );
+        )
+        .1
+        .unwrap();
         assert_eq!(v.len(), 7);
         assert!((v[6] - 120f64.to_radians()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_tiny_step_is_refused_before_anything_is_allocated() {
+        let spec = [GridAxisSpec::Range {
+            from: -3.0,
+            to: 3.0,
+            step: 1e-11,
+        }];
+        let err = JointGrid::from_spec(&spec, &[JointKind::Revolute], None).unwrap_err();
+        assert!(
+            matches!(err, GridError::TooManyValues { joint: 0, .. }),
+            "{err}"
+        );
+        assert!(err.to_string().contains("joint 1"), "{err}");
+        let big = vec![vec![0.0; 1 << 11]; 3];
+        let err = JointGrid::from_axes(big).unwrap_err();
+        assert!(matches!(err, GridError::TooLarge { .. }), "{err}");
     }
 
     #[test]

@@ -201,7 +201,24 @@ impl PointIndex {
             lo = [0.0; 3];
             hi = [0.0; 3];
         }
-        let dims = [0, 1, 2].map(|a| ((hi[a] - lo[a]) / cell).floor() as usize + 1);
+        // Cells of at least `reach / 2`; wider where the points spread so far (a setup
+        // typed in mm, bases kilometres apart) that the cell count would outgrow the
+        // sites: a query then visits fewer, fuller cells, with the same hits.
+        let extent = [0, 1, 2].map(|a| hi[a] - lo[a]);
+        let max_cells = (4 * positions.len()).max(1 << 12) as f64;
+        let cubes = extent
+            .iter()
+            .map(|e| (e / cell).floor() + 1.0)
+            .product::<f64>();
+        let cell = if cubes > max_cells && cubes.is_finite() {
+            let widest = extent.iter().copied().fold(0.0, f64::max);
+            cell.max(widest / max_cells.cbrt())
+        } else if !cubes.is_finite() {
+            f64::MAX
+        } else {
+            cell
+        };
+        let dims = [0, 1, 2].map(|a| ((extent[a] / cell).floor() as usize).min(1 << 20) + 1);
         let cell_of = |p: [f64; 3]| {
             let i = [0, 1, 2].map(|a| (((p[a] - lo[a]) / cell) as usize).min(dims[a] - 1));
             (i[0] * dims[1] + i[1]) * dims[2] + i[2]
