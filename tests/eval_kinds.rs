@@ -234,6 +234,7 @@ fn lpvds_metrics_match_the_exact_solution() {
         max_rmse: Some(1e-6),
         max_final_error: Some(2.0 * expected),
         require_certificate: true,
+        require_convergence: true,
     };
     assert!(pass.check(&e).passed);
     let fail = LpvGates {
@@ -257,10 +258,37 @@ fn lpvds_metrics_match_the_exact_solution() {
     .unwrap();
     assert_eq!(unstable.converged, 0);
     let v = LpvGates::default().check(&unstable);
-    assert_eq!(
-        v.failures,
-        vec!["stability certificate 2.0000e-1 is not negative"]
+    assert_eq!(v.failures.len(), 2, "{v:?}");
+    assert!(
+        v.failures[0].starts_with("0 of 3 reproductions converged"),
+        "{v:?}"
     );
+    assert_eq!(
+        v.failures[1],
+        "stability certificate 2.0000e-1 is not negative"
+    );
+
+    // Certified but so slow that the reproductions stall short of the target: the
+    // default gates fail on convergence alone, and only on it.
+    let slow = evaluate_lpvds(
+        &linear_model(-0.01, true),
+        &demos,
+        &LpvEvalOptions::default(),
+        data,
+    )
+    .unwrap();
+    assert!(slow.certified() && slow.converged < 3, "{}", slow.converged);
+    let v = LpvGates::default().check(&slow);
+    assert_eq!(v.failures.len(), 1, "{v:?}");
+    assert!(
+        v.failures[0].contains("reproductions converged to the target"),
+        "{v:?}"
+    );
+    let lenient = LpvGates {
+        require_convergence: false,
+        ..LpvGates::default()
+    };
+    assert!(lenient.check(&slow).passed);
     let bare = evaluate_lpvds(
         &linear_model(-1.0, false),
         &demos,

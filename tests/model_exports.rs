@@ -3,6 +3,8 @@
 
 use std::path::Path;
 
+use tandem::dataset::OutputError;
+
 use ndarray::{arr1, arr2, arr3, Array2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -51,12 +53,23 @@ fn workspace_gmm_export_is_byte_exact() {
 
     // An existing directory is kept unless forced, and then replaced whole.
     let e = export_workspace_gmm(&dir, &ws, false).unwrap_err();
-    assert!(matches!(e, ModelError::Exists { .. }), "{e}");
-    std::fs::write(dir.join("stale.txt"), "x").unwrap();
+    assert!(
+        matches!(e, ModelError::Output(OutputError::Exists(_))),
+        "{e}"
+    );
+    // A file of somebody else's inside: the directory is not the exporter's alone, so
+    // not even --force replaces it.
+    std::fs::write(dir.join("notes.txt"), "x").unwrap();
     let ws2 = WorkspaceModel::new(gmm2(), 0.5).unwrap();
+    let e = export_workspace_gmm(&dir, &ws2, true).unwrap_err();
+    assert!(
+        matches!(e, ModelError::Output(OutputError::NotOurs { .. })),
+        "{e}"
+    );
+    assert_eq!(read(&dir, "notes.txt"), "x");
+    std::fs::remove_file(dir.join("notes.txt")).unwrap();
     export_workspace_gmm(&dir, &ws2, true).unwrap();
     assert_eq!(read(&dir, "threshold.txt"), "0.5\n");
-    assert!(!dir.join("stale.txt").exists());
     assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 1);
 }
 

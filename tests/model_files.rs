@@ -3,6 +3,8 @@
 
 use std::path::Path;
 
+use tandem::dataset::OutputError;
+
 use ndarray::{arr1, arr2, arr3};
 use tandem::gmm::GaussianMixture;
 use tandem::model::{
@@ -337,9 +339,24 @@ fn existing_files_are_kept_unless_forced() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("m.tndm");
     std::fs::write(&p, b"precious").unwrap();
+    // Not a model file: refused with or without force, and left as it was.
+    for force in [false, true] {
+        let e = boundary_file().save(&p, force).unwrap_err();
+        assert!(
+            matches!(e, ModelError::Output(OutputError::NotOurs { .. })),
+            "{e}"
+        );
+        assert!(e.to_string().contains("a tandem model file"), "{e}");
+        assert_eq!(std::fs::read(&p).unwrap(), b"precious");
+    }
+    // A model file: kept unless forced, then replaced.
+    std::fs::remove_file(&p).unwrap();
+    boundary_file().save(&p, false).unwrap();
     let e = boundary_file().save(&p, false).unwrap_err();
-    assert!(matches!(e, ModelError::Exists { .. }), "{e}");
-    assert_eq!(std::fs::read(&p).unwrap(), b"precious");
+    assert!(
+        matches!(e, ModelError::Output(OutputError::Exists(_))),
+        "{e}"
+    );
     boundary_file().save(&p, true).unwrap();
     assert_eq!(ModelFile::load(&p).unwrap(), boundary_file());
     let e = ModelFile::load(&dir.path().join("missing.tndm")).unwrap_err();

@@ -469,7 +469,7 @@ fn bad_input_is_refused() {
             "-o",
             s(&d.path().join("m")),
         ]),
-        &["different setup"],
+        &["other inputs", "setup.sha256"],
     );
     assert_input_error(
         &tandem(&["dataset", "merge", s(&p1), "-o", s(&d.path().join("m"))]),

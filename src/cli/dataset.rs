@@ -98,6 +98,16 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
         } => {
             let ds = ScaDataset::open(&dataset)?;
             let [a, b] = dataset::split(&ds, test_fraction, seed, &output, force)?;
+            for half in [&a, &b] {
+                let rows = ScaDataset::open(half)?.meta.rows;
+                if rows == 0 && !global.quiet {
+                    eprintln!(
+                        "warning: {}: the split left this half empty ({} rows in all, test fraction {test_fraction})",
+                        half.display(),
+                        ds.meta.rows
+                    );
+                }
+            }
             say(format!("{} and {}", a.display(), b.display()))?;
         }
         DatasetCommand::Subsample {
@@ -159,9 +169,9 @@ fn print_info(ds: &ScaDataset) -> Result<()> {
             seed,
             grids,
         } => format!(
-            "grid (step {}, {} x {} values), subsample {subsample:?}, seed {seed}",
+            "grid (step {}, {} x {} values), subsample: {subsample}, seed {seed}",
             step_deg
-                .map(|s| format!("{s} deg"))
+                .map(|s| format!("{} deg", super::fmt_angle_deg(s)))
                 .unwrap_or_else(|| "as in the setup".into()),
             grids[0]
                 .iter()
@@ -184,7 +194,7 @@ fn print_info(ds: &ScaDataset) -> Result<()> {
     };
     outln!("sampling: {sampling}");
     outln!(
-        "labels: rule {:?}, band [{}, {}] m{}",
+        "labels: rule {}, band [{}, {}] m{}",
         m.rule,
         m.boundary[0],
         m.boundary[1],
@@ -230,6 +240,11 @@ fn print_info(ds: &ScaDataset) -> Result<()> {
             d.seed,
             d.parameter
         );
+    }
+    if ds.verify()? {
+        outln!("checksums: every array matches its CRC-32 in meta.json");
+    } else {
+        outln!("checksums: none recorded (written by an earlier tandem); labels match the counts");
     }
     Ok(())
 }

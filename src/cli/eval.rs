@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Subcommand;
-use tandem::dataset::{load_points, ScaDataset};
+use tandem::dataset::{check_destination, load_points, Owned, ScaDataset};
 use tandem::lpvds::load_demonstrations;
 use tandem::model::{LpvDsModel, Model, ModelFile, WorkspaceModel};
 use tandem::report::workspace::{
@@ -62,6 +62,14 @@ pub struct EvalArgs {
     #[arg(long, value_name = "X", help_heading = "LPV-DS")]
     pub max_final_error: Option<f64>,
     /// Write the metrics as JSON to FILE, or to stdout without FILE.
+    /// LPV-DS: do not fail when a reproduction stalls short of the target (by default
+    /// every reproduction must converge).
+    #[arg(long, help_heading = "LPV-DS")]
+    pub no_convergence_gate: bool,
+    /// Boundary: evaluate even when the dataset was sampled on another setup than the
+    /// model was trained on (compared by the setup file's sha256).
+    #[arg(long, help_heading = "Boundary")]
+    pub allow_other_setup: bool,
     #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "-")]
     pub json: Option<PathBuf>,
     /// Write a markdown report (for a CI job summary).
@@ -141,6 +149,8 @@ fn kind_flags(args: &EvalArgs) -> [(ModelKindFlags, Vec<&'static str>); 3] {
     add(&mut w, args.seed.is_some(), "--seed");
     add(&mut l, args.max_rmse.is_some(), "--max-rmse");
     add(&mut l, args.max_final_error.is_some(), "--max-final-error");
+    add(&mut l, args.no_convergence_gate, "--no-convergence-gate");
+    add(&mut b, args.allow_other_setup, "--allow-other-setup");
     [
         (ModelKindFlags::Boundary, b),
         (ModelKindFlags::Workspace, w),
@@ -181,17 +191,64 @@ impl ModelKindFlags {
     }
 }
 
+/// Refuses a dataset of another setup than the boundary's (unless `allow`), and one
+/// without both labels, on which FPR or TPR is undefined.
+pub fn check_boundary_data(
+    file: &ModelFile,
+    model: &Path,
+    ds: &ScaDataset,
+    allow_other_setup: bool,
+) -> Result<()> {
+    if let Some(trained) = file.meta.param("setup_sha256") {
+        let sampled = &ds.meta.setup.sha256;
+        if trained != sampled && !allow_other_setup {
+            anyhow::bail!(
+                "{}: sampled on setup {} (sha256 {}), but the boundary {} was trained on a setup with sha256 {}; pass --allow-other-setup to evaluate it anyway",
+                ds.dir.display(),
+                ds.meta.setup_name,
+                short(sampled),
+                model.display(),
+                short(trained)
+            );
+        }
+    }
+    let kept = &ds.meta.counts.kept;
+    for (count, what, rate) in [
+        (kept.collided, "collided (-1)", "FPR"),
+        (kept.boundary, "boundary (+1)", "TPR"),
+    ] {
+        if count == 0 {
+            anyhow::bail!(
+                "{}: has no {what} pairs ({} rows), so its {rate} is undefined; evaluate on a dataset with both labels",
+                ds.dir.display(),
+                ds.meta.rows
+            );
+        }
+    }
+    Ok(())
+}
+
+fn short(sha: &str) -> &str {
+    &sha[..sha.len().min(12)]
+}
+
 /// Loads a boundary model and evaluates it with a progress bar.
-fn evaluate(model: &Path, data: &Path, quiet: bool) -> Result<BoundaryEvaluation> {
+fn evaluate(
+    model: &Path,
+    data: &Path,
+    allow_other_setup: bool,
+    quiet: bool,
+) -> Result<BoundaryEvaluation> {
     let file = ModelFile::load(model)?;
     let Model::Boundary(boundary) = &file.model else {
         anyhow::bail!(
-            "{}: is a {:?} model, expected a boundary",
+            "{}: is a {} model, expected a boundary",
             model.display(),
             file.kind()
         );
     };
     let ds = ScaDataset::open(data)?;
+    check_boundary_data(&file, model, &ds, allow_other_setup)?;
     let mut bar = Progress::new(quiet, "pairs");
     let e = report::evaluate_boundary(boundary, &ds, &mut |d, t| bar.update(d, t))?;
     bar.finish();
@@ -219,6 +276,7 @@ pub fn run(args: EvalArgs, global: &GlobalArgs) -> Result<Outcome> {
     check_positive("--probe-margin", args.probe_margin)?;
     check_positive("--max-rmse", args.max_rmse)?;
     check_positive("--max-final-error", args.max_final_error)?;
+    check_outputs(&args)?;
     let file = ModelFile::load(&args.model)?;
     let kind = ModelKindFlags::of(&file.model);
     for (k, flags) in kind_flags(&args) {
@@ -260,30 +318,56 @@ pub fn run(args: EvalArgs, global: &GlobalArgs) -> Result<Outcome> {
     }
 }
 
+/// Refuses, before any work, outputs that exist (without `--force`) or are not what
+/// tandem writes there.
+fn check_outputs(args: &EvalArgs) -> Result<()> {
+    for p in [&args.json, &args.markdown].into_iter().flatten() {
+        if p.as_path() != Path::new("-") {
+            check_destination(p, args.force, Owned::File)?;
+        }
+    }
+    if let Some(dir) = &args.plots {
+        if dir.exists() && !dir.is_dir() {
+            anyhow::bail!(
+                "{}: --plots: exists and is not a directory; expected a directory for the SVG plots",
+                dir.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Writes the JSON, the markdown (the section under `###`) and the plots the flags ask
-/// for, prints the failed gates, and gives the outcome.
+/// for, prints the failed gates, and gives the outcome. Every file is written in full
+/// under a temporary name before any is renamed into place, so a failed write (a full
+/// disk) leaves no report that claims a verdict.
 fn finish(
     args: &EvalArgs,
     json: serde_json::Value,
     section: &Section,
     verdict: &Verdict,
 ) -> Result<Outcome> {
+    let mut files: Vec<(PathBuf, String)> = Vec::new();
+    let mut json_text = None;
     if let Some(p) = &args.json {
         let text = serde_json::to_string_pretty(&json)? + "\n";
         if p.as_path() == Path::new("-") {
-            out!("{text}");
+            json_text = Some(text);
         } else {
-            write_text(p, &text, args.force)?;
+            files.push((p.clone(), text));
         }
     }
     if let Some(p) = &args.markdown {
-        write_text(p, &section.to_markdown(3), args.force)?;
+        files.push((p.clone(), section.to_markdown(3)));
     }
     if let Some(dir) = &args.plots {
-        std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
         for (name, svg) in &section.plots {
-            write_text(&dir.join(name), svg, args.force)?;
+            files.push((dir.join(name), svg.clone()));
         }
+    }
+    super::write_texts_together(&files, args.force)?;
+    if let Some(text) = json_text {
+        out!("{text}");
     }
     if verdict.passed {
         Ok(Outcome::Success)
@@ -308,7 +392,12 @@ fn with_verdict(
 
 fn run_boundary(args: &EvalArgs, global: &GlobalArgs) -> Result<Outcome> {
     let to_stdout = args.json.as_deref() == Some(Path::new("-"));
-    let e = evaluate(&args.model, &args.data, global.quiet || to_stdout)?;
+    let e = evaluate(
+        &args.model,
+        &args.data,
+        args.allow_other_setup,
+        global.quiet || to_stdout,
+    )?;
     let gates = Gates {
         max_fpr: args.max_fpr,
         min_tpr: args.min_tpr,
@@ -420,6 +509,7 @@ fn run_lpvds(
         max_rmse: args.max_rmse,
         max_final_error: args.max_final_error,
         require_certificate: true,
+        require_convergence: !args.no_convergence_gate,
     };
     let verdict = gates.check(&e);
     let section = report::lpvds_section(&args.model, &args.data, ds, &e, &gates)?;
@@ -468,13 +558,14 @@ pub fn run_report(cmd: ReportCommand, global: &GlobalArgs) -> Result<Outcome> {
         json,
         force,
     } = cmd;
+    check_destination(&output, force, Owned::File)?;
     let mut evals = Vec::new();
     for m in &models {
         let name = m
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        evals.push((name, evaluate(m, &data, global.quiet || json)?));
+        evals.push((name, evaluate(m, &data, false, global.quiet || json)?));
     }
     let refs: Vec<(String, &BoundaryEvaluation)> =
         evals.iter().map(|(n, e)| (n.clone(), e)).collect();

@@ -178,6 +178,7 @@ pub fn run(cmd: FitCommand, global: &GlobalArgs) -> Result<Outcome> {
     let start = Instant::now();
     let mut spinner = Spinner::new(global.quiet || args.json);
     spinner.stage(Stage::Loading);
+    tandem::model::ModelFile::check_output(&args.output, args.force)?;
     let demos = load_demonstrations(&args.demos)
         .with_context(|| format!("reading demonstrations {}", args.demos.display()))?;
     let result = fit(&demos, &params, |s| spinner.stage(s));

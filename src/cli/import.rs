@@ -28,6 +28,7 @@ pub struct SvmgradArgs {
 
 pub fn run(cmd: ImportCommand, global: &GlobalArgs) -> Result<Outcome> {
     let ImportCommand::Svmgrad(args) = cmd;
+    ModelFile::check_output(&args.output, args.force)?;
     let b = read_svmgrad(&args.file, None)?;
     let (dim, count) = (b.dim(), b.basis_count());
     let meta = ModelMeta::now().with_param("imported_from", args.file.display());

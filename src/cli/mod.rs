@@ -121,7 +121,10 @@ pub enum Outcome {
 }
 
 pub fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return usage_error(e),
+    };
     match dispatch(cli) {
         Ok(Outcome::Success) => ExitCode::SUCCESS,
         Ok(Outcome::GateFailed) => ExitCode::from(1),
@@ -132,6 +135,50 @@ pub fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// Help and version go to stdout as clap prints them; a usage error is one line (clap's
+/// first, naming the argument) with a pointer to `--help`, exit code 2.
+fn usage_error(e: clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    if matches!(
+        e.kind(),
+        ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        let _ = e.print();
+        return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+    }
+    // clap's first paragraph, its indented lines (the missing arguments) joined in.
+    let text = e.render().to_string();
+    let mut line = String::new();
+    for l in text.lines().skip_while(|l| l.trim().is_empty()) {
+        if l.trim().is_empty() {
+            break;
+        }
+        if !line.is_empty() {
+            line.push_str(if line.ends_with(':') { " " } else { ", " });
+        }
+        line.push_str(l.trim());
+    }
+    eprintln!("{line} (see `{} --help`)", command_path());
+    ExitCode::from(2)
+}
+
+/// The subcommand the command line names (`tandem train svm`), for pointers to its help.
+fn command_path() -> String {
+    use clap::CommandFactory;
+    let mut cmd = Cli::command();
+    let mut path = vec!["tandem".to_string()];
+    for arg in std::env::args().skip(1) {
+        let Some(sub) = cmd.find_subcommand(&arg).cloned() else {
+            continue;
+        };
+        path.push(arg);
+        cmd = sub;
+    }
+    path.join(" ")
 }
 
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
@@ -261,6 +308,37 @@ pub fn write_text(path: &std::path::Path, text: &str, force: bool) -> Result<()>
         text.as_bytes(),
         force,
     )?)
+}
+
+/// Writes several text files so that none appears unless all were written: each goes
+/// to a temporary file first (refusing existing outputs without `force`), and only when
+/// every one is complete are they renamed into place.
+pub fn write_texts_together(files: &[(std::path::PathBuf, String)], force: bool) -> Result<()> {
+    use std::io::Write as _;
+    let mut pending = Vec::with_capacity(files.len());
+    for (path, text) in files {
+        let (out, mut f) = tandem::dataset::AtomicFile::create(path, force)?;
+        f.write_all(text.as_bytes())
+            .and_then(|()| f.sync_all())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        pending.push(out);
+    }
+    for out in pending {
+        out.commit()?;
+    }
+    Ok(())
+}
+
+/// An angle in degrees as a user typed it: `30`, not the `29.999999999999996` that the
+/// round trip through radians leaves (9 decimals at most, trailing zeros dropped).
+pub fn fmt_angle_deg(deg: f64) -> String {
+    let s = format!("{deg:.9}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".into()
+    } else {
+        s.into()
+    }
 }
 
 /// Formats a point as `(x, y, z)` with 6 decimals.

@@ -418,7 +418,13 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
     plan.check()?;
     let quiet = global.quiet || args.json;
     let out = args.out.clone();
-    std::fs::create_dir_all(&out).with_context(|| format!("{}", out.display()))?;
+    // A given setup is read before anything is created, so a typo leaves nothing behind.
+    if let Some(p) = &args.setup {
+        Setup::from_file(p)?;
+    }
+    check_run_dir(&out)?;
+    // The stamps directory first: it marks the directory as a run's, to resume.
+    tandem::dataset::output::create_dir_all(&out.join(".stamps"))?;
 
     let setup_path = resolve_setup(&args, &out)?;
     let setup = Setup::from_file(&setup_path)?;
@@ -957,6 +963,31 @@ fn stem(p: &Path) -> String {
 
 /// The setup file the stages read: `--setup`, `kinematics/dual-iiwa.toml` when run from
 /// a checkout, else the embedded default written into the run directory.
+/// A run writes into a new or empty directory, or resumes one that holds an earlier
+/// run's stamps; anything else is somebody's directory, which it will not fill.
+fn check_run_dir(out: &Path) -> Result<()> {
+    let Ok(meta) = std::fs::symlink_metadata(out) else {
+        return Ok(());
+    };
+    if !meta.is_dir() {
+        anyhow::bail!(
+            "{}: --out: exists and is not a directory; expected a run directory (new, empty, or an earlier run's)",
+            out.display()
+        );
+    }
+    let empty = std::fs::read_dir(out)
+        .with_context(|| format!("{}", out.display()))?
+        .next()
+        .is_none();
+    if !empty && !out.join(".stamps").is_dir() {
+        anyhow::bail!(
+            "{}: --out: holds files but no .stamps of an earlier tandem run; choose a new or empty directory",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
 fn resolve_setup(args: &RunArgs, out: &Path) -> Result<PathBuf> {
     if let Some(p) = &args.setup {
         return Ok(p.clone());

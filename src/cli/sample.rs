@@ -151,6 +151,27 @@ pub fn sample_grid(
 
 /// Prints one summary line per arm pair, or JSON.
 pub fn print_written(written: &[WrittenDataset], json: bool, quiet: bool) -> Result<()> {
+    for w in written {
+        let s = &w.summary;
+        let why = if s.accepted_configurations.contains(&0) {
+            "an arm's end-effector filters keep no configuration"
+        } else {
+            "no pair is collided or in the boundary band"
+        };
+        if !quiet && s.kept.iter().all(|k| *k == 0) {
+            eprintln!(
+                "warning: {}: the dataset has no rows ({why}); check the grid step and filters with `tandem setup check`",
+                w.path.display()
+            );
+        } else if !quiet && s.kept.contains(&0) {
+            eprintln!(
+                "warning: {}: one label has no rows ({} collided, {} boundary): a boundary cannot be trained or evaluated on it",
+                w.path.display(),
+                s.kept[0],
+                s.kept[1]
+            );
+        }
+    }
     if json {
         let v: Vec<_> = written
             .iter()

@@ -121,12 +121,7 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
     };
     let t0 = Instant::now();
     let k_range = parse_k_range(&args.k)?;
-    if args.output.exists() && !args.force {
-        anyhow::bail!(
-            "{}: already exists (use --force to overwrite)",
-            args.output.display()
-        );
-    }
+    ModelFile::check_output(&args.output, args.force)?;
     let loaded =
         load_points(&args.data).with_context(|| format!("reading {}", args.data.display()))?;
     let criterion = match args.select {

@@ -15,6 +15,7 @@ use tandem::svm::{fit_with_progress, CpspParams, ExactParams};
 use super::{table, GlobalArgs, Outcome};
 
 #[derive(Debug, clap::Args)]
+#[command(allow_negative_numbers = true)]
 pub struct SvmArgs {
     /// Training dataset directories (`tandem sample sca`, `dataset split`/`subsample`)
     /// of one arm pair; several are used together (e.g. grid pairs and `--random` ones).
@@ -108,12 +109,7 @@ fn parse_bytes(text: &str) -> Result<usize> {
 
 pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
     let t0 = Instant::now();
-    if args.output.exists() && !args.force {
-        anyhow::bail!(
-            "{}: exists; pass --force to replace it",
-            args.output.display()
-        );
-    }
+    ModelFile::check_output(&args.output, args.force)?;
     if !args.gamma_offset.is_finite() {
         anyhow::bail!(
             "--gamma-offset: expected a finite number, got {}",

@@ -12,7 +12,7 @@ use tandem::model::{Model, ModelFile, PairBoundaryEvaluator, PairOptions};
 use tandem::report::verify::{verify_markdown, verify_plots};
 use tandem::verify::{verify_sca, DistanceBoundary, VerifyParams, VerifyRun};
 
-use super::{table, write_text, GlobalArgs, Outcome, Progress};
+use super::{table, write_texts_together, GlobalArgs, Outcome, Progress};
 
 #[derive(Debug, Subcommand)]
 pub enum VerifyCommand {
@@ -72,6 +72,10 @@ pub struct ScaArgs {
     /// How many of the worst scenarios the table and plots show.
     #[arg(long, default_value_t = 5)]
     pub worst: usize,
+    /// Verify even when a model was trained on another setup than SETUP (compared by
+    /// the setup file's sha256).
+    #[arg(long)]
+    pub allow_other_setup: bool,
     /// Replace existing report files.
     #[arg(long)]
     pub force: bool,
@@ -83,7 +87,12 @@ pub fn run(cmd: VerifyCommand, global: &GlobalArgs) -> Result<Outcome> {
     }
 }
 
-fn load_boundaries(setup: &Setup, models: &[PathBuf]) -> Result<Vec<PairBoundaryEvaluator>> {
+fn load_boundaries(
+    setup: &Setup,
+    models: &[PathBuf],
+    allow_other_setup: bool,
+) -> Result<Vec<PairBoundaryEvaluator>> {
+    let setup_sha = tandem::dataset::sca::sha256_hex(setup.text.as_bytes());
     anyhow::ensure!(
         models.len() == setup.pairs.len(),
         "{}: has {} arm pair(s), got {} model(s); give one boundary per pair in setup order",
@@ -96,9 +105,19 @@ fn load_boundaries(setup: &Setup, models: &[PathBuf]) -> Result<Vec<PairBoundary
         .enumerate()
         .map(|(k, path)| {
             let file = ModelFile::load(path)?;
+            if let Some(trained) = file.meta.param("setup_sha256") {
+                anyhow::ensure!(
+                    allow_other_setup || trained == setup_sha,
+                    "{}: trained on a setup with sha256 {}, but {} has sha256 {}; pass --allow-other-setup to verify it on this setup anyway",
+                    path.display(),
+                    &trained[..trained.len().min(12)],
+                    setup.path.display(),
+                    &setup_sha[..12]
+                );
+            }
             let Model::Boundary(boundary) = file.model else {
                 anyhow::bail!(
-                    "{}: is a {:?} model, expected a boundary",
+                    "{}: is a {} model, expected a boundary",
                     path.display(),
                     file.kind()
                 );
@@ -230,26 +249,27 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
             .collect();
         verify_sca(&setup, &exact, &params, &progress)?
     } else {
-        let boundaries = load_boundaries(&setup, &args.models)?;
+        let boundaries = load_boundaries(&setup, &args.models, args.allow_other_setup)?;
         verify_sca(&setup, &boundaries, &params, &progress)?
     };
     drop(bar);
     let worst = run.worst(args.worst);
     let mut images = Vec::new();
+    let mut files: Vec<(PathBuf, String)> = Vec::new();
     if let Some(dir) = &args.plots {
-        std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
         for (name, caption, svg) in verify_plots(&run, &worst)? {
             let path = dir.join(&name);
-            write_text(&path, &svg, args.force)?;
             images.push((caption, path.display().to_string()));
+            files.push((path, svg));
         }
     }
+    let mut json_text = None;
     if let Some(p) = &args.json {
         let text = serde_json::to_string_pretty(&run)? + "\n";
         if to_stdout {
-            out!("{text}");
+            json_text = Some(text);
         } else {
-            write_text(p, &text, args.force)?;
+            files.push((p.clone(), text));
         }
     }
     if let Some(p) = &args.markdown {
@@ -263,7 +283,12 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
         };
         let title = format!("{} on `{}`", models.join(", "), args.setup.display());
         let md = verify_markdown(&title, &run, &worst, &images, args.max_failures);
-        write_text(p, &md, args.force)?;
+        files.push((p.clone(), md));
+    }
+    // Nothing claims a verdict unless every report file could be written.
+    write_texts_together(&files, args.force)?;
+    if let Some(text) = json_text {
+        out!("{text}");
     }
     if !quiet {
         print_summary(&run, &worst)?;

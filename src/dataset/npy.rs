@@ -61,6 +61,13 @@ pub enum NpyError {
     },
     #[error("{}: not a supported NPY file: {message}", path.display())]
     Format { path: PathBuf, message: String },
+    /// The data differ from what was written (the CRC-32 recorded beside the file).
+    #[error("{}: data checksum mismatch (crc32 recorded {expected:08x}, computed {found:08x}): the file was modified or is corrupt", path.display())]
+    Checksum {
+        path: PathBuf,
+        expected: u32,
+        found: u32,
+    },
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> NpyError + '_ {
@@ -100,6 +107,8 @@ pub struct NpyWriter {
     dtype: Dtype,
     cols: Option<usize>,
     rows: u64,
+    /// CRC-32 of the data bytes (after the header), for the dataset's meta.json.
+    crc: crc32fast::Hasher,
 }
 
 impl NpyWriter {
@@ -112,6 +121,7 @@ impl NpyWriter {
             dtype,
             cols,
             rows: 0,
+            crc: crc32fast::Hasher::new(),
         })
     }
 
@@ -120,6 +130,7 @@ impl NpyWriter {
     }
 
     fn row_bytes(&mut self, bytes: &[u8]) -> Result<(), NpyError> {
+        self.crc.update(bytes);
         self.out.write_all(bytes).map_err(io(&self.path))
     }
 
@@ -129,11 +140,15 @@ impl NpyWriter {
     pub fn extend_rows_with(
         &mut self,
         rows: usize,
-        fill: impl FnMut(usize, &mut [u8]),
+        mut fill: impl FnMut(usize, &mut [u8]),
     ) -> Result<(), NpyError> {
         let row_len = self.cols.unwrap_or(1) * self.dtype.size();
+        let crc = &mut self.crc;
         self.out
-            .write_rows(row_len, rows, fill)
+            .write_rows(row_len, rows, |i, dst| {
+                fill(i, dst);
+                crc.update(dst);
+            })
             .map_err(io(&self.path))?;
         self.rows += rows as u64;
         Ok(())
@@ -163,8 +178,9 @@ impl NpyWriter {
         Ok(())
     }
 
-    /// Writes the final row count into the header and flushes to disk.
-    pub fn finish(self) -> Result<(), NpyError> {
+    /// Writes the final row count into the header and flushes to disk. Returns the
+    /// CRC-32 of the data bytes.
+    pub fn finish(self) -> Result<u32, NpyError> {
         let h = header(self.dtype, self.rows, self.cols);
         if h.len() != header(self.dtype, 0, self.cols).len() {
             return Err(NpyError::Format {
@@ -172,7 +188,9 @@ impl NpyWriter {
                 message: "row count too large for the reserved header".into(),
             });
         }
-        self.out.finish(&h).map_err(io(&self.path))
+        let crc = self.crc.finalize();
+        self.out.finish(&h).map_err(io(&self.path))?;
+        Ok(crc)
     }
 }
 
@@ -185,6 +203,9 @@ pub struct NpyReader {
     /// Columns of a 2-D array (`None` for 1-D).
     pub cols: Option<usize>,
     data_start: u64,
+    /// Armed by [`NpyReader::expect_crc`]: the recorded CRC-32, the running one and the
+    /// rows read; checked when the last row has been read in order.
+    check: Option<(u32, crc32fast::Hasher, u64)>,
 }
 
 impl NpyReader {
@@ -253,7 +274,26 @@ impl NpyReader {
             rows,
             cols,
             data_start,
+            check: None,
         })
+    }
+
+    /// Checks the data against `crc` (CRC-32 of every data byte) as the rows are read in
+    /// order from the first: reading the last row fails with [`NpyError::Checksum`] on
+    /// a difference. A seek ends the check.
+    pub fn expect_crc(mut self, crc: u32) -> Result<Self, NpyError> {
+        if self.rows == 0 {
+            let found = crc32fast::Hasher::new().finalize();
+            if found != crc {
+                return Err(NpyError::Checksum {
+                    path: self.path,
+                    expected: crc,
+                    found,
+                });
+            }
+        }
+        self.check = Some((crc, crc32fast::Hasher::new(), 0));
+        Ok(self)
     }
 
     /// Bytes per row.
@@ -263,11 +303,29 @@ impl NpyReader {
 
     /// Reads the next row's raw bytes into `buf` (length [`NpyReader::row_len`]).
     pub fn next_raw(&mut self, buf: &mut [u8]) -> Result<(), NpyError> {
-        self.input.read_exact(buf).map_err(io(&self.path))
+        self.input.read_exact(buf).map_err(io(&self.path))?;
+        let row_len = self.row_len().max(1);
+        if let Some((_, crc, read)) = &mut self.check {
+            crc.update(buf);
+            *read += (buf.len() / row_len) as u64;
+            if *read >= self.rows {
+                let (expected, crc, _) = self.check.take().expect("armed");
+                let found = crc.finalize();
+                if found != expected {
+                    return Err(NpyError::Checksum {
+                        path: self.path.clone(),
+                        expected,
+                        found,
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Moves to row `row`.
     pub fn seek_row(&mut self, row: u64) -> Result<(), NpyError> {
+        self.check = None;
         let pos = self.data_start + row * self.row_len() as u64;
         self.input
             .seek(SeekFrom::Start(pos))

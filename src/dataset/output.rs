@@ -22,6 +22,9 @@ pub enum OutputError {
     /// replaces it.
     #[error("{}: exists and is not {expected}; --force replaces only tandem's own outputs: remove it yourself or choose another path", path.display())]
     NotOurs { path: PathBuf, expected: String },
+    /// A file stands where an output needs a directory.
+    #[error("{}: exists and is not a directory; the output goes inside it", .0.display())]
+    NotADirectory(PathBuf),
     #[error("{}: {source}", path.display())]
     Io {
         path: PathBuf,
@@ -213,11 +216,25 @@ fn clean_stale(dest: &Path) {
     }
 }
 
+/// Creates the directories above an output path, as users expect of `-o a/b/c`.
 fn create_parent(dest: &Path) -> Result<(), OutputError> {
     if let Some(parent) = dest.parent().filter(|p| !p.as_os_str().is_empty()) {
-        fs::create_dir_all(parent).map_err(io(parent))?;
+        create_dir_all(parent)?;
     }
     Ok(())
+}
+
+/// `fs::create_dir_all` that names the path in the way (a file where a directory is
+/// needed) instead of the bare "File exists".
+pub fn create_dir_all(dir: &Path) -> Result<(), OutputError> {
+    if let Some(blocker) = dir
+        .ancestors()
+        .find(|a| !a.as_os_str().is_empty() && fs::symlink_metadata(a).is_ok())
+        .filter(|a| !a.is_dir())
+    {
+        return Err(OutputError::NotADirectory(blocker.to_path_buf()));
+    }
+    fs::create_dir_all(dir).map_err(io(dir))
 }
 
 /// Exchanges `a` and `b` atomically where the file system allows it (Linux

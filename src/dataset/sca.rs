@@ -134,6 +134,16 @@ pub enum SubsampleSpec {
     MaxPerLabel(u64),
 }
 
+impl std::fmt::Display for SubsampleSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SubsampleSpec::All => write!(f, "all pairs"),
+            SubsampleSpec::KeepFraction(p) => write!(f, "keep fraction {p}"),
+            SubsampleSpec::MaxPerLabel(n) => write!(f, "at most {n} per label"),
+        }
+    }
+}
+
 impl From<Subsample> for SubsampleSpec {
     fn from(s: Subsample) -> Self {
         match s {
@@ -187,6 +197,11 @@ pub struct ScaMeta {
     pub joint_names: Option<Vec<String>>,
     pub has_pairs: bool,
     pub derived_from: Vec<Derivation>,
+    /// CRC-32 of each array's data bytes (after the NPY header) as 8 hex digits, by file
+    /// name; checked whenever an array is read whole. Absent in datasets written before
+    /// tandem recorded them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checksums: Option<std::collections::BTreeMap<String, String>>,
 }
 
 impl ScaMeta {
@@ -239,6 +254,7 @@ impl ScaMeta {
             joint_names,
             has_pairs,
             derived_from: Vec::new(),
+            checksums: None,
         }
     }
 
@@ -263,6 +279,7 @@ impl ScaMeta {
     fn merge_key(&self) -> ScaMeta {
         let mut m = self.clone();
         m.shard = None;
+        m.checksums = None;
         m.counts.decided = 0;
         m.counts.labelled = LabelCounts::default();
         m.counts.kept = LabelCounts::default();
@@ -318,15 +335,18 @@ impl ScaWriter {
                 format!("wrote {rows} rows but the metadata says {}", meta.rows),
             ));
         }
-        self.features.finish()?;
-        self.labels.finish()?;
+        let mut sums = Checksums::new();
+        sums.insert(FEATURES.into(), crc_hex(self.features.finish()?));
+        sums.insert(LABELS.into(), crc_hex(self.labels.finish()?));
         if let Some(p) = self.pairs {
-            p.finish()?;
+            sums.insert(PAIRS.into(), crc_hex(p.finish()?));
         }
         if let Some(j) = self.joints {
-            j.finish()?;
+            sums.insert(JOINTS.into(), crc_hex(j.finish()?));
         }
-        write_meta(&self.dir, meta)
+        let mut meta = meta.clone();
+        meta.checksums = Some(sums);
+        write_meta(&self.dir, &meta)
     }
 }
 
@@ -375,6 +395,68 @@ fn f32_bytes(v: &[f32], dst: &mut [u8]) {
     for (d, x) in dst.chunks_exact_mut(4).zip(v) {
         d.copy_from_slice(&x.to_le_bytes());
     }
+}
+
+/// `f32 x 36`, `i8`: an array row as numpy would describe it.
+fn shape(dtype: Dtype, cols: Option<usize>) -> String {
+    let t = match dtype {
+        Dtype::F32 => "f32",
+        Dtype::F64 => "f64",
+        Dtype::I8 => "i8",
+        Dtype::U64 => "u64",
+    };
+    match cols {
+        Some(c) => format!("{t} x {c}"),
+        None => t.to_string(),
+    }
+}
+
+/// The fields (dotted paths) in which two JSON values differ, at most `limit` of them,
+/// each with both values: what tells one shard's parameters from another's.
+fn differences(a: &serde_json::Value, b: &serde_json::Value, limit: usize) -> Vec<String> {
+    fn walk(a: &serde_json::Value, b: &serde_json::Value, at: &str, out: &mut Vec<String>) {
+        use serde_json::Value::Object;
+        match (a, b) {
+            (Object(x), Object(y)) => {
+                for (k, va) in x {
+                    let path = if at.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{at}.{k}")
+                    };
+                    match y.get(k) {
+                        Some(vb) => walk(va, vb, &path, out),
+                        None => out.push(format!("{path}: {va} vs absent")),
+                    }
+                }
+            }
+            _ if a != b => {
+                let short = |v: &serde_json::Value| {
+                    let t = v.to_string();
+                    if t.len() > 40 {
+                        format!(
+                            "{}...",
+                            &t[..t.char_indices().nth(37).map_or(t.len(), |c| c.0)]
+                        )
+                    } else {
+                        t
+                    }
+                };
+                out.push(format!("{at}: {} vs {}", short(a), short(b)))
+            }
+            _ => {}
+        }
+    }
+    let mut out = Vec::new();
+    walk(a, b, "", &mut out);
+    out.truncate(limit);
+    out
+}
+
+type Checksums = std::collections::BTreeMap<String, String>;
+
+fn crc_hex(crc: u32) -> String {
+    format!("{crc:08x}")
 }
 
 fn write_meta(dir: &Path, meta: &ScaMeta) -> Result<(), DatasetError> {
@@ -440,8 +522,11 @@ impl ScaDataset {
                 return Err(invalid(
                     &dir.join(name),
                     format!(
-                        "expected {} rows of {:?} x {:?}, found {} rows of {:?} x {:?}",
-                        ds.meta.rows, dtype, cols, r.rows, r.dtype, r.cols
+                        "expected {} rows of {} (as meta.json says), found {} rows of {}",
+                        ds.meta.rows,
+                        shape(dtype, cols),
+                        r.rows,
+                        shape(r.dtype, r.cols)
                     ),
                 ));
             }
@@ -462,10 +547,51 @@ impl ScaDataset {
         self.dir.join(FEATURES)
     }
 
+    /// Opens one of the dataset's arrays for reading in order; its data are checked
+    /// against the CRC-32 in `meta.json` once the last row is read.
+    pub fn reader(&self, name: &str) -> Result<NpyReader, DatasetError> {
+        let path = self.dir.join(name);
+        let r = NpyReader::open(&path)?;
+        match self.meta.checksums.as_ref().and_then(|c| c.get(name)) {
+            None => Ok(r),
+            Some(hex) => {
+                let crc = u32::from_str_radix(hex, 16).map_err(|_| {
+                    invalid(
+                        &self.dir.join(META),
+                        format!("checksums.\"{name}\": expected 8 hex digits, got {hex:?}"),
+                    )
+                })?;
+                Ok(r.expect_crc(crc)?)
+            }
+        }
+    }
+
+    /// The features' reader (see [`ScaDataset::reader`]).
+    pub fn features_reader(&self) -> Result<NpyReader, DatasetError> {
+        self.reader(FEATURES)
+    }
+
+    /// Reads every array whole, checking each against its recorded CRC-32 and the label
+    /// counts against `meta.json`. Returns whether checksums were recorded at all.
+    pub fn verify(&self) -> Result<bool, DatasetError> {
+        self.labels()?;
+        for name in self.arrays() {
+            let mut r = self.reader(name)?;
+            let mut buf = vec![0u8; r.row_len() * 4096];
+            let mut left = r.rows;
+            while left > 0 {
+                let n = left.min(4096);
+                r.next_raw(&mut buf[..n as usize * r.row_len()])?;
+                left -= n;
+            }
+        }
+        Ok(self.meta.checksums.is_some())
+    }
+
     /// All labels.
     pub fn labels(&self) -> Result<Vec<i8>, DatasetError> {
         let path = self.dir.join(LABELS);
-        let mut r = NpyReader::open(&path)?;
+        let mut r = self.reader(LABELS)?;
         let mut out = vec![0u8; r.rows as usize];
         r.next_raw(&mut out)?;
         let labels: Vec<i8> = out.into_iter().map(|b| b as i8).collect();
@@ -478,6 +604,17 @@ impl ScaDataset {
                 format!("row {i}: label {} is not -1 or +1", labels[i]),
             ));
         }
+        let [collided, boundary] = count_labels(&labels);
+        let kept = &self.meta.counts.kept;
+        if LabelCounts::from_array([collided, boundary]) != *kept {
+            return Err(invalid(
+                &self.dir.join(META),
+                format!(
+                    "counts.kept: says {} collided / {} boundary, labels.npy holds {collided} / {boundary}",
+                    kept.collided, kept.boundary
+                ),
+            ));
+        }
         Ok(labels)
     }
 
@@ -486,7 +623,7 @@ impl ScaDataset {
         if !self.meta.has_pairs {
             return Ok(None);
         }
-        let mut r = NpyReader::open(&self.dir.join(PAIRS))?;
+        let mut r = self.reader(PAIRS)?;
         let mut buf = [0u8; 16];
         let mut out = Vec::with_capacity(r.rows as usize);
         for _ in 0..r.rows {
@@ -502,7 +639,7 @@ impl ScaDataset {
     /// Features (n x D, f64) and labels (-1.0 / +1.0) for the learners.
     pub fn load_xy(&self) -> Result<(ndarray::Array2<f64>, ndarray::Array1<f64>), DatasetError> {
         let labels = self.labels()?;
-        let mut r = NpyReader::open(&self.features_path())?;
+        let mut r = self.features_reader()?;
         let mut buf = vec![0u8; r.row_len()];
         let mut x = Vec::with_capacity(labels.len() * self.meta.feature_dim());
         for _ in 0..labels.len() {
@@ -612,10 +749,11 @@ fn write_rows(
     force: bool,
 ) -> Result<PathBuf, DatasetError> {
     let out = AtomicDir::create(dest, force)?;
+    let mut sums = Checksums::new();
     for name in sources[0].arrays() {
         let mut writer: Option<NpyWriter> = None;
         for (src, keep) in sources.iter().zip(keep) {
-            let mut r = NpyReader::open(&src.dir.join(name))?;
+            let mut r = src.reader(name)?;
             let w = match &mut writer {
                 Some(w) => w,
                 None => writer.insert(NpyWriter::create(&out.path().join(name), r.dtype, r.cols)?),
@@ -632,10 +770,12 @@ fn write_rows(
             if w.rows() != meta.rows {
                 return Err(invalid(dest, "row count mismatch while copying"));
             }
-            w.finish()?;
+            sums.insert(name.into(), crc_hex(w.finish()?));
         }
     }
-    write_meta(out.path(), meta)?;
+    let mut meta = meta.clone();
+    meta.checksums = Some(sums);
+    write_meta(out.path(), &meta)?;
     Ok(out.commit()?)
 }
 
@@ -786,13 +926,13 @@ pub fn merge(shards: &[ScaDataset], dest: &Path, force: bool) -> Result<PathBuf,
             ));
         }
         if s.meta.merge_key() != first.meta.merge_key() {
+            let json = |m: &ScaMeta| serde_json::to_value(m.merge_key()).unwrap_or_default();
             return Err(invalid(
                 &s.dir,
                 format!(
-                    "was sampled with a different setup or parameters than {} (setup sha256 {} vs {})",
+                    "was sampled with other inputs than {}: {}",
                     first.dir.display(),
-                    &s.meta.setup.sha256[..12],
-                    &first.meta.setup.sha256[..12]
+                    differences(&json(&s.meta), &json(&first.meta), 3).join("; ")
                 ),
             ));
         }
@@ -884,7 +1024,7 @@ pub fn export(
     let (out, file) = AtomicFile::create(dest, force)?;
     let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
     let labels = ds.labels()?;
-    let mut r = NpyReader::open(&ds.features_path())?;
+    let mut r = ds.features_reader()?;
     let mut buf = vec![0u8; r.row_len()];
     let mut row = Vec::with_capacity(ds.meta.feature_dim());
     let werr = io(dest);
@@ -1071,6 +1211,7 @@ pub fn grid_dataset_is_current(setup: &Setup, params: &GridSampleParams, dest: &
         let mut have = ds.meta.clone();
         have.counts = want.counts.clone();
         have.rows = 0;
+        have.checksums = None;
         have.tool_version = want.tool_version.clone();
         ds.meta.derived_from.is_empty() && have == want
     })

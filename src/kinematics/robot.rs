@@ -271,14 +271,14 @@ fn check_reach(path: &Path, chain: &Chain, units: Units) -> Result<()> {
     let reach = chain.reach_bound();
     if !(reach.is_finite() && reach <= MAX_PLAUSIBLE_REACH_M) {
         let unit = match units.length {
-            LengthUnit::M => "length = \"m\" (lengths in mm? then say length = \"mm\")",
-            LengthUnit::Mm => "length = \"mm\"",
+            LengthUnit::M => "the file says length = \"m\"; lengths in mm need length = \"mm\"",
+            LengthUnit::Mm => "the file says length = \"mm\"",
         };
         return Err(KinematicsError::invalid(
             path,
             "units.length",
             format!(
-                "the joint and tool lengths add up to {reach:.6e} m, more than the {MAX_PLAUSIBLE_REACH_M} m any arm reaches; check the unit ({unit})"
+                "the joint and tool lengths add up to {reach:.6e} m, more than the {MAX_PLAUSIBLE_REACH_M} m any arm reaches; check the unit: {unit}"
             ),
         ));
     }
@@ -341,7 +341,20 @@ impl RobotFile {
                     .parent()
                     .map(|p| p.join(&urdf.file))
                     .unwrap_or_else(|| urdf.file.clone());
-                let loaded = super::urdf::load_chain(&file, &urdf.base_link, &urdf.tip_link)?;
+                let loaded = super::urdf::load_chain(&file, &urdf.base_link, &urdf.tip_link)
+                    .map_err(|e| match e {
+                        // The robot file's own fields are at fault, not the URDF.
+                        KinematicsError::Invalid {
+                            path: urdf_path,
+                            field,
+                            message,
+                        } if field.starts_with("urdf.") => KinematicsError::invalid(
+                            path,
+                            field,
+                            format!("{message} ({})", urdf_path.display()),
+                        ),
+                        other => other,
+                    })?;
                 let names = loaded.frame_names();
                 (
                     loaded.joints,

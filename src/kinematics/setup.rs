@@ -60,6 +60,15 @@ pub enum LabelRule {
     Reference,
 }
 
+impl std::fmt::Display for LabelRule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            LabelRule::Paper => "paper",
+            LabelRule::Reference => "reference",
+        })
+    }
+}
+
 /// The label thresholds of a setup.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LabelSpec {
@@ -263,7 +272,15 @@ impl SetupFile {
                     format!("duplicate arm name `{}`", a.name),
                 ));
             }
-            let (robot_path, robot_text) = resolve(&a.robot)?;
+            let (robot_path, robot_text) = resolve(&a.robot).map_err(|e| match e {
+                // The setup's field names the file that could not be read.
+                KinematicsError::Io { path: file, source } => KinematicsError::invalid(
+                    path,
+                    format!("{field}.robot"),
+                    format!("cannot read robot file {}: {source}", file.display()),
+                ),
+                other => other,
+            })?;
             let robot = Robot::from_toml_str(&robot_text, &robot_path)?;
             let xyz = a.base.xyz.map(len);
             let rpy = a.base.rpy.map(|v| units.angle.to_rad(v));
@@ -431,6 +448,11 @@ impl HalfSpaceFile {
     }
 }
 
+/// `v` to 9 decimals, so a limit converted from degrees and back prints as typed.
+fn round9(v: f64) -> f64 {
+    (v * 1e9).round() / 1e9
+}
+
 fn build_grid(
     path: &Path,
     field: &str,
@@ -462,6 +484,21 @@ fn build_grid(
             super::chain::JointKind::Prismatic => units.length.to_m(v),
         };
         let lim = joint.limits;
+        // Limits in the file's own unit, for messages about values typed in it.
+        let limits_text = match joint.kind {
+            super::chain::JointKind::Revolute => format!(
+                "the joint limits [{}, {}] {}",
+                round9(units.angle.from_rad(lim.lower)),
+                round9(units.angle.from_rad(lim.upper)),
+                units.angle.symbol()
+            ),
+            super::chain::JointKind::Prismatic => format!(
+                "the joint limits [{}, {}] {}",
+                round9(units.length.from_m(lim.lower)),
+                round9(units.length.from_m(lim.upper)),
+                units.length.symbol()
+            ),
+        };
         // Grid values may sit on the limits; allow for rounding of degree conversions.
         let tol = 1e-9;
         let in_limits = |v: f64| v >= lim.lower - tol && v <= lim.upper + tol;
@@ -485,7 +522,11 @@ fn build_grid(
                         return Err(KinematicsError::invalid(
                             path,
                             &f,
-                            "range reaches outside the joint limits",
+                            format!(
+                                "range [{}, {}] reaches outside {limits_text}",
+                                g.from.map_or("limit".into(), |v| v.to_string()),
+                                g.to.map_or("limit".into(), |v| v.to_string()),
+                            ),
                         ));
                     }
                     GridAxisSpec::Range { from, to, step }
@@ -499,11 +540,11 @@ fn build_grid(
                         ));
                     }
                     let v: Vec<f64> = values.iter().map(|&v| conv(v)).collect();
-                    if v.iter().any(|x| !x.is_finite() || !in_limits(*x)) {
+                    if let Some(i) = v.iter().position(|x| !x.is_finite() || !in_limits(*x)) {
                         return Err(KinematicsError::invalid(
                             path,
-                            format!("{f}.values"),
-                            "expected finite values within the joint limits",
+                            format!("{f}.values[{i}]"),
+                            format!("{} is not a finite value within {limits_text}", values[i]),
                         ));
                     }
                     GridAxisSpec::Values(v)
@@ -514,7 +555,7 @@ fn build_grid(
                         return Err(KinematicsError::invalid(
                             path,
                             format!("{f}.fixed"),
-                            "expected a finite value within the joint limits",
+                            format!("{fixed} is not a finite value within {limits_text}"),
                         ));
                     }
                     GridAxisSpec::Values(vec![v])

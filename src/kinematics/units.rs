@@ -23,6 +23,13 @@ impl AngleUnit {
             AngleUnit::Rad => v,
         }
     }
+
+    pub fn symbol(self) -> &'static str {
+        match self {
+            AngleUnit::Deg => "deg",
+            AngleUnit::Rad => "rad",
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -37,6 +44,20 @@ impl LengthUnit {
         match self {
             LengthUnit::M => v,
             LengthUnit::Mm => v * 1e-3,
+        }
+    }
+
+    pub fn from_m(self, v: f64) -> f64 {
+        match self {
+            LengthUnit::M => v,
+            LengthUnit::Mm => v * 1e3,
+        }
+    }
+
+    pub fn symbol(self) -> &'static str {
+        match self {
+            LengthUnit::M => "m",
+            LengthUnit::Mm => "mm",
         }
     }
 }

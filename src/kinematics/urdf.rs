@@ -42,9 +42,83 @@ fn one_line(s: impl std::fmt::Display) -> String {
 /// Loads the chain from `base_link` to `tip_link` of a URDF file.
 pub fn load_chain(path: &Path, base_link: &str, tip_link: &str) -> Result<UrdfChain> {
     let text = std::fs::read_to_string(path).map_err(|e| KinematicsError::io(path, e))?;
+    check_structure(path, &text)?;
     let robot = urdf_rs::read_from_string(&text)
         .map_err(|e| KinematicsError::invalid(path, "robot", one_line(e)))?;
     chain_from_urdf(&robot, path, base_link, tip_link)
+}
+
+/// Checks what urdf-rs takes on trust, with line numbers: well-formed XML, unique link
+/// and joint names, and joints whose parent and child are declared links, each link the
+/// child of at most one joint.
+fn check_structure(path: &Path, text: &str) -> Result<()> {
+    let doc = roxmltree::Document::parse(text).map_err(|e| KinematicsError::Syntax {
+        path: path.to_path_buf(),
+        line: e.pos().row as usize,
+        message: one_line(e),
+    })?;
+    let line = |n: roxmltree::Node| doc.text_pos_at(n.range().start).row as usize;
+    let at = |n: roxmltree::Node, message: String| KinematicsError::Syntax {
+        path: path.to_path_buf(),
+        line: line(n),
+        message,
+    };
+    let root = doc.root_element();
+    let mut links: HashMap<&str, roxmltree::Node> = HashMap::new();
+    for l in root.children().filter(|n| n.has_tag_name("link")) {
+        let name = l
+            .attribute("name")
+            .ok_or_else(|| at(l, "<link> without a name".into()))?;
+        if let Some(first) = links.insert(name, l) {
+            return Err(at(
+                l,
+                format!(
+                    "link `{name}` declared twice (first on line {})",
+                    line(first)
+                ),
+            ));
+        }
+    }
+    let mut joints: HashMap<&str, roxmltree::Node> = HashMap::new();
+    let mut child_of: HashMap<&str, &str> = HashMap::new();
+    for j in root.children().filter(|n| n.has_tag_name("joint")) {
+        let name = j
+            .attribute("name")
+            .ok_or_else(|| at(j, "<joint> without a name".into()))?;
+        if let Some(first) = joints.insert(name, j) {
+            return Err(at(
+                j,
+                format!(
+                    "joint `{name}` declared twice (first on line {})",
+                    line(first)
+                ),
+            ));
+        }
+        for role in ["parent", "child"] {
+            let el = j
+                .children()
+                .find(|n| n.has_tag_name(role))
+                .ok_or_else(|| at(j, format!("joint `{name}` has no <{role}>")))?;
+            let link = el
+                .attribute("link")
+                .ok_or_else(|| at(el, format!("joint `{name}`: <{role}> without link=")))?;
+            if !links.contains_key(link) {
+                return Err(at(
+                    el,
+                    format!("joint `{name}`: {role} link `{link}` is not declared (no <link name=\"{link}\">)"),
+                ));
+            }
+            if role == "child" {
+                if let Some(other) = child_of.insert(link, name) {
+                    return Err(at(
+                        el,
+                        format!("link `{link}` is the child of joints `{other}` and `{name}`: not a tree"),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Extracts the chain from a parsed URDF (`path` names the file in errors).

@@ -46,9 +46,6 @@ pub enum ModelError {
         action: &'static str,
         error: std::io::Error,
     },
-    /// The output exists and overwriting was not asked for.
-    #[error("{}: already exists (use force / --force to overwrite)", path.display())]
-    Exists { path: PathBuf },
     /// The output path is taken (by an earlier output without `--force`, or by
     /// something tandem did not write) or cannot be written.
     #[error(transparent)]

@@ -18,7 +18,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::dataset::output::Owned;
+use crate::dataset::output::{check_destination, Owned};
 use crate::gmm::GaussianMixture;
 
 use super::boundary::RbfBoundary;
@@ -29,6 +29,10 @@ use super::workspace::WorkspaceModel;
 
 /// First four bytes of every native model file.
 pub const MAGIC: [u8; 4] = *b"TNDM";
+
+/// What `--force` may replace at a native model's path: a file with tandem's header.
+const NATIVE_FILE: Owned<'static> =
+    Owned::FileWithMagic(&MAGIC, "a tandem model file (TNDM header)");
 /// The newest format version of any kind (LPV-DS). Each kind has its own
 /// ([`ModelKind::format_version`]): a kind's version is bumped when its payload layout
 /// changes, so files of the other kinds stay readable by older builds.
@@ -531,16 +535,18 @@ impl ModelFile {
         Self::parse(&read_limited(path)?, path, Some(expected))
     }
 
+    /// Refuses `path` as an output, before any work is done, when it exists and `force`
+    /// is not given, or when it is anything but a native model file (which `--force`
+    /// alone may replace).
+    pub fn check_output(path: &Path, force: bool) -> Result<(), ModelError> {
+        Ok(check_destination(path, force, NATIVE_FILE)?)
+    }
+
     /// Writes the file atomically (temporary file in the same directory, then rename);
     /// refuses an existing `path` unless `force`. Metadata is validated first.
     pub fn save(&self, path: &Path, force: bool) -> Result<(), ModelError> {
         self.meta.validate().map_err(|e| e.in_file(path))?;
-        write_owned_file_atomic(
-            path,
-            &self.to_bytes(),
-            force,
-            Owned::FileWithMagic(&MAGIC, "a tandem model file (TNDM header)"),
-        )
+        write_owned_file_atomic(path, &self.to_bytes(), force, NATIVE_FILE)
     }
 
     /// The summary `tandem model info` prints.

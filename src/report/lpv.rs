@@ -225,15 +225,19 @@ pub struct LpvGates {
     pub max_final_error: Option<f64>,
     /// The model must carry P with a negative certificate.
     pub require_certificate: bool,
+    /// Every reproduction must reach the target: a certified model whose reproductions
+    /// stall short of it is not a working DS.
+    pub require_convergence: bool,
 }
 
 impl Default for LpvGates {
-    /// No metric gates; the certificate is required.
+    /// No metric gates; the certificate and convergence are required.
     fn default() -> Self {
         LpvGates {
             max_rmse: None,
             max_final_error: None,
             require_certificate: true,
+            require_convergence: true,
         }
     }
 }
@@ -267,6 +271,30 @@ impl LpvGates {
                     value - max
                 ));
             }
+        }
+        if self.require_convergence && e.converged < e.reproductions.len() {
+            let stalled: Vec<String> = e
+                .reproductions
+                .iter()
+                .filter(|r| !r.converged)
+                .take(3)
+                .map(|r| {
+                    format!(
+                        "{} ends {:.4e} from it",
+                        r.source.file_name().map_or_else(
+                            || r.source.display().to_string(),
+                            |n| n.to_string_lossy().into_owned()
+                        ),
+                        r.final_distance
+                    )
+                })
+                .collect();
+            failures.push(format!(
+                "{} of {} reproductions converged to the target ({})",
+                e.converged,
+                e.reproductions.len(),
+                stalled.join(", ")
+            ));
         }
         if self.require_certificate {
             match &e.certificate {

@@ -30,7 +30,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::dataset::npy::{decode_f64, NpyReader};
+use crate::dataset::npy::decode_f64;
 use crate::dataset::{DatasetError, ScaDataset};
 use crate::model::RbfBoundary;
 pub use crate::svm::metrics::Confusion;
@@ -194,7 +194,7 @@ pub fn evaluate_boundary(
         });
     }
     let labels = ds.labels()?;
-    let mut reader = NpyReader::open(&ds.features_path()).map_err(DatasetError::from)?;
+    let mut reader = ds.features_reader()?;
     let start = Instant::now();
     const BLOCK: usize = 1 << 16;
     let mut raw = vec![0u8; reader.row_len()];

@@ -125,7 +125,7 @@ impl JointGrid {
 /// (checked before anything is allocated).
 fn range_values(from: f64, to: f64, step: f64) -> (f64, Option<Vec<f64>>) {
     let count = ((to - from) / step + 1e-9).floor() + 1.0;
-    if !(count <= MAX_AXIS_VALUES as f64) {
+    if count.is_nan() || count > MAX_AXIS_VALUES as f64 {
         return (count, None);
     }
     let n = count as usize;

@@ -27,6 +27,13 @@ pub enum SampleError {
     MaxPerLabel,
     #[error("arm {0} has more than 2^32 accepted configurations")]
     TooManyConfigurations(String),
+    #[error("arm {arm}: its grid of {configurations} configurations needs up to {need:.1} GB to hold, more than the {available:.1} GB of memory available; use a coarser --step or fewer grid values")]
+    Memory {
+        arm: String,
+        configurations: u64,
+        need: f64,
+        available: f64,
+    },
     #[error("writing the dataset: {0}")]
     Sink(String),
 }
@@ -261,6 +268,46 @@ pub struct PreparedPair<'s> {
     pub labeler: PairLabeler,
 }
 
+/// Refuses grids whose configurations could not all be held (every one passing the
+/// filters: the bound known before the walk) in the memory this machine has available.
+fn check_memory(grids: &[ArmGrid<'_>; 2], keep_joints: bool) -> Result<(), SampleError> {
+    let Some(available) = available_memory() else {
+        return Ok(());
+    };
+    let mut need = 0.0;
+    for g in grids {
+        let m = g.arm.arm.point_count() as f64;
+        let joints = if keep_joints {
+            4.0 * g.grid.dof() as f64
+        } else {
+            0.0
+        };
+        // Grid index, f64 points for labels, f32 features, and the point index's share.
+        need += g.grid.len() as f64 * (8.0 + 24.0 * m + 12.0 * m + 4.0 * m + joints);
+    }
+    if need > available as f64 {
+        let g = grids
+            .iter()
+            .max_by_key(|g| g.grid.len())
+            .expect("two grids");
+        return Err(SampleError::Memory {
+            arm: g.arm.arm.name.clone(),
+            configurations: g.grid.len(),
+            need: need / 1e9,
+            available: available as f64 / 1e9,
+        });
+    }
+    Ok(())
+}
+
+/// `MemAvailable` of `/proc/meminfo` in bytes (Linux); `None` elsewhere.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
 impl<'s> PreparedPair<'s> {
     /// Enumerates and filters both arms' grids (step in rad overrides range steps).
     pub fn new(
@@ -274,6 +321,7 @@ impl<'s> PreparedPair<'s> {
             ArmGrid::new(&setup.arms[i], step)?,
             ArmGrid::new(&setup.arms[j], step)?,
         ];
+        check_memory(&grids, keep_joints)?;
         let configs = [
             ArmConfigs::from_grid(&grids[0], keep_joints),
             ArmConfigs::from_grid(&grids[1], keep_joints),

@@ -3,7 +3,7 @@
 /// Everything that can go wrong when validating inputs, training or evaluating a model.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SvmError {
-    #[error("k_max must be at least 1")]
+    #[error("k_max (--kmax) must be at least 1")]
     ZeroBasisBudget,
     #[error("{name}: expected {expected}, got {got}")]
     InvalidParameter {
