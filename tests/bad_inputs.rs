@@ -624,6 +624,12 @@ fn every_bad_input_is_one_line_exit_2_and_leaves_the_disk_alone() {
         if err.trim_end().lines().count() != 1 {
             why.push("not one line".into());
         }
+        if err.matches("(os error").count() > 1 {
+            why.push("an OS error printed twice".into());
+        }
+        if err.contains("Some(") || err.contains("{ ") {
+            why.push("Rust debug formatting".into());
+        }
         for n in case.needles {
             let n = n.replace("@/", &format!("{}/", w.d.display()));
             if !err.contains(&n) {
@@ -684,4 +690,73 @@ fn a_closed_stdout_ends_the_command_quietly() {
         assert_eq!(out.status.code(), Some(0), "{args:?}: {err}");
         assert!(err.is_empty(), "{args:?}: {err}");
     }
+}
+
+#[test]
+fn empty_outputs_succeed_with_a_warning_and_steps_print_as_typed() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let setup = d.join("empty-filter.toml");
+    std::fs::copy(root().join("kinematics/iiwa7.toml"), d.join("iiwa7.toml")).unwrap();
+    write(
+        &setup,
+        &variant(
+            "kinematics/dual-iiwa.toml",
+            "{ axis = \"z\", min = 0.34 }",
+            "{ axis = \"z\", min = 30 }",
+        ),
+    );
+    let out = run(&[
+        "sample".into(),
+        "sca".into(),
+        s(&setup).into(),
+        "--step".into(),
+        "60".into(),
+        "-o".into(),
+        s(&d.join("empty")).into(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("warning:") && err.contains("no rows") && err.contains("filters"),
+        "{err}"
+    );
+
+    let ds = d.join("ds");
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        "kinematics/dual-iiwa.toml",
+        "--step",
+        "60",
+        "--max-per-label",
+        "5",
+        "-o",
+        s(&ds),
+    ]);
+    let out = run(&[
+        "dataset".into(),
+        "split".into(),
+        s(&ds).into(),
+        "--test-fraction".into(),
+        "0.01".into(),
+        "-o".into(),
+        s(&d.join("sp")).into(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("warning:") && err.contains("sp-test") && err.contains("empty"),
+        "{err}"
+    );
+
+    let out = run(&["dataset".into(), "info".into(), s(&ds).into()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("step 60 deg"), "{text}");
+    assert!(
+        text.contains("rule paper") && text.contains("at most 5 per label"),
+        "{text}"
+    );
+    assert!(text.contains("checksums: every array matches"), "{text}");
 }

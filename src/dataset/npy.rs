@@ -6,7 +6,7 @@
 //! front of raw little-endian C-order data, so tandem writes it directly.
 
 use std::fs::File;
-use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 use super::stream::StreamFile;
@@ -140,15 +140,12 @@ impl NpyWriter {
     pub fn extend_rows_with(
         &mut self,
         rows: usize,
-        mut fill: impl FnMut(usize, &mut [u8]),
+        fill: impl FnMut(usize, &mut [u8]),
     ) -> Result<(), NpyError> {
         let row_len = self.cols.unwrap_or(1) * self.dtype.size();
         let crc = &mut self.crc;
         self.out
-            .write_rows(row_len, rows, |i, dst| {
-                fill(i, dst);
-                crc.update(dst);
-            })
+            .write_rows(row_len, rows, fill, |bytes| crc.update(bytes))
             .map_err(io(&self.path))?;
         self.rows += rows as u64;
         Ok(())
@@ -197,22 +194,30 @@ impl NpyWriter {
 /// Reads an NPY file's header, then rows in order.
 pub struct NpyReader {
     path: PathBuf,
-    input: BufReader<File>,
+    file: File,
     pub dtype: Dtype,
     pub rows: u64,
     /// Columns of a 2-D array (`None` for 1-D).
     pub cols: Option<usize>,
     data_start: u64,
-    /// Armed by [`NpyReader::expect_crc`]: the recorded CRC-32, the running one and the
-    /// rows read; checked when the last row has been read in order.
-    check: Option<(u32, crc32fast::Hasher, u64)>,
+    /// Read-ahead of the data: `chunk[pos..]` comes next, `left` bytes are still in the
+    /// file. Reading in large chunks lets the checksum run over whole chunks.
+    chunk: Vec<u8>,
+    pos: usize,
+    left: u64,
+    /// Armed by [`NpyReader::expect_crc`]: the recorded CRC-32 and the running one,
+    /// compared once the last data byte has been read.
+    check: Option<(u32, crc32fast::Hasher)>,
 }
+
+/// Bytes read from the file at a time.
+const READ_CHUNK: usize = 1 << 20;
 
 impl NpyReader {
     pub fn open(path: &Path) -> Result<Self, NpyError> {
-        let file = File::open(path).map_err(io(path))?;
+        let mut file = File::open(path).map_err(io(path))?;
         let file_len = file.metadata().map_err(io(path))?.len();
-        let mut input = BufReader::with_capacity(1 << 20, file);
+        let input = &mut file;
         let bad = |m: &str| NpyError::Format {
             path: path.to_path_buf(),
             message: m.to_string(),
@@ -269,13 +274,45 @@ impl NpyReader {
         }
         Ok(NpyReader {
             path: path.to_path_buf(),
-            input,
+            file,
             dtype,
             rows,
             cols,
             data_start,
+            chunk: Vec::new(),
+            pos: 0,
+            left: rows * row_len,
             check: None,
         })
+    }
+
+    /// Loads the next chunk of data (checksumming it when armed).
+    fn refill(&mut self) -> Result<(), NpyError> {
+        let n = (READ_CHUNK as u64).min(self.left) as usize;
+        if n == 0 {
+            return Err(io(&self.path)(std::io::ErrorKind::UnexpectedEof.into()));
+        }
+        self.chunk.resize(n, 0);
+        self.file
+            .read_exact(&mut self.chunk)
+            .map_err(io(&self.path))?;
+        self.pos = 0;
+        self.left -= n as u64;
+        if let Some((_, crc)) = &mut self.check {
+            crc.update(&self.chunk);
+            if self.left == 0 {
+                let (expected, crc) = self.check.take().expect("armed");
+                let found = crc.finalize();
+                if found != expected {
+                    return Err(NpyError::Checksum {
+                        path: self.path.clone(),
+                        expected,
+                        found,
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Checks the data against `crc` (CRC-32 of every data byte) as the rows are read in
@@ -292,7 +329,7 @@ impl NpyReader {
                 });
             }
         }
-        self.check = Some((crc, crc32fast::Hasher::new(), 0));
+        self.check = Some((crc, crc32fast::Hasher::new()));
         Ok(self)
     }
 
@@ -303,33 +340,29 @@ impl NpyReader {
 
     /// Reads the next row's raw bytes into `buf` (length [`NpyReader::row_len`]).
     pub fn next_raw(&mut self, buf: &mut [u8]) -> Result<(), NpyError> {
-        self.input.read_exact(buf).map_err(io(&self.path))?;
-        let row_len = self.row_len().max(1);
-        if let Some((_, crc, read)) = &mut self.check {
-            crc.update(buf);
-            *read += (buf.len() / row_len) as u64;
-            if *read >= self.rows {
-                let (expected, crc, _) = self.check.take().expect("armed");
-                let found = crc.finalize();
-                if found != expected {
-                    return Err(NpyError::Checksum {
-                        path: self.path.clone(),
-                        expected,
-                        found,
-                    });
-                }
+        let mut done = 0;
+        while done < buf.len() {
+            if self.pos == self.chunk.len() {
+                self.refill()?;
             }
+            let take = (self.chunk.len() - self.pos).min(buf.len() - done);
+            buf[done..done + take].copy_from_slice(&self.chunk[self.pos..self.pos + take]);
+            self.pos += take;
+            done += take;
         }
         Ok(())
     }
 
-    /// Moves to row `row`.
+    /// Moves to row `row` (a partial read: the checksum is no longer checked).
     pub fn seek_row(&mut self, row: u64) -> Result<(), NpyError> {
         self.check = None;
-        let pos = self.data_start + row * self.row_len() as u64;
-        self.input
-            .seek(SeekFrom::Start(pos))
+        let offset = row * self.row_len() as u64;
+        self.file
+            .seek(SeekFrom::Start(self.data_start + offset))
             .map_err(io(&self.path))?;
+        self.chunk.clear();
+        self.pos = 0;
+        self.left = (self.rows * self.row_len() as u64).saturating_sub(offset);
         Ok(())
     }
 

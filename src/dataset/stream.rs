@@ -97,23 +97,28 @@ impl StreamFile {
     /// Appends `rows` rows of `row_len` bytes, `fill(i, row)` writing every byte of row
     /// `i`. Rows are built in place in the block buffer where they fit.
     #[inline]
+    ///
+    /// `filled` sees every byte written, in order, in spans as long as the buffering
+    /// allows (a checksum over them costs far less than one per row).
     pub fn write_rows(
         &mut self,
         row_len: usize,
         rows: usize,
         mut fill: impl FnMut(usize, &mut [u8]),
+        mut filled: impl FnMut(&[u8]),
     ) -> io::Result<()> {
         match &mut self.inner {
             Inner::Buffered(w) => {
                 let mut row = vec![0u8; row_len];
                 for i in 0..rows {
                     fill(i, &mut row);
+                    filled(&row);
                     w.write_all(&row)?;
                 }
                 Ok(())
             }
             #[cfg(target_os = "linux")]
-            Inner::Direct(d) => d.write_rows(row_len, rows, fill),
+            Inner::Direct(d) => d.write_rows(row_len, rows, fill, filled),
         }
     }
 
@@ -289,6 +294,7 @@ impl DirectFile {
         row_len: usize,
         rows: usize,
         mut fill: impl FnMut(usize, &mut [u8]),
+        mut filled: impl FnMut(&[u8]),
     ) -> io::Result<()> {
         if row_len == 0 {
             return Ok(());
@@ -301,6 +307,7 @@ impl DirectFile {
                 // This row straddles two blocks.
                 let mut row = vec![0u8; row_len];
                 fill(i, &mut row);
+                filled(&row);
                 self.write_all(&row)?;
                 i += 1;
                 continue;
@@ -310,6 +317,7 @@ impl DirectFile {
             for (k, row) in dst.chunks_exact_mut(row_len).enumerate() {
                 fill(i + k, row);
             }
+            filled(dst);
             cur.len += fit * row_len;
             i += fit;
             if self.current.len == self.current.capacity() {
@@ -433,12 +441,18 @@ mod tests {
                 if c % 2 == 0 {
                     f.write_all(chunk).unwrap();
                 } else {
-                    // Rows of 9 bytes, then the remainder as bytes.
+                    // Rows of 9 bytes, then the remainder as bytes; `filled` must see
+                    // exactly the rows' bytes, in order.
                     let rows = chunk.len() / 9;
-                    f.write_rows(9, rows, |i, row| {
-                        row.copy_from_slice(&chunk[9 * i..9 * i + 9])
-                    })
+                    let mut seen = Vec::new();
+                    f.write_rows(
+                        9,
+                        rows,
+                        |i, row| row.copy_from_slice(&chunk[9 * i..9 * i + 9]),
+                        |bytes| seen.extend_from_slice(bytes),
+                    )
                     .unwrap();
+                    assert!(seen == chunk[..9 * rows], "total {total} piece {piece}");
                     f.write_all(&chunk[9 * rows..]).unwrap();
                 }
             }
