@@ -155,9 +155,14 @@ fn show(file: &Path, as_json: bool) -> Result<Outcome> {
     Ok(Outcome::Success)
 }
 
-fn fk(file: &Path, q_text: &str, deg: bool, as_json: bool) -> Result<Outcome> {
-    let robot = load(file)?;
-    let mut q = parse_list("--q", q_text)?;
+/// Joint values from `--q` text (revolute joints in degrees with `deg`), in SI units.
+pub fn parse_joints(
+    flag: &str,
+    text: &str,
+    robot: &tandem::kinematics::Robot,
+    deg: bool,
+) -> Result<Vec<f64>> {
+    let mut q = parse_list(flag, text)?;
     if deg {
         for (v, j) in q.iter_mut().zip(robot.joints()) {
             if j.kind == JointKind::Revolute {
@@ -165,6 +170,12 @@ fn fk(file: &Path, q_text: &str, deg: bool, as_json: bool) -> Result<Outcome> {
             }
         }
     }
+    Ok(q)
+}
+
+fn fk(file: &Path, q_text: &str, deg: bool, as_json: bool) -> Result<Outcome> {
+    let robot = load(file)?;
+    let q = parse_joints("--q", q_text, &robot, deg)?;
     let arm = Arm::new(
         robot.name.clone(),
         Arc::new(robot),
