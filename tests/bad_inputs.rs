@@ -22,7 +22,7 @@ impl World {
     }
 }
 
-fn run(args: &[String]) -> std::process::Output {
+fn run<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_tandem"))
         .args(args)
         .current_dir(root())
@@ -31,8 +31,7 @@ fn run(args: &[String]) -> std::process::Output {
 }
 
 fn ok(args: &[&str]) {
-    let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
-    let out = run(&args);
+    let out = run(args);
     assert!(
         out.status.success(),
         "tandem {args:?}: {}",
@@ -707,13 +706,13 @@ fn empty_outputs_succeed_with_a_warning_and_steps_print_as_typed() {
         ),
     );
     let out = run(&[
-        "sample".into(),
-        "sca".into(),
-        s(&setup).into(),
-        "--step".into(),
-        "60".into(),
-        "-o".into(),
-        s(&d.join("empty")).into(),
+        "sample",
+        "sca",
+        s(&setup),
+        "--step",
+        "60",
+        "-o",
+        s(&d.join("empty")),
     ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
@@ -736,13 +735,13 @@ fn empty_outputs_succeed_with_a_warning_and_steps_print_as_typed() {
         s(&ds),
     ]);
     let out = run(&[
-        "dataset".into(),
-        "split".into(),
-        s(&ds).into(),
-        "--test-fraction".into(),
-        "0.01".into(),
-        "-o".into(),
-        s(&d.join("sp")).into(),
+        "dataset",
+        "split",
+        s(&ds),
+        "--test-fraction",
+        "0.01",
+        "-o",
+        s(&d.join("sp")),
     ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
@@ -751,7 +750,7 @@ fn empty_outputs_succeed_with_a_warning_and_steps_print_as_typed() {
         "{err}"
     );
 
-    let out = run(&["dataset".into(), "info".into(), s(&ds).into()]);
+    let out = run(&["dataset", "info", s(&ds)]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("step 60 deg"), "{text}");
     assert!(

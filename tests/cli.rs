@@ -470,3 +470,64 @@ fn usage_errors_exit_2() {
     let out = tandem(&["setup", "check", "does-not-exist.toml"]);
     assert_input_error(&out, &["does-not-exist.toml", "cannot read"]);
 }
+
+/// `tandem run --no-fig14`: the closed loop runs only the random scenarios (the Fig. 14
+/// case belongs to the default placement), and the verify stage says so.
+#[test]
+fn run_without_the_fig14_case() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_arg = dir.path().join("run");
+    let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
+        .args([
+            "run",
+            "--json",
+            "--step",
+            "60",
+            "--max-per-label",
+            "300",
+            "--kmax",
+            "30",
+            "--random-pairs",
+            "200000",
+            "--random-train-points",
+            "300",
+            "--scenarios",
+            "2",
+            "--max-failures",
+            "2",
+            "--no-fig14",
+            "--workspace-values",
+            "3",
+            "--gmm-k",
+            "1..2",
+            "--max-fpr",
+            "0.5",
+            "--min-tpr",
+            "0.5",
+            "--min-reachable-above",
+            "0.5",
+            "--out",
+        ])
+        .arg(&out_arg)
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+    let verify = v["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "verify")
+        .unwrap_or_else(|| panic!("no verify stage: {v}"));
+    assert!(
+        verify["command"].as_str().unwrap().contains("--no-fig14"),
+        "{verify}"
+    );
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_arg.join("report/verify.json")).unwrap())
+            .unwrap();
+    assert_eq!(run["summary"]["scenarios"], 2, "{}", run["summary"]);
+    let report = std::fs::read_to_string(out_arg.join("report.md")).unwrap();
+    assert!(report.contains("2 random scenarios, at most"), "{report}");
+}

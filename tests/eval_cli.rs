@@ -435,3 +435,34 @@ fn train_svm_on_grid_and_offgrid_pairs_together() {
     common::assert_input_error(&out, &["moved/meta.json", "setup.sha256"]);
     assert!(!d.join("x.tndm").exists());
 }
+
+#[test]
+fn markdown_links_plots_relative_to_itself() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (ds, models) = fixtures(d);
+    let md = d.join("reports/boundary.md");
+    let plots = d.join("plots");
+    let out = tandem(&[
+        "eval",
+        s(&models[2]),
+        s(&ds),
+        "--markdown",
+        s(&md),
+        "--plots",
+        s(&plots),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&md).unwrap();
+    let links: Vec<&str> = text.lines().filter(|l| l.starts_with("![")).collect();
+    assert!(!links.is_empty(), "{text}");
+    for l in links {
+        let target = l.split("](").nth(1).unwrap().trim_end_matches(')');
+        assert!(target.starts_with("../plots/"), "{l}");
+        assert!(md.parent().unwrap().join(target).is_file(), "{l}");
+    }
+}

@@ -221,15 +221,27 @@ fn print_info(ds: &ScaDataset) -> Result<()> {
         ],
     ];
     out!("\n{}", table(&["label", "labelled", "rows"], &rows));
+    let configurations = match &m.sampling {
+        Sampling::Random { drawn, .. } => format!(
+            "configurations passing each arm's filters {} / {} of {drawn} drawn",
+            c.accepted_configurations[0], c.accepted_configurations[1]
+        ),
+        Sampling::Grid { .. } => format!(
+            "configurations per arm {} / {} (of {} / {} on the grid)",
+            c.accepted_configurations[0],
+            c.accepted_configurations[1],
+            c.grid_configurations[0],
+            c.grid_configurations[1]
+        ),
+    };
     outln!(
-        "\nrows {}, features {} (f32), joints {}, configurations per arm {} / {} (of {} / {}), pairs decided {}",
+        "\nrows {}, features {} (f32), joints {}, {configurations}, pairs decided {}",
         m.rows,
         m.feature_dim(),
-        m.joint_names.as_ref().map(|j| j.len().to_string()).unwrap_or_else(|| "not stored".into()),
-        c.accepted_configurations[0],
-        c.accepted_configurations[1],
-        c.grid_configurations[0],
-        c.grid_configurations[1],
+        m.joint_names
+            .as_ref()
+            .map(|j| j.len().to_string())
+            .unwrap_or_else(|| "not stored".into()),
         c.decided
     );
     for d in &m.derived_from {

@@ -358,7 +358,15 @@ fn finish(
         }
     }
     if let Some(p) = &args.markdown {
-        files.push((p.clone(), section.to_markdown(3)));
+        // Plots are linked relative to the markdown file, so the links work wherever
+        // the report is viewed.
+        let from = p.parent().unwrap_or(Path::new(""));
+        let link = |name: &str| {
+            args.plots
+                .as_ref()
+                .map(|dir| tandem::report::section::relative_link(from, &dir.join(name)))
+        };
+        files.push((p.clone(), section.to_markdown_linked(3, &link)));
     }
     if let Some(dir) = &args.plots {
         for (name, svg) in &section.plots {

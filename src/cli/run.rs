@@ -92,6 +92,10 @@ pub struct RunArgs {
     /// Gate: scenarios in which spheres may overlap (default 0; quick 5, a small model).
     #[arg(long, value_name = "N")]
     max_failures: Option<usize>,
+    /// Leave the paper's Fig. 14 case out of the closed loop: its start and targets are
+    /// those of the default placement and mean nothing on another cell.
+    #[arg(long)]
+    no_fig14: bool,
     /// Workspace grid: values per joint (default 9, the reference's; quick 6).
     #[arg(long, value_name = "N")]
     workspace_values: Option<usize>,
@@ -133,6 +137,7 @@ struct Plan {
     min_tpr: f64,
     scenarios: usize,
     max_failures: usize,
+    fig14: bool,
     workspace_values: usize,
     /// Values per joint of the held-out workspace grid: a different grid, so its points
     /// are not the training points.
@@ -171,6 +176,7 @@ impl Plan {
             // the controller or of the learner still fails it; the default model is
             // held to 0.
             max_failures: a.max_failures.unwrap_or(if q { 5 } else { 0 }),
+            fig14: !a.no_fig14,
             workspace_values,
             workspace_heldout_values: workspace_values - 1,
             gmm_k: a
@@ -586,23 +592,22 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
         )?;
     }
     if plan.scenarios > 0 {
-        r.section_stage(
+        let mut a = argv![
             "verify",
-            "verify",
-            argv![
-                "verify",
-                "sca",
-                s(&setup_path),
-                s(&boundary),
-                "--scenarios",
-                plan.scenarios,
-                "--seed",
-                seed(12),
-                "--max-failures",
-                plan.max_failures
-            ],
-            &[&setup_path, &boundary],
-        )?;
+            "sca",
+            s(&setup_path),
+            s(&boundary),
+            "--scenarios",
+            plan.scenarios,
+            "--seed",
+            seed(12),
+            "--max-failures",
+            plan.max_failures
+        ];
+        if !plan.fig14 {
+            a.push("--no-fig14".into());
+        }
+        r.section_stage("verify", "verify", a, &[&setup_path, &boundary])?;
     }
     let svmgrad = export.join("boundary-svmgrad.txt");
     r.stage(
@@ -891,7 +896,7 @@ fn assemble_report(
     writeln!(
         t,
         "SCA grid {} deg and {} random off-grid pairs drawn, boundary k_max {}, gates \
-         FPR <= {} and TPR >= {}; closed loop: {} random scenarios + Fig. 14, at most {} \
+         FPR <= {} and TPR >= {}; closed loop: {} random scenarios{}, at most {} \
          failing; workspace grid {} values per joint, K in {}.\n",
         plan.step,
         plan.random_pairs,
@@ -899,6 +904,7 @@ fn assemble_report(
         plan.max_fpr,
         plan.min_tpr,
         plan.scenarios,
+        if plan.fig14 { " + Fig. 14" } else { "" },
         plan.max_failures,
         plan.workspace_values,
         plan.gmm_k

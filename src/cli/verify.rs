@@ -257,9 +257,15 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
     let mut images = Vec::new();
     let mut files: Vec<(PathBuf, String)> = Vec::new();
     if let Some(dir) = &args.plots {
+        // Linked relative to the markdown file (or the working directory without one).
+        let from = args
+            .markdown
+            .as_deref()
+            .and_then(Path::parent)
+            .unwrap_or(Path::new(""));
         for (name, caption, svg) in verify_plots(&run, &worst)? {
             let path = dir.join(&name);
-            images.push((caption, path.display().to_string()));
+            images.push((caption, tandem::report::section::relative_link(from, &path)));
             files.push((path, svg));
         }
     }

@@ -622,6 +622,28 @@ pub struct ModelInfo {
     pub meta: ModelMeta,
 }
 
+/// `YYYY-MM-DDTHH:MM:SSZ` of a Unix time (proleptic Gregorian calendar, UTC), by the
+/// days-to-civil conversion of Howard Hinnant's date algorithms.
+pub fn utc_timestamp(unix_seconds: u64) -> String {
+    let days = (unix_seconds / 86_400) as i64;
+    let secs = unix_seconds % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        secs / 3600,
+        secs / 60 % 60,
+        secs % 60
+    )
+}
+
 impl fmt::Display for ModelInfo {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(f, "kind: {}", self.kind)?;
@@ -631,12 +653,27 @@ impl fmt::Display for ModelInfo {
             writeln!(f, "{k}: {v}")?;
         }
         writeln!(f, "tool: {}", self.meta.tool_version)?;
-        writeln!(f, "created (unix s): {}", self.meta.created_unix_seconds)?;
+        let t = self.meta.created_unix_seconds;
+        writeln!(f, "created: {} (unix {t} s)", utc_timestamp(t))?;
         writeln!(f, "training time (s): {}", self.meta.training_seconds)?;
         writeln!(f, "dataset hash: {}", self.meta.dataset_hash)?;
         for (k, v) in &self.meta.params {
             writeln!(f, "param {k}: {v}")?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::utc_timestamp;
+
+    #[test]
+    fn timestamps_are_utc_calendar_dates() {
+        // Expected values from Python's datetime.utcfromtimestamp.
+        assert_eq!(utc_timestamp(0), "1970-01-01T00:00:00Z");
+        assert_eq!(utc_timestamp(951_782_400), "2000-02-29T00:00:00Z");
+        assert_eq!(utc_timestamp(1_797_434_876), "2026-12-16T15:27:56Z");
+        assert_eq!(utc_timestamp(4_102_444_799), "2099-12-31T23:59:59Z");
     }
 }

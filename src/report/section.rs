@@ -97,6 +97,16 @@ impl Section {
     /// report; `tandem eval` writes level 3, so a CI job summary can hold several under
     /// its own title): heading, body, verdict line.
     pub fn to_markdown(&self, level: usize) -> String {
+        self.to_markdown_linked(level, &|_| None)
+    }
+
+    /// [`Section::to_markdown`] with an image, before the verdict, for every plot
+    /// `link` gives a path for.
+    pub fn to_markdown_linked(
+        &self,
+        level: usize,
+        link: &dyn Fn(&str) -> Option<String>,
+    ) -> String {
         let mut s = format!("{} {}\n\n", "#".repeat(level.max(1)), self.title);
         s.push_str(&self.body_markdown);
         if !self.body_markdown.is_empty() && !self.body_markdown.ends_with("\n\n") {
@@ -105,6 +115,15 @@ impl Section {
             } else {
                 "\n\n"
             });
+        }
+        let links: Vec<String> = self
+            .plots
+            .iter()
+            .filter_map(|(name, _)| link(name).map(|p| format!("![{name}]({p})")))
+            .collect();
+        if !links.is_empty() {
+            s.push_str(&links.join("\n"));
+            s.push_str("\n\n");
         }
         s.push_str(&self.verdict.line());
         s.push('\n');
@@ -183,19 +202,27 @@ fn assemble_with_links(
     }
     for sec in sections {
         s.push('\n');
-        s.push_str(&sec.to_markdown(2));
-        let links: Vec<String> = sec
-            .plots
-            .iter()
-            .filter_map(|(name, _)| link(sec, name).map(|p| format!("![{name}]({p})")))
-            .collect();
-        if !links.is_empty() {
-            s.push('\n');
-            s.push_str(&links.join("\n"));
-            s.push('\n');
-        }
+        s.push_str(&sec.to_markdown_linked(2, &|name| link(sec, name)));
     }
     s
+}
+
+/// The path of `target` as a markdown link written in a file in directory `from_dir`:
+/// relative, with `/` separators, so it works wherever the two are viewed from
+/// (GitHub, GitLab, a local viewer). Both are taken relative to the working directory
+/// when they are not absolute.
+pub fn relative_link(from_dir: &Path, target: &Path) -> String {
+    let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let (from, to) = (abs(from_dir), abs(target));
+    let (from, to): (Vec<_>, Vec<_>) = (from.components().collect(), to.components().collect());
+    let common = from.iter().zip(&to).take_while(|(a, b)| a == b).count();
+    let mut parts: Vec<String> = vec!["..".into(); from.len() - common];
+    parts.extend(
+        to[common..]
+            .iter()
+            .map(|c| c.as_os_str().to_string_lossy().into_owned()),
+    );
+    parts.join("/")
 }
 
 /// Writes [`assemble`]'s document to `dir/report.md`, linking every plot, and each
