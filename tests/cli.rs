@@ -125,7 +125,7 @@ fn setup_check_counts_match_reference_section_8() {
     assert_eq!(v["pairs"][0]["brute_force_pairs"], 17_776_355_584u64);
 }
 
-/// `tandem run` on tiny budgets (a 60 deg grid, 30 basis vectors, a 3-value workspace
+/// `tandem run` on tiny budgets (a 40 deg grid, 30 basis vectors, a 3-value workspace
 /// grid): every stage, its outputs, the skip-when-current logic and the failed-gate exit.
 #[test]
 fn run_makes_every_model_and_skips_current_stages() {
@@ -144,7 +144,7 @@ fn run_makes_every_model_and_skips_current_stages() {
                 "run",
                 "--json",
                 "--step",
-                "60",
+                "40",
                 "--max-per-label",
                 "400",
                 "--kmax",
@@ -203,16 +203,16 @@ fn run_makes_every_model_and_skips_current_stages() {
         "check",
         "kinematics/dual-iiwa.toml",
         "--step",
-        "60",
+        "40",
         "--json",
     ]);
     let c: serde_json::Value = serde_json::from_slice(&check.stdout).unwrap();
     assert_eq!(v["arms"], c["arms"]);
     assert!(out_arg.join("kinematics/dual-iiwa.toml").is_file());
     for f in [
-        "datasets/sca-60deg/meta.json",
-        "datasets/sca-60deg-train/meta.json",
-        "datasets/sca-60deg-test/meta.json",
+        "datasets/sca-40deg/meta.json",
+        "datasets/sca-40deg-train/meta.json",
+        "datasets/sca-40deg-test/meta.json",
         "datasets/sca-random-train-400/meta.json",
         "datasets/sca-random-test/meta.json",
         "datasets/workspace-left/meta.json",
@@ -267,7 +267,7 @@ fn run_makes_every_model_and_skips_current_stages() {
     ]);
     let info = String::from_utf8_lossy(&info.stdout);
     assert!(
-        info.contains("sca-60deg-train") && info.contains("sca-random-train-400"),
+        info.contains("sca-40deg-train") && info.contains("sca-random-train-400"),
         "{info}"
     );
 

@@ -15,8 +15,9 @@ fn save(path: &Path, b: RbfBoundary) {
         .unwrap();
 }
 
-/// A dataset of the 60 deg grid, a constant boundary and a Parzen-like one whose basis
-/// is every 10th row weighted by its label.
+/// A dataset of the 60 deg grid (every pair, duplicates included, so the basis below
+/// covers its rows), a constant boundary and a Parzen-like one whose basis is every 10th
+/// row weighted by its label.
 fn fixtures(d: &Path) -> (PathBuf, [PathBuf; 3]) {
     let ds = d.join("ds");
     let out = tandem(&[
@@ -26,6 +27,7 @@ fn fixtures(d: &Path) -> (PathBuf, [PathBuf; 3]) {
         "kinematics/dual-iiwa.toml",
         "--step",
         "60",
+        "--all-rows",
         "--max-per-label",
         "1500",
         "-o",

@@ -1,9 +1,13 @@
 //! SCA sampling against REFERENCE.md §8, and the invariances the dataset relies on:
-//! pruned = brute force, shards concatenate to the whole, threads do not matter.
+//! pruned = brute force, shards concatenate to the whole, threads do not matter, and
+//! distinct rows are exactly the brute-force rows deduplicated.
+
+use std::collections::BTreeMap;
 
 use tandem::kinematics::Setup;
 use tandem::sca::{
-    GridSampleParams, PairRows, PairSink, PairingMode, PreparedPair, Shard, Subsample,
+    feature_bits, GridSampleParams, PairRows, PairSink, PairingMode, PreparedPair, RowSelection,
+    Shard, Subsample,
 };
 
 /// Keeps a digest of everything written, in order.
@@ -33,6 +37,7 @@ fn params(mode: PairingMode) -> GridSampleParams {
     GridSampleParams {
         step: Some(40f64.to_radians()),
         mode,
+        rows: RowSelection::All,
         keep_joints: false,
         shard: None,
         subsample: Subsample::All,
@@ -49,7 +54,14 @@ fn run(prep: &PreparedPair<'_>, p: &GridSampleParams) -> (Collect, tandem::sca::
 #[test]
 fn counts_at_40_deg_match_reference_and_brute_force() {
     let setup = Setup::embedded_default().unwrap();
-    let prep = PreparedPair::new(&setup, 0, Some(40f64.to_radians()), false).unwrap();
+    let prep = PreparedPair::new(
+        &setup,
+        0,
+        Some(40f64.to_radians()),
+        false,
+        RowSelection::All,
+    )
+    .unwrap();
     let (pruned, s) = run(&prep, &params(PairingMode::Pruned));
     assert_eq!(s.accepted_configurations, [9286, 9286]);
     assert_eq!(s.decided, 86_229_796);
@@ -68,10 +80,85 @@ fn counts_at_40_deg_match_reference_and_brute_force() {
     assert_eq!(pruned.feature_sum, brute.feature_sum);
 }
 
+/// Every written row keyed by its feature bits: label and summed multiplicity.
+#[derive(Default)]
+struct ByFeatures {
+    rows: u64,
+    seen: BTreeMap<Vec<u32>, (i8, u64)>,
+}
+
+impl PairSink for ByFeatures {
+    fn write(&mut self, rows: &PairRows<'_>) -> Result<(), String> {
+        for i in 0..rows.len() {
+            self.rows += 1;
+            let key: Vec<u32> = rows
+                .features(i)
+                .iter()
+                .flat_map(|f| f.iter())
+                .map(|&v| feature_bits(v))
+                .collect();
+            let label = rows.label(i).as_i8();
+            let e = self.seen.entry(key).or_insert((label, 0));
+            assert_eq!(e.0, label, "one feature vector with two labels");
+            e.1 += rows.multiplicity(i);
+        }
+        Ok(())
+    }
+}
+
+/// The distinct rows (pruned) are today's brute-force rows deduplicated: the same
+/// feature vectors with the same labels, each written once, its multiplicity the
+/// number of brute-force rows that repeat it.
+#[test]
+fn distinct_rows_are_the_brute_force_rows_deduplicated_at_40_deg() {
+    let setup = Setup::embedded_default().unwrap();
+    let step = Some(40f64.to_radians());
+    let all = PreparedPair::new(&setup, 0, step, false, RowSelection::All).unwrap();
+    let mut brute = ByFeatures::default();
+    all.sample_grid(&params(PairingMode::BruteForce), &mut brute, &mut |_, _| {})
+        .unwrap();
+    assert_eq!(brute.rows, 731_632);
+    let distinct = PreparedPair::new(&setup, 0, step, false, RowSelection::Distinct).unwrap();
+    let mut p = params(PairingMode::Pruned);
+    p.rows = RowSelection::Distinct;
+    let mut dedup = ByFeatures::default();
+    let s = distinct
+        .sample_grid(&p, &mut dedup, &mut |_, _| {})
+        .unwrap();
+    assert_eq!(
+        dedup.rows,
+        dedup.seen.len() as u64,
+        "a feature vector written twice"
+    );
+    assert_eq!(dedup.rows, brute.seen.len() as u64);
+    assert!(
+        dedup.seen == brute.seen,
+        "distinct rows differ from brute force deduplicated"
+    );
+    assert_eq!(s.accepted_configurations, [9286, 9286]);
+    assert!(s.distinct_configurations[0] < 9286 / 2);
+    assert_eq!(s.labelled_multiplicity, [351_780, 379_852]);
+    assert_eq!(s.kept[0] + s.kept[1], dedup.rows);
+    // Brute force over the distinct configurations agrees with the pruned run.
+    p.mode = PairingMode::BruteForce;
+    let mut dedup_brute = ByFeatures::default();
+    distinct
+        .sample_grid(&p, &mut dedup_brute, &mut |_, _| {})
+        .unwrap();
+    assert!(dedup_brute.seen == dedup.seen);
+}
+
 #[test]
 fn counts_at_30_deg_match_reference() {
     let setup = Setup::embedded_default().unwrap();
-    let prep = PreparedPair::new(&setup, 0, Some(30f64.to_radians()), false).unwrap();
+    let prep = PreparedPair::new(
+        &setup,
+        0,
+        Some(30f64.to_radians()),
+        false,
+        RowSelection::All,
+    )
+    .unwrap();
     let mut p = params(PairingMode::Pruned);
     p.step = Some(30f64.to_radians());
     let (_, s) = run(&prep, &p);
@@ -85,7 +172,14 @@ fn counts_at_30_deg_match_reference() {
 #[ignore]
 fn pruned_equals_brute_force_at_30_deg() {
     let setup = Setup::embedded_default().unwrap();
-    let prep = PreparedPair::new(&setup, 0, Some(30f64.to_radians()), false).unwrap();
+    let prep = PreparedPair::new(
+        &setup,
+        0,
+        Some(30f64.to_radians()),
+        false,
+        RowSelection::All,
+    )
+    .unwrap();
     let mut p = params(PairingMode::Pruned);
     p.step = Some(30f64.to_radians());
     let (pruned, _) = run(&prep, &p);
@@ -111,7 +205,14 @@ fn shards_partition_the_first_arm() {
 #[test]
 fn max_per_label_keeps_the_smallest_hashes_of_each_label() {
     let setup = Setup::embedded_default().unwrap();
-    let prep = PreparedPair::new(&setup, 0, Some(40f64.to_radians()), false).unwrap();
+    let prep = PreparedPair::new(
+        &setup,
+        0,
+        Some(40f64.to_radians()),
+        false,
+        RowSelection::All,
+    )
+    .unwrap();
     let (all, _) = run(&prep, &params(PairingMode::Pruned));
     let mut p = params(PairingMode::Pruned);
     p.subsample = Subsample::MaxPerLabel(5000);
@@ -155,7 +256,14 @@ impl PairSink for Failing {
 #[test]
 fn a_sink_error_stops_sampling_and_is_returned() {
     let setup = Setup::embedded_default().unwrap();
-    let prep = PreparedPair::new(&setup, 0, Some(40f64.to_radians()), false).unwrap();
+    let prep = PreparedPair::new(
+        &setup,
+        0,
+        Some(40f64.to_radians()),
+        false,
+        RowSelection::All,
+    )
+    .unwrap();
     let mut total = Failing {
         fail_at: usize::MAX,
         calls: 0,

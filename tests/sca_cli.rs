@@ -52,7 +52,11 @@ fn pruned_brute_force_and_threads_give_identical_bytes() {
         dir_bytes(&out)
     };
     let want = sample("a", &["--threads", "2"], &[]);
-    assert_eq!(want.len(), 5, "features, labels, pairs, joints, meta");
+    assert_eq!(
+        want.len(),
+        7,
+        "features, labels, pairs, joints, multiplicity, equivalents, meta"
+    );
     assert_eq!(want, sample("b", &["--brute-force"], &[]));
     assert_eq!(want, sample("c", &["--threads", "1"], &[]));
     // Through the page cache instead of direct I/O: the same bytes.
@@ -66,6 +70,7 @@ fn shards_merge_to_the_unsharded_bytes() {
         &[][..],
         &["--max-per-label", "20000", "--seed", "3"][..],
         &["--keep-fraction", "0.05", "--keep-joints"][..],
+        &["--all-rows", "--max-per-label", "20000"][..],
     ] {
         let whole = d.path().join("whole");
         let mut args = vec![

@@ -76,8 +76,12 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
     match cmd {
         DatasetCommand::Info { dataset, json } => {
             let ds = ScaDataset::open(&dataset)?;
+            let distinct = ds.distinct_rows()?;
+            let multiplicity: u64 = ds.multiplicity()?.iter().sum();
             if json {
                 let mut v = serde_json::to_value(&ds.meta)?;
+                v["distinct_rows"] = distinct.into();
+                v["total_multiplicity"] = multiplicity.into();
                 // The embedded file texts are long; info shows their hashes.
                 v["setup"]["text"] = serde_json::Value::Null;
                 for r in v["robots"].as_array_mut().into_iter().flatten() {
@@ -86,6 +90,10 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
                 println!("{}", serde_json::to_string_pretty(&v)?);
             } else {
                 print_info(&ds);
+                println!(
+                    "rows {}, distinct feature rows {distinct}, total multiplicity {multiplicity} (configuration pairs the rows stand for)",
+                    ds.meta.rows
+                );
             }
         }
         DatasetCommand::Split {
@@ -157,8 +165,9 @@ fn print_info(ds: &ScaDataset) {
             subsample,
             seed,
             grids,
+            rows,
         } => format!(
-            "grid (step {}, {} x {} values), subsample {subsample:?}, seed {seed}",
+            "grid (step {}, {} x {} values), {rows:?} rows, subsample {subsample:?}, seed {seed}",
             step_deg
                 .map(|s| format!("{s} deg"))
                 .unwrap_or_else(|| "as in the setup".into()),

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Subcommand;
 use tandem::dataset::{sample_grid_to_dir, sample_random_to_dir, WrittenDataset};
 use tandem::kinematics::{LabelRule, Setup};
-use tandem::sca::{GridSampleParams, PairingMode, Shard, Subsample};
+use tandem::sca::{GridSampleParams, PairingMode, RowSelection, Shard, Subsample};
 
 use super::{GlobalArgs, Outcome, Progress};
 
@@ -43,6 +43,10 @@ pub struct ScaArgs {
     /// Label every pair instead of the spatial-index candidates (same output, slower).
     #[arg(long)]
     pub brute_force: bool,
+    /// One row per configuration pair, the grid's symmetric duplicates included (the
+    /// default writes each distinct feature vector once, with its multiplicity).
+    #[arg(long)]
+    pub all_rows: bool,
     /// Keep at most N pairs per label: those with the smallest hashes under --seed.
     #[arg(long, value_name = "N", conflicts_with = "keep_fraction")]
     pub max_per_label: Option<u64>,
@@ -50,7 +54,7 @@ pub struct ScaArgs {
     #[arg(long, value_name = "F")]
     pub keep_fraction: Option<f64>,
     /// Draw N random configuration pairs within the grid's joint spans instead of the grid.
-    #[arg(long, value_name = "N", conflicts_with_all = ["shard", "brute_force", "max_per_label", "keep_fraction", "step"])]
+    #[arg(long, value_name = "N", conflicts_with_all = ["shard", "brute_force", "all_rows", "max_per_label", "keep_fraction", "step"])]
     pub random: Option<u64>,
     /// Seed of every random choice (subsampling hashes, random draws).
     #[arg(long, default_value_t = 0)]
@@ -115,6 +119,11 @@ pub fn run(cmd: SampleCommand, global: &GlobalArgs) -> Result<Outcome> {
             } else {
                 PairingMode::Pruned
             },
+            rows: if args.all_rows {
+                RowSelection::All
+            } else {
+                RowSelection::Distinct
+            },
             keep_joints: args.keep_joints,
             shard: args.shard.as_deref().map(parse_shard).transpose()?,
             subsample,
@@ -165,17 +174,21 @@ pub fn print_written(written: &[WrittenDataset], json: bool, quiet: bool) -> Res
     for w in written {
         let s = &w.summary;
         println!(
-            "{} / {}: {} + {} configurations, {} pairs decided, {} examined, kept {} collided + {} boundary (labelled {} + {}) in {:.2} s -> {}",
+            "{} / {}: {} + {} configurations ({} + {} distinct), {} pairs decided, {} examined, kept {} collided + {} boundary (labelled {} + {}, standing for {} + {} configuration pairs) in {:.2} s -> {}",
             s.first_arm,
             s.second_arm,
             s.accepted_configurations[0],
             s.accepted_configurations[1],
+            s.distinct_configurations[0],
+            s.distinct_configurations[1],
             s.decided,
             s.examined,
             s.kept[0],
             s.kept[1],
             s.labelled[0],
             s.labelled[1],
+            s.labelled_multiplicity[0],
+            s.labelled_multiplicity[1],
             s.seconds,
             w.path.display()
         );

@@ -1,7 +1,10 @@
 //! SCA dataset directories: `features.npy` (n x D f32: points of the first arm then the
 //! second, xyz each, world frame), `labels.npy` (n i8: -1 collided, +1 boundary),
 //! `pairs.npy` (n x 2 u64 grid indices, grid sampling), `joints.npy` (n x (dof_i + dof_j)
-//! f32, optional) and `meta.json` (provenance and counts). `np.load` opens each array.
+//! f32, optional), `multiplicity.npy` (n u64: the configuration pairs each row stands
+//! for, when grid rows are distinct), `equivalents.npy` (distinct rows with joints kept:
+//! every accepted configuration as (arm 0 or 1, grid index, its representative's grid
+//! index), u64) and `meta.json` (provenance and counts). `np.load` opens each array.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -13,8 +16,8 @@ use super::npy::{Dtype, NpyError, NpyReader, NpyWriter};
 use super::output::{AtomicDir, AtomicFile, OutputError};
 use crate::kinematics::{JointKind, LabelRule, Setup};
 use crate::sca::{
-    pair_hash, BoundaryLabel, GridSampleParams, PairRows, PairSink, PreparedPair, SampleError,
-    SampleSummary, Shard, Subsample,
+    feature_bits, pair_hash, splitmix, BoundaryLabel, GridSampleParams, PairRows, PairSink,
+    PreparedPair, RowSelection, SampleError, SampleSummary, Shard, Subsample,
 };
 
 pub const FORMAT: &str = "tandem-sca-dataset";
@@ -117,6 +120,10 @@ pub enum Sampling {
         grids: [Vec<Vec<f64>>; 2],
         subsample: SubsampleSpec,
         seed: u64,
+        /// One row per distinct feature vector, or per configuration pair (datasets from
+        /// before this field hold every pair).
+        #[serde(default = "RowSelection::legacy")]
+        rows: RowSelection,
     },
     Random {
         drawn: u64,
@@ -153,6 +160,15 @@ pub struct ScaCounts {
     pub decided: u64,
     pub labelled: LabelCounts,
     pub kept: LabelCounts,
+    /// Accepted configurations per arm after collapsing identical point sets.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distinct_configurations: Option<[u64; 2]>,
+    /// Configuration pairs the labelled and the kept rows stand for (the sums of
+    /// their multiplicities).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub labelled_multiplicity: Option<LabelCounts>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kept_multiplicity: Option<LabelCounts>,
 }
 
 /// A later operation that produced this dataset from another.
@@ -187,6 +203,12 @@ pub struct ScaMeta {
     pub joint_names: Option<Vec<String>>,
     pub has_pairs: bool,
     pub derived_from: Vec<Derivation>,
+    /// `multiplicity.npy` is present.
+    #[serde(default)]
+    pub has_multiplicity: bool,
+    /// `equivalents.npy` is present.
+    #[serde(default)]
+    pub has_equivalents: bool,
 }
 
 impl ScaMeta {
@@ -214,6 +236,13 @@ impl ScaMeta {
                 .collect()
         });
         let has_pairs = matches!(sampling, Sampling::Grid { .. });
+        let has_multiplicity = matches!(
+            sampling,
+            Sampling::Grid {
+                rows: RowSelection::Distinct,
+                ..
+            }
+        );
         ScaMeta {
             format: FORMAT.into(),
             format_version: FORMAT_VERSION,
@@ -233,12 +262,17 @@ impl ScaMeta {
                 decided: 0,
                 labelled: LabelCounts::default(),
                 kept: LabelCounts::default(),
+                distinct_configurations: None,
+                labelled_multiplicity: None,
+                kept_multiplicity: None,
             },
             rows: 0,
             feature_names,
             joint_names,
             has_pairs,
             derived_from: Vec::new(),
+            has_multiplicity,
+            has_equivalents: has_multiplicity && keep_joints,
         }
     }
 
@@ -249,6 +283,9 @@ impl ScaMeta {
             decided: s.decided,
             labelled: LabelCounts::from_array(s.labelled),
             kept: LabelCounts::from_array(s.kept),
+            distinct_configurations: Some(s.distinct_configurations),
+            labelled_multiplicity: Some(LabelCounts::from_array(s.labelled_multiplicity)),
+            kept_multiplicity: Some(LabelCounts::from_array(s.kept_multiplicity)),
         };
         self.rows = s.kept[0] + s.kept[1];
         self.shard = shard;
@@ -266,6 +303,8 @@ impl ScaMeta {
         m.counts.decided = 0;
         m.counts.labelled = LabelCounts::default();
         m.counts.kept = LabelCounts::default();
+        m.counts.labelled_multiplicity = None;
+        m.counts.kept_multiplicity = None;
         m.rows = 0;
         m
     }
@@ -275,6 +314,8 @@ const FEATURES: &str = "features.npy";
 const LABELS: &str = "labels.npy";
 const PAIRS: &str = "pairs.npy";
 const JOINTS: &str = "joints.npy";
+const MULTIPLICITY: &str = "multiplicity.npy";
+const EQUIVALENTS: &str = "equivalents.npy";
 const META: &str = "meta.json";
 
 /// Streams kept pairs into the arrays of one dataset directory.
@@ -284,6 +325,7 @@ pub struct ScaWriter {
     labels: NpyWriter,
     pairs: Option<NpyWriter>,
     joints: Option<NpyWriter>,
+    multiplicity: Option<NpyWriter>,
     counts: [u64; 2],
 }
 
@@ -303,6 +345,10 @@ impl ScaWriter {
                 .joint_names
                 .as_ref()
                 .map(|j| NpyWriter::create(&dir.join(JOINTS), Dtype::F32, Some(j.len())))
+                .transpose()?,
+            multiplicity: meta
+                .has_multiplicity
+                .then(|| NpyWriter::create(&dir.join(MULTIPLICITY), Dtype::U64, None))
                 .transpose()?,
             counts: [0; 2],
         })
@@ -326,7 +372,26 @@ impl ScaWriter {
         if let Some(j) = self.joints {
             j.finish()?;
         }
+        if let Some(m) = self.multiplicity {
+            m.finish()?;
+        }
         write_meta(&self.dir, meta)
+    }
+
+    /// Writes `equivalents.npy`: every accepted configuration of both arms with its
+    /// representative, as [`crate::sca::ArmConfigs::collapse`] recorded them.
+    pub fn write_equivalents(&self, prep: &PreparedPair<'_>) -> Result<(), DatasetError> {
+        let mut w = NpyWriter::create(&self.dir.join(EQUIVALENTS), Dtype::U64, Some(3))?;
+        for (arm, configs) in prep.configs.iter().enumerate() {
+            for [grid, representative] in configs.equivalents.iter().flatten() {
+                let mut row = [0u8; 24];
+                row[..8].copy_from_slice(&(arm as u64).to_le_bytes());
+                row[8..16].copy_from_slice(&grid.to_le_bytes());
+                row[16..].copy_from_slice(&representative.to_le_bytes());
+                w.push_raw(&row)?;
+            }
+        }
+        Ok(w.finish()?)
     }
 }
 
@@ -355,6 +420,11 @@ impl PairSink for ScaWriter {
                     let (da, db) = dst.split_at_mut(4 * a.len());
                     f32_bytes(a, da);
                     f32_bytes(b, db);
+                })?;
+            }
+            if let Some(w) = &mut self.multiplicity {
+                w.extend_rows_with(n, |i, dst| {
+                    dst.copy_from_slice(&rows.multiplicity(i).to_le_bytes())
                 })?;
             }
             Ok(())
@@ -455,6 +525,16 @@ impl ScaDataset {
         if let Some(j) = &ds.meta.joint_names {
             check(JOINTS, Dtype::F32, Some(j.len()))?;
         }
+        if ds.meta.has_multiplicity {
+            check(MULTIPLICITY, Dtype::U64, None)?;
+        }
+        if ds.meta.has_equivalents {
+            let path = dir.join(EQUIVALENTS);
+            let r = NpyReader::open(&path)?;
+            if r.dtype != Dtype::U64 || r.cols != Some(3) {
+                return Err(invalid(&path, "expected rows of 3 u64"));
+            }
+        }
         Ok(ds)
     }
 
@@ -497,6 +577,50 @@ impl ScaDataset {
             ]);
         }
         Ok(Some(out))
+    }
+
+    /// The configuration pairs each row stands for (all 1 without `multiplicity.npy`).
+    pub fn multiplicity(&self) -> Result<Vec<u64>, DatasetError> {
+        if !self.meta.has_multiplicity {
+            return Ok(vec![1; self.meta.rows as usize]);
+        }
+        let path = self.dir.join(MULTIPLICITY);
+        let mut r = NpyReader::open(&path)?;
+        let mut buf = vec![0u8; 8 * r.rows as usize];
+        r.next_raw(&mut buf)?;
+        let m: Vec<u64> = buf
+            .chunks_exact(8)
+            .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
+            .collect();
+        if let Some(i) = m.iter().position(|&v| v == 0) {
+            return Err(invalid(&path, format!("row {i}: multiplicity 0")));
+        }
+        Ok(m)
+    }
+
+    /// Per row a hash of its feature vector under `seed` (equal features, equal key;
+    /// -0.0 and +0.0 alike): what keeps a split or subsample from putting one feature
+    /// vector on both sides.
+    pub fn feature_keys(&self, seed: u64) -> Result<Vec<u64>, DatasetError> {
+        let mut r = NpyReader::open(&self.features_path())?;
+        let mut buf = vec![0u8; r.row_len()];
+        let mut keys = Vec::with_capacity(r.rows as usize);
+        for _ in 0..r.rows {
+            r.next_raw(&mut buf)?;
+            let mut h = splitmix(seed);
+            for v in buf.chunks_exact(4) {
+                let bits = feature_bits(f32::from_le_bytes(v.try_into().expect("4 bytes")));
+                h = splitmix(h ^ bits as u64);
+            }
+            keys.push(h);
+        }
+        Ok(keys)
+    }
+
+    /// Rows with distinct feature vectors (counted by their 64-bit feature keys).
+    pub fn distinct_rows(&self) -> Result<u64, DatasetError> {
+        let keys: std::collections::HashSet<u64> = self.feature_keys(0)?.into_iter().collect();
+        Ok(keys.len() as u64)
     }
 
     /// Features (n x D, f64) and labels (-1.0 / +1.0) for the learners.
@@ -579,7 +703,7 @@ impl ScaDataset {
         Ok(sha256_hex(&std::fs::read(&p).map_err(io(&p))?))
     }
 
-    /// The arrays present, with their file names.
+    /// The arrays present (one row per pair), with their file names.
     fn arrays(&self) -> Vec<&'static str> {
         let mut a = vec![FEATURES, LABELS];
         if self.meta.has_pairs {
@@ -587,6 +711,9 @@ impl ScaDataset {
         }
         if self.meta.joint_names.is_some() {
             a.push(JOINTS);
+        }
+        if self.meta.has_multiplicity {
+            a.push(MULTIPLICITY);
         }
         a
     }
@@ -635,8 +762,37 @@ fn write_rows(
             w.finish()?;
         }
     }
+    if sources[0].meta.has_equivalents {
+        // Per arm, not per row: the same in every shard and every subset.
+        let from = sources[0].dir.join(EQUIVALENTS);
+        let to = out.path().join(EQUIVALENTS);
+        std::fs::copy(&from, &to).map_err(io(&from))?;
+    }
     write_meta(out.path(), meta)?;
     Ok(out.commit()?)
+}
+
+/// Marks, per label, the `quota[label]` rows with the smallest keys, and with them every
+/// other row of the last key taken: rows of one key (one feature vector) stay together,
+/// so a quota may be exceeded by the rest of a group.
+fn choose_groups_by_key(labels: &[i8], keys: &[u64], quota: [u64; 2]) -> Vec<bool> {
+    let mut chosen = choose_by_key(labels, keys, quota);
+    for li in 0..2 {
+        let label = [-1i8, 1][li];
+        let last = labels
+            .iter()
+            .zip(keys)
+            .zip(&chosen)
+            .filter(|((l, _), c)| **l == label && **c)
+            .map(|((_, k), _)| *k)
+            .max();
+        if let Some(last) = last {
+            for (c, (l, k)) in chosen.iter_mut().zip(labels.iter().zip(keys)) {
+                *c |= *l == label && *k == last;
+            }
+        }
+    }
+    chosen
 }
 
 /// Marks, per label, the `quota[label]` rows with the smallest keys.
@@ -668,7 +824,12 @@ fn count_labels(labels: &[i8]) -> [u64; 2] {
     [c, labels.len() as u64 - c]
 }
 
-fn derived(ds: &ScaDataset, chosen: &[bool], labels: &[i8], op: Derivation) -> ScaMeta {
+fn derived(
+    ds: &ScaDataset,
+    chosen: &[bool],
+    labels: &[i8],
+    op: Derivation,
+) -> Result<ScaMeta, DatasetError> {
     let mut meta = ds.meta.clone();
     let kept: Vec<i8> = labels
         .iter()
@@ -677,14 +838,31 @@ fn derived(ds: &ScaDataset, chosen: &[bool], labels: &[i8], op: Derivation) -> S
         .map(|(l, _)| *l)
         .collect();
     meta.counts.kept = LabelCounts::from_array(count_labels(&kept));
+    if meta.counts.kept_multiplicity.is_some() {
+        let m = ds.multiplicity()?;
+        meta.counts.kept_multiplicity = Some(multiplicity_counts(labels, &m, chosen));
+    }
     meta.rows = kept.len() as u64;
     meta.derived_from.push(op);
-    meta
+    Ok(meta)
+}
+
+/// Sums of the multiplicities of the chosen rows, per label.
+fn multiplicity_counts(labels: &[i8], multiplicity: &[u64], chosen: &[bool]) -> LabelCounts {
+    let mut sum = [0u64; 2];
+    for ((l, m), c) in labels.iter().zip(multiplicity).zip(chosen) {
+        if *c {
+            sum[(*l == 1) as usize] += m;
+        }
+    }
+    LabelCounts::from_array(sum)
 }
 
 /// Stratified, deterministic, disjoint split: per label, `round(f * n_label)` rows
-/// (those with the smallest keys under `seed`) go to `PREFIX-test`, the rest to
-/// `PREFIX-train`. Returns the two paths.
+/// (those with the smallest feature keys under `seed`, see
+/// [`ScaDataset::feature_keys`]) go to `PREFIX-test`, the rest to `PREFIX-train`. Rows
+/// with one feature vector go to the same half, so no test row's features occur in the
+/// training half. Returns the two paths.
 pub fn split(
     ds: &ScaDataset,
     test_fraction: f64,
@@ -698,10 +876,10 @@ pub fn split(
         )));
     }
     let labels = ds.labels()?;
-    let keys = ds.row_keys(seed)?;
+    let keys = ds.feature_keys(seed)?;
     let counts = count_labels(&labels);
     let quota = counts.map(|c| (c as f64 * test_fraction).round() as u64);
-    let test = choose_by_key(&labels, &keys, quota);
+    let test = choose_groups_by_key(&labels, &keys, quota);
     let train: Vec<bool> = test.iter().map(|t| !t).collect();
     let name = |suffix: &str| {
         let mut s = prefix.as_os_str().to_owned();
@@ -718,15 +896,17 @@ pub fn split(
         seed,
         parameter: test_fraction,
     };
-    let train_meta = derived(ds, &train, &labels, op("train"));
-    let test_meta = derived(ds, &test, &labels, op("test"));
+    let train_meta = derived(ds, &train, &labels, op("train"))?;
+    let test_meta = derived(ds, &test, &labels, op("test"))?;
     let a = write_rows(&[ds], &[train], &train_meta, &train_path, force)?;
     let b = write_rows(&[ds], &[test], &test_meta, &test_path, force)?;
     Ok([a, b])
 }
 
 /// A stratified subsample of `n` rows: each label keeps its share of `n` (rounded, the
-/// remainder to the boundary class), chosen by smallest key under `seed`.
+/// remainder to the boundary class), chosen by smallest feature key under `seed`, so
+/// subsamples of two disjoint halves stay disjoint in features and rows of one feature
+/// vector are taken together (the last group may add a few rows over `n`).
 pub fn subsample(
     ds: &ScaDataset,
     n: u64,
@@ -747,8 +927,8 @@ pub fn subsample(
         collided.min(counts[0]),
         (n - collided.min(counts[0])).min(counts[1]),
     ];
-    let keys = ds.row_keys(seed)?;
-    let chosen = choose_by_key(&labels, &keys, quota);
+    let keys = ds.feature_keys(seed)?;
+    let chosen = choose_groups_by_key(&labels, &keys, quota);
     let meta = derived(
         ds,
         &chosen,
@@ -759,7 +939,7 @@ pub fn subsample(
             seed,
             parameter: n as f64,
         },
-    );
+    )?;
     write_rows(&[ds], &[chosen], &meta, dest, force)
 }
 
@@ -811,10 +991,16 @@ pub fn merge(shards: &[ScaDataset], dest: &Path, force: bool) -> Result<PathBuf,
     }
     let ordered: Vec<&ScaDataset> = ordered.into_iter().map(|s| s.expect("checked")).collect();
     let mut meta = first.meta.merge_key();
+    let mut labelled_multiplicity = LabelCounts::default();
     for s in &ordered {
         meta.counts.decided += s.meta.counts.decided;
         meta.counts.labelled.add(&s.meta.counts.labelled);
+        if let Some(m) = &s.meta.counts.labelled_multiplicity {
+            labelled_multiplicity.add(m);
+        }
     }
+    let with_multiplicity = first.meta.counts.labelled_multiplicity.is_some();
+    meta.counts.labelled_multiplicity = with_multiplicity.then_some(labelled_multiplicity);
     // A bounded subsample is global: keep the smallest hashes over all shards.
     let (keep, kept) = match &first.meta.sampling {
         Sampling::Grid {
@@ -824,11 +1010,15 @@ pub fn merge(shards: &[ScaDataset], dest: &Path, force: bool) -> Result<PathBuf,
         } => {
             let mut labels = Vec::new();
             let mut keys = Vec::new();
+            let mut multiplicity = Vec::new();
             for s in &ordered {
                 labels.extend(s.labels()?);
                 keys.extend(s.row_keys(*seed)?);
+                multiplicity.extend(s.multiplicity()?);
             }
             let chosen = choose_by_key(&labels, &keys, [*n, *n]);
+            meta.counts.kept_multiplicity =
+                with_multiplicity.then(|| multiplicity_counts(&labels, &multiplicity, &chosen));
             let mut kept = [0u64; 2];
             for (l, c) in labels.iter().zip(&chosen) {
                 if *c {
@@ -848,9 +1038,14 @@ pub fn merge(shards: &[ScaDataset], dest: &Path, force: bool) -> Result<PathBuf,
         }
         _ => {
             let mut kept = LabelCounts::default();
+            let mut kept_multiplicity = LabelCounts::default();
             for s in &ordered {
                 kept.add(&s.meta.counts.kept);
+                if let Some(m) = &s.meta.counts.kept_multiplicity {
+                    kept_multiplicity.add(m);
+                }
             }
+            meta.counts.kept_multiplicity = with_multiplicity.then_some(kept_multiplicity);
             (
                 ordered
                     .iter()
@@ -941,6 +1136,17 @@ fn grid_values(prep: &PreparedPair<'_>) -> [Vec<Vec<f64>>; 2] {
     })
 }
 
+/// What `meta.json` records of a grid sampling run.
+fn grid_sampling(params: &GridSampleParams, prep: &PreparedPair<'_>) -> Sampling {
+    Sampling::Grid {
+        step_deg: params.step.map(f64::to_degrees),
+        grids: grid_values(prep),
+        subsample: params.subsample.into(),
+        seed: params.seed,
+        rows: params.rows,
+    }
+}
+
 /// Sub-directory name of an arm pair when a setup has several.
 pub fn pair_dir_name(setup: &Setup, pair: usize) -> String {
     let (i, j) = setup.pairs[pair];
@@ -979,20 +1185,22 @@ pub fn sample_grid_to_dir(
     let out = AtomicDir::create(dest, force)?;
     let mut written = Vec::new();
     for pair in 0..setup.pairs.len() {
-        let prep = PreparedPair::new(setup, pair, params.step, params.keep_joints)
+        let prep = PreparedPair::new(setup, pair, params.step, params.keep_joints, params.rows)
             .map_err(|e| DatasetError::Usage(e.to_string()))?;
-        let sampling = Sampling::Grid {
-            step_deg: params.step.map(f64::to_degrees),
-            grids: grid_values(&prep),
-            subsample: params.subsample.into(),
-            seed: params.seed,
-        };
-        let meta = ScaMeta::new(setup, pair, sampling, params.keep_joints);
+        let meta = ScaMeta::new(
+            setup,
+            pair,
+            grid_sampling(params, &prep),
+            params.keep_joints,
+        );
         let dir = pair_path(setup, pair, out.path());
         let mut writer = ScaWriter::create(&dir, &meta)?;
         let summary = prep
             .sample_grid(params, &mut writer, &mut |d, t| progress(pair, d, t))
             .map_err(sample_error)?;
+        if meta.has_equivalents {
+            writer.write_equivalents(&prep)?;
+        }
         writer.finish(&meta.with_summary(&summary, params.shard))?;
         written.push(WrittenDataset {
             path: pair_path(setup, pair, dest),
@@ -1057,16 +1265,16 @@ pub fn grid_dataset_is_current(setup: &Setup, params: &GridSampleParams, dest: &
         let Ok(ds) = ScaDataset::open(&pair_path(setup, pair, dest)) else {
             return false;
         };
-        let Ok(prep) = PreparedPair::new(setup, pair, params.step, params.keep_joints) else {
+        let Ok(prep) = PreparedPair::new(setup, pair, params.step, params.keep_joints, params.rows)
+        else {
             return false;
         };
-        let sampling = Sampling::Grid {
-            step_deg: params.step.map(f64::to_degrees),
-            grids: grid_values(&prep),
-            subsample: params.subsample.into(),
-            seed: params.seed,
-        };
-        let mut want = ScaMeta::new(setup, pair, sampling, params.keep_joints);
+        let mut want = ScaMeta::new(
+            setup,
+            pair,
+            grid_sampling(params, &prep),
+            params.keep_joints,
+        );
         want.shard = params.shard;
         let mut have = ds.meta.clone();
         have.counts = want.counts.clone();

@@ -10,8 +10,8 @@ pub mod sample;
 
 pub use grid::{grid_summary, ArmGrid, GridError, GridSummary, JointGrid};
 pub use label::{BoundaryLabel, PairLabeler};
-pub use pairing::{ArmConfigs, PairingMode};
+pub use pairing::{feature_bits, ArmConfigs, PairingMode};
 pub use sample::{
-    axis_span, pair_hash, sample_random, GridSampleParams, PairRows, PairSink, PreparedPair,
-    SampleError, SampleSummary, Shard, Subsample,
+    axis_span, pair_hash, sample_random, splitmix, GridSampleParams, PairRows, PairSink,
+    PreparedPair, RowSelection, SampleError, SampleSummary, Shard, Subsample,
 };

@@ -8,6 +8,12 @@
 //! and only those are labelled. The work grows with the number of candidate pairs, not
 //! with N_a x N_b. Brute force labels every pair with the same kernel and gives the same
 //! output, in the same order (first arm's configuration, then second arm's, ascending).
+//!
+//! Before pairing, an arm's configurations with identical collision points (as the f32
+//! features the dataset stores) can be collapsed into one ([`ArmConfigs::collapse`]): on
+//! the iiwa, (q1 + 180, -q2), (q3 + 180, -q4) and (q5 + 180, -q6) place every point
+//! alike, and a grid whose step divides 180 holds both partners, so most configuration
+//! pairs would repeat a feature row that is already labelled.
 
 use rayon::prelude::*;
 
@@ -28,6 +34,12 @@ pub struct ArmConfigs {
     /// Per configuration the joint values (f32), when requested.
     pub joints: Option<Vec<f32>>,
     pub dof: usize,
+    /// Per configuration the number of accepted grid configurations it stands for (1
+    /// until collapsed).
+    pub multiplicity: Vec<u64>,
+    /// After [`ArmConfigs::collapse`] with joints kept: every accepted grid
+    /// configuration as (its grid index, its representative's grid index), ascending.
+    pub equivalents: Option<Vec<[u64; 2]>>,
 }
 
 impl ArmConfigs {
@@ -64,7 +76,46 @@ impl ArmConfigs {
             features: Vec::new(),
             joints: keep_joints.then(Vec::new),
             dof,
+            multiplicity: Vec::new(),
+            equivalents: None,
         }
+    }
+
+    /// One configuration per distinct set of collision points: the first in grid order
+    /// represents the others and counts them in its multiplicity. Points are compared as
+    /// the f32 features the dataset stores (the symmetric partners differ by rounding,
+    /// about 1e-16 m, far below the 0.1 m radii), so two distinct rows never share a
+    /// feature vector. With joints kept, the representative of every configuration is
+    /// recorded in `equivalents`.
+    pub fn collapse(self) -> ArmConfigs {
+        let mut out = ArmConfigs::empty(self.points, self.dof, self.joints.is_some());
+        let mut first_of: std::collections::HashMap<Vec<u32>, usize> =
+            std::collections::HashMap::with_capacity(self.len());
+        let mut equivalents = Vec::with_capacity(self.len());
+        let width = 3 * self.points;
+        for c in 0..self.len() {
+            let key = self
+                .features_of(c)
+                .iter()
+                .map(|&v| feature_bits(v))
+                .collect();
+            let next = out.len();
+            let d = *first_of.entry(key).or_insert(next);
+            if d == next {
+                out.grid_index.push(self.grid_index[c]);
+                out.soa.extend_from_slice(self.soa_of(c));
+                out.features.extend_from_slice(self.features_of(c));
+                if let (Some(dst), Some(q)) = (&mut out.joints, self.joints_of(c)) {
+                    dst.extend_from_slice(q);
+                }
+                out.multiplicity.push(0);
+            }
+            out.multiplicity[d] += self.multiplicity[c];
+            equivalents.push([self.grid_index[c], out.grid_index[d]]);
+        }
+        debug_assert_eq!(out.features.len(), out.len() * width);
+        out.equivalents = self.joints.is_some().then_some(equivalents);
+        out
     }
 
     /// Appends one configuration.
@@ -79,6 +130,7 @@ impl ArmConfigs {
         if let Some(j) = &mut self.joints {
             j.extend(q.iter().map(|&v| v as f32));
         }
+        self.multiplicity.push(1);
     }
 
     fn extend(&mut self, other: ArmConfigs) {
@@ -88,6 +140,7 @@ impl ArmConfigs {
         if let (Some(a), Some(b)) = (&mut self.joints, other.joints) {
             a.extend(b);
         }
+        self.multiplicity.extend(other.multiplicity);
     }
 
     pub fn len(&self) -> usize {
@@ -115,6 +168,12 @@ impl ArmConfigs {
     }
 }
 
+/// The bits that identify a feature value: -0.0 and +0.0 are one value (as for numpy).
+#[inline]
+pub fn feature_bits(v: f32) -> u32 {
+    (v + 0.0).to_bits()
+}
+
 /// A kept pair: indices into the two arms' [`ArmConfigs`], and its label.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct KeptPair {
@@ -132,6 +191,8 @@ pub struct BlockResult {
     pub examined: u64,
     /// Kept pairs per label before any subsampling filter (collided, boundary).
     pub labelled: [u64; 2],
+    /// The configuration pairs those stand for (products of the two multiplicities).
+    pub labelled_multiplicity: [u64; 2],
 }
 
 /// Uniform grid over the second arm's points. Points near the base repeat across
@@ -360,6 +421,8 @@ impl<'a> PairEnumerator<'a> {
                 out.examined += 1;
                 if let Some(label) = self.labeler.label(sa, self.second.soa_of(b)) {
                     out.labelled[label.index()] += 1;
+                    out.labelled_multiplicity[label.index()] +=
+                        self.first.multiplicity[a] * self.second.multiplicity[b];
                     if keep(a, b, label) {
                         out.kept.push(KeptPair {
                             first: a as u32,

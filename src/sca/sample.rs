@@ -65,12 +65,32 @@ impl Shard {
     }
 }
 
+/// Which configuration pairs of the grid become rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RowSelection {
+    /// One row per distinct feature vector: each arm's configurations with identical
+    /// collision points are collapsed before pairing, and every row carries the number
+    /// of configuration pairs it stands for.
+    Distinct,
+    /// One row per configuration pair, the grid's symmetric duplicates included.
+    All,
+}
+
+impl RowSelection {
+    /// What datasets written before the choice existed hold.
+    pub fn legacy() -> Self {
+        RowSelection::All
+    }
+}
+
 /// Parameters of grid sampling.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct GridSampleParams {
     /// Step (rad) replacing every revolute range axis' step.
     pub step: Option<f64>,
     pub mode: PairingMode,
+    pub rows: RowSelection,
     pub keep_joints: bool,
     pub shard: Option<Shard>,
     pub subsample: Subsample,
@@ -174,6 +194,19 @@ impl PairRows<'_> {
         }
     }
 
+    /// How many configuration pairs row `i` stands for (1 unless collapsed).
+    #[inline]
+    pub fn multiplicity(&self, i: usize) -> u64 {
+        match self {
+            PairRows::Indexed { configs, pairs } => {
+                let p = pairs[i];
+                configs[0].multiplicity[p.first as usize]
+                    * configs[1].multiplicity[p.second as usize]
+            }
+            PairRows::Owned(_) => 1,
+        }
+    }
+
     /// Pairs per label: collided, boundary.
     pub fn counts(&self) -> [u64; 2] {
         let n = self.len();
@@ -222,6 +255,9 @@ pub struct SampleSummary {
     /// Grid size and accepted configurations per arm (grid sampling).
     pub grid_configurations: [u64; 2],
     pub accepted_configurations: [u64; 2],
+    /// Accepted configurations left after collapsing identical point sets (grid
+    /// sampling with distinct rows; else the accepted ones).
+    pub distinct_configurations: [u64; 2],
     /// Pairs decided (the brute-force count of this shard, or random pairs drawn).
     pub decided: u64,
     /// Pairs whose label was computed.
@@ -230,6 +266,10 @@ pub struct SampleSummary {
     pub labelled: [u64; 2],
     /// Pairs written: collided, boundary.
     pub kept: [u64; 2],
+    /// Configuration pairs the labelled and the written rows stand for (equal to
+    /// `labelled` and `kept` unless rows are distinct).
+    pub labelled_multiplicity: [u64; 2],
+    pub kept_multiplicity: [u64; 2],
     /// Random sampling: pairs whose both end effectors passed the filters.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drawn_passing_filters: Option<u64>,
@@ -244,8 +284,9 @@ pub fn pair_hash(seed: u64, first: u64, second: u64) -> u64 {
     splitmix(splitmix(splitmix(seed) ^ first) ^ second)
 }
 
+/// One SplitMix64 step (the mixer of [`pair_hash`]).
 #[inline]
-fn splitmix(mut z: u64) -> u64 {
+pub fn splitmix(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -258,26 +299,34 @@ pub struct PreparedPair<'s> {
     pub pair: usize,
     pub grids: [ArmGrid<'s>; 2],
     pub configs: [ArmConfigs; 2],
+    /// Accepted configurations per arm before any collapse.
+    pub accepted: [u64; 2],
     pub labeler: PairLabeler,
 }
 
 impl<'s> PreparedPair<'s> {
-    /// Enumerates and filters both arms' grids (step in rad overrides range steps).
+    /// Enumerates and filters both arms' grids (step in rad overrides range steps) and,
+    /// for distinct rows, collapses each arm's identical point sets.
     pub fn new(
         setup: &'s Setup,
         pair: usize,
         step: Option<f64>,
         keep_joints: bool,
+        rows: RowSelection,
     ) -> Result<Self, SampleError> {
         let (i, j) = setup.pairs[pair];
         let grids = [
             ArmGrid::new(&setup.arms[i], step)?,
             ArmGrid::new(&setup.arms[j], step)?,
         ];
-        let configs = [
-            ArmConfigs::from_grid(&grids[0], keep_joints),
-            ArmConfigs::from_grid(&grids[1], keep_joints),
-        ];
+        let all = grids
+            .each_ref()
+            .map(|g| ArmConfigs::from_grid(g, keep_joints));
+        let accepted = all.each_ref().map(|c| c.len() as u64);
+        let configs = match rows {
+            RowSelection::Distinct => all.map(ArmConfigs::collapse),
+            RowSelection::All => all,
+        };
         for (g, c) in grids.iter().zip(&configs) {
             if c.len() > u32::MAX as usize {
                 return Err(SampleError::TooManyConfigurations(g.arm.arm.name.clone()));
@@ -293,6 +342,7 @@ impl<'s> PreparedPair<'s> {
             pair,
             grids,
             configs,
+            accepted,
             labeler,
         })
     }
@@ -316,6 +366,8 @@ impl<'s> PreparedPair<'s> {
         let enumerator = PairEnumerator::new(a, b, &self.labeler, params.mode);
         let seed = params.seed;
         let hash = |x: usize, y: usize| pair_hash(seed, a.grid_index[x], b.grid_index[y]);
+        let multiplicity =
+            |p: &KeptPair| a.multiplicity[p.first as usize] * b.multiplicity[p.second as usize];
 
         // Blocks of first-arm configurations, decided in parallel a window at a time and
         // handed on in order: memory stays bounded (a window's kept pairs, as indices)
@@ -331,11 +383,14 @@ impl<'s> PreparedPair<'s> {
             first_arm: String::new(),
             second_arm: String::new(),
             grid_configurations: self.grids.each_ref().map(|g| g.grid.len()),
-            accepted_configurations: [a.len() as u64, b.len() as u64],
+            accepted_configurations: self.accepted,
+            distinct_configurations: [a.len() as u64, b.len() as u64],
             decided: range.len() as u64 * b.len() as u64,
             examined: 0,
             labelled: [0; 2],
             kept: [0; 2],
+            labelled_multiplicity: [0; 2],
+            kept_multiplicity: [0; 2],
             drawn_passing_filters: None,
             seconds: 0.0,
         };
@@ -386,10 +441,14 @@ impl<'s> PreparedPair<'s> {
                     summary.examined += block.examined;
                     for l in 0..2 {
                         summary.labelled[l] += block.labelled[l];
+                        summary.labelled_multiplicity[l] += block.labelled_multiplicity[l];
                     }
                     for p in &block.kept {
                         match &mut bottom {
-                            None => summary.kept[p.label.index()] += 1,
+                            None => {
+                                summary.kept[p.label.index()] += 1;
+                                summary.kept_multiplicity[p.label.index()] += multiplicity(p);
+                            }
                             Some(heaps) => heaps[p.label.index()]
                                 .offer(hash(p.first as usize, p.second as usize), p),
                         }
@@ -414,6 +473,7 @@ impl<'s> PreparedPair<'s> {
             chosen.sort_unstable_by_key(|p| (p.first, p.second));
             for p in &chosen {
                 summary.kept[p.label.index()] += 1;
+                summary.kept_multiplicity[p.label.index()] += multiplicity(p);
             }
             let rows = PairRows::Indexed {
                 configs: [a, b],
@@ -527,10 +587,13 @@ pub fn sample_random(
         second_arm: arms[1].arm.name.clone(),
         grid_configurations: [0; 2],
         accepted_configurations: [0; 2],
+        distinct_configurations: [0; 2],
         decided: count,
         examined: 0,
         labelled: [0; 2],
         kept: [0; 2],
+        labelled_multiplicity: [0; 2],
+        kept_multiplicity: [0; 2],
         drawn_passing_filters: Some(0),
         seconds: 0.0,
     };
@@ -607,6 +670,10 @@ pub fn sample_random(
         progress((last * CHUNK).min(count), count);
         first_chunk = last;
     }
+    // Every random draw is its own configuration pair.
+    summary.distinct_configurations = summary.accepted_configurations;
+    summary.labelled_multiplicity = summary.labelled;
+    summary.kept_multiplicity = summary.kept;
     summary.seconds = start.elapsed().as_secs_f64();
     Ok(summary)
 }
