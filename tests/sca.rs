@@ -287,3 +287,29 @@ fn a_sink_error_stops_sampling_and_is_returned() {
     };
     assert!(prep.sample_grid(&p, &mut sink, &mut |_, _| {}).is_err());
 }
+
+/// With joints kept, every accepted configuration names its representative, which has
+/// the same points; multiplicities count them.
+#[test]
+fn collapsed_configurations_record_their_equivalents() {
+    let setup = Setup::embedded_default().unwrap();
+    let step = Some(40f64.to_radians());
+    let all = PreparedPair::new(&setup, 0, step, true, RowSelection::All).unwrap();
+    let distinct = PreparedPair::new(&setup, 0, step, true, RowSelection::Distinct).unwrap();
+    for (a, d) in all.configs.iter().zip(&distinct.configs) {
+        let eq = d.equivalents.as_ref().unwrap();
+        assert_eq!(eq.len(), a.len());
+        let position =
+            |grid: u64, set: &tandem::sca::ArmConfigs| set.grid_index.binary_search(&grid).unwrap();
+        let mut counted = vec![0u64; d.len()];
+        for (c, &[grid, representative]) in eq.iter().enumerate() {
+            assert_eq!(grid, a.grid_index[c]);
+            let r = position(representative, d);
+            counted[r] += 1;
+            let bits = |v: &[f32]| v.iter().map(|&x| feature_bits(x)).collect::<Vec<_>>();
+            assert_eq!(bits(a.features_of(c)), bits(d.features_of(r)));
+        }
+        assert_eq!(counted, d.multiplicity);
+        assert!(d.len() < a.len());
+    }
+}
