@@ -2,7 +2,7 @@
 //! boundaries: metrics, gates and exit codes, JSON, markdown, SVG that parses.
 
 mod common;
-use common::{s, tandem};
+use common::{assert_input_error, s, tandem, tandem_with_env};
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -436,4 +436,80 @@ fn train_svm_on_grid_and_offgrid_pairs_together() {
     ]);
     common::assert_input_error(&out, &["moved/meta.json", "setup.sha256"]);
     assert!(!d.join("x.tndm").exists());
+}
+
+/// `--gamma G` (libsvm's parameter) trains the model `--sigma 1/sqrt(2G)` does; the two
+/// flags exclude each other and a bad gamma is refused naming the flag.
+#[test]
+fn train_svm_accepts_gamma_instead_of_sigma() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ds = d.join("ds");
+    let out = tandem(&[
+        "-q",
+        "sample",
+        "sca",
+        "kinematics/dual-iiwa.toml",
+        "--step",
+        "40",
+        "--max-per-label",
+        "300",
+        "-o",
+        s(&ds),
+    ]);
+    assert!(out.status.success());
+    let train = |name: &str, width: [&str; 2]| {
+        let model = d.join(name);
+        let out = tandem_with_env(
+            &[
+                "-q",
+                "train",
+                "svm",
+                s(&ds),
+                "-o",
+                s(&model),
+                "--kmax",
+                "40",
+                width[0],
+                width[1],
+            ],
+            &[("SOURCE_DATE_EPOCH", "0")],
+        );
+        (out, model)
+    };
+    // gamma 2 <=> sigma 0.5.
+    let (a, by_gamma) = train("g.tndm", ["--gamma", "2"]);
+    let (b, by_sigma) = train("s.tndm", ["--sigma", "0.5"]);
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    assert_eq!(
+        std::fs::read(&by_gamma).unwrap(),
+        std::fs::read(&by_sigma).unwrap()
+    );
+    let (c, other) = train("o.tndm", ["--gamma", "3"]);
+    assert!(c.status.success());
+    assert_ne!(
+        std::fs::read(&other).unwrap(),
+        std::fs::read(&by_sigma).unwrap()
+    );
+    for bad in ["0", "-1", "inf"] {
+        let (out, _) = train("bad.tndm", ["--gamma", bad]);
+        assert_input_error(&out, &["--gamma"]);
+    }
+    let both = tandem(&[
+        "train",
+        "svm",
+        s(&ds),
+        "-o",
+        s(&d.join("x.tndm")),
+        "--gamma",
+        "2",
+        "--sigma",
+        "0.5",
+    ]);
+    // A clap usage error: exit 2, the conflict on its first line.
+    assert_eq!(both.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&both.stderr);
+    let first = err.lines().next().unwrap_or_default();
+    assert!(first.contains("--gamma") && first.contains("--sigma"), "{err}");
 }

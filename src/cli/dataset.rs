@@ -10,52 +10,73 @@ use super::{table, GlobalArgs, Outcome};
 
 #[derive(Debug, Subcommand)]
 pub enum DatasetCommand {
-    /// Counts per label, dimensions and metadata.
+    /// Counts per label, rows, distinct rows and total multiplicity, dimensions and
+    /// metadata.
     Info {
+        /// Dataset directory.
         dataset: PathBuf,
+        /// Print meta.json (file texts left out) with the row counts, as JSON.
         #[arg(long)]
         json: bool,
     },
-    /// Stratified, deterministic, disjoint train/test split into PREFIX-train and PREFIX-test.
+    /// Stratified, deterministic, disjoint train/test split into PREFIX-train and
+    /// PREFIX-test; rows with equal features go to the same half.
     Split {
+        /// Dataset directory to split.
         dataset: PathBuf,
+        /// Share of each label's rows that goes to PREFIX-test, in (0, 1).
         #[arg(long, value_name = "F")]
         test_fraction: f64,
+        /// Seed of the feature hashes that decide each row's half.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Output prefix: writes PREFIX-train and PREFIX-test.
         #[arg(short, long, value_name = "PREFIX")]
         output: PathBuf,
+        /// Replace existing PREFIX-train / PREFIX-test.
         #[arg(long)]
         force: bool,
     },
-    /// A stratified subsample of N rows.
+    /// A stratified subsample of N rows (rows with equal features are taken together).
     Subsample {
+        /// Dataset directory to subsample.
         dataset: PathBuf,
+        /// Rows to keep, split between the labels in the dataset's proportions.
         #[arg(short = 'n', value_name = "N")]
         n: u64,
+        /// Seed of the feature hashes that decide which rows are kept.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Output dataset directory.
         #[arg(short, long)]
         output: PathBuf,
+        /// Replace an existing output.
         #[arg(long)]
         force: bool,
     },
     /// Text export: CSV with a header, or SVM-light (+1/-1 labels; libsvm, SVM-perf).
     Export {
+        /// Dataset directory to export.
         dataset: PathBuf,
+        /// csv (feature names then `label`) or svmlight (`+1 1:x 2:y ...`).
         #[arg(long, value_enum)]
         format: FormatArg,
+        /// Output text file.
         #[arg(short, long)]
         output: PathBuf,
+        /// Replace an existing output.
         #[arg(long)]
         force: bool,
     },
     /// Merge the shards of one `sample sca --shard` run (byte-identical to the unsharded run).
     Merge {
+        /// Every shard directory of the run, in any order.
         #[arg(required = true)]
         shards: Vec<PathBuf>,
+        /// Output dataset directory.
         #[arg(short, long)]
         output: PathBuf,
+        /// Replace an existing output.
         #[arg(long)]
         force: bool,
     },

@@ -10,9 +10,12 @@ use anyhow::{Context, Result};
 use tandem::dataset::ScaDataset;
 use tandem::model::{Model, ModelFile, RbfBoundary};
 use tandem::svm::cv::{cross_validate, parse_grid, CvParams, Selection, TrainMethod};
-use tandem::svm::{fit_with_progress, CpspParams, ExactParams};
+use tandem::svm::{fit_with_progress, sigma_from_gamma, CpspParams, ExactParams};
 
 use super::{table, GlobalArgs, Outcome};
+
+/// The width of the published 540 k-point CPSP model (paper 001).
+const DEFAULT_SIGMA: f64 = 0.733;
 
 #[derive(Debug, clap::Args)]
 pub struct SvmArgs {
@@ -43,8 +46,12 @@ pub struct SvmArgs {
     #[arg(long, default_value_t = 223.0)]
     pub c: f64,
     /// RBF width sigma, gamma = 1 / (2 sigma^2) (default: the published 0.733).
-    #[arg(long, default_value_t = 0.733)]
-    pub sigma: f64,
+    #[arg(long, value_name = "SIGMA", conflicts_with = "gamma")]
+    pub sigma: Option<f64>,
+    /// RBF parameter gamma of exp(-gamma ||x - x'||^2), libsvm's and SVM-perf's `-g`:
+    /// the alternative to --sigma (sigma = 1 / sqrt(2 gamma)). Not --gamma-offset.
+    #[arg(long, value_name = "G", allow_negative_numbers = true)]
+    pub gamma: Option<f64>,
     /// Cutting-plane tolerance (mean hinge loss).
     #[arg(long, default_value_t = 1e-3)]
     pub epsilon: f64,
@@ -120,6 +127,11 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
             args.gamma_offset
         );
     }
+    let sigma = match (args.sigma, args.gamma) {
+        (_, Some(g)) => sigma_from_gamma(g).map_err(|e| anyhow::anyhow!("--gamma: {e}"))?,
+        (Some(s), None) => s,
+        (None, None) => DEFAULT_SIGMA,
+    };
     let quiet = global.quiet || args.json;
     let sets = args
         .data
@@ -129,7 +141,7 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
     let (x, y) = ScaDataset::load_xy_union(&sets)?;
     let method = match args.method {
         MethodArg::Cpsp => TrainMethod::Cpsp(
-            CpspParams::new(args.kmax, args.c, args.sigma)
+            CpspParams::new(args.kmax, args.c, sigma)
                 .epsilon(args.epsilon)
                 .max_iterations(args.max_iter)
                 .seed(args.seed)
@@ -137,7 +149,7 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
                 .bias(args.bias)
                 .line_search(!args.no_line_search),
         ),
-        MethodArg::Exact => TrainMethod::Exact(ExactParams::new(args.c, args.sigma)),
+        MethodArg::Exact => TrainMethod::Exact(ExactParams::new(args.c, sigma)),
     };
     let cv_table = match args.cv {
         None => None,

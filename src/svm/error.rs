@@ -17,6 +17,8 @@ pub enum SvmError {
     NonPositiveC(f64),
     #[error("sigma must be positive and finite, got {0}")]
     NonPositiveSigma(f64),
+    #[error("gamma must be positive and finite, got {0}")]
+    NonPositiveGamma(f64),
     #[error("epsilon must be positive and finite, got {0}")]
     NonPositiveEpsilon(f64),
     #[error("max_iterations must be at least 1")]

@@ -26,7 +26,7 @@ pub use cpsp::{fit, fit_with_progress, CpspReport, IterationInfo};
 pub use error::SvmError;
 pub use exact::ExactParams;
 pub use model::SparseRbfModel;
-pub use params::{BasisMethod, CpspParams};
+pub use params::{sigma_from_gamma, BasisMethod, CpspParams};
 
 use ndarray::{ArrayView1, ArrayView2};
 

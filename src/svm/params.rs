@@ -17,6 +17,15 @@ pub enum BasisMethod {
     TrainingPoints,
 }
 
+/// The RBF width sigma of a kernel exp(-gamma ||x - x'||^2) (libsvm's and SVM-perf's
+/// parameter): sigma = 1 / sqrt(2 gamma), so that gamma = 1 / (2 sigma^2).
+pub fn sigma_from_gamma(gamma: f64) -> Result<f64, SvmError> {
+    if !(gamma.is_finite() && gamma > 0.0) {
+        return Err(SvmError::NonPositiveGamma(gamma));
+    }
+    Ok((0.5 / gamma).sqrt())
+}
+
 /// Parameters of [`super::cpsp::fit`].
 ///
 /// **C convention.** `c` is libsvm's C: the problem solved is
