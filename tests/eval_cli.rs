@@ -2,7 +2,7 @@
 //! boundaries: metrics, gates and exit codes, JSON, markdown, SVG that parses.
 
 mod common;
-use common::{assert_input_error, s, tandem, tandem_with_env};
+use common::{assert_input_error, s, sample_sca, tandem, tandem_with_env};
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -445,37 +445,21 @@ fn train_svm_accepts_gamma_instead_of_sigma() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let ds = d.join("ds");
-    let out = tandem(&[
-        "-q",
-        "sample",
-        "sca",
-        "kinematics/dual-iiwa.toml",
-        "--step",
-        "40",
-        "--max-per-label",
-        "300",
-        "-o",
-        s(&ds),
-    ]);
-    assert!(out.status.success());
+    sample_sca(&ds, &["--step", "40", "--max-per-label", "300"]);
     let train = |name: &str, width: [&str; 2]| {
         let model = d.join(name);
-        let out = tandem_with_env(
-            &[
-                "-q",
-                "train",
-                "svm",
-                s(&ds),
-                "-o",
-                s(&model),
-                "--kmax",
-                "40",
-                width[0],
-                width[1],
-            ],
-            &[("SOURCE_DATE_EPOCH", "0")],
-        );
-        (out, model)
+        let mut args = vec![
+            "-q",
+            "train",
+            "svm",
+            s(&ds),
+            "-o",
+            s(&model),
+            "--kmax",
+            "40",
+        ];
+        args.extend(width);
+        (tandem_with_env(&args, &[("SOURCE_DATE_EPOCH", "0")]), model)
     };
     // gamma 2 <=> sigma 0.5.
     let (a, by_gamma) = train("g.tndm", ["--gamma", "2"]);
@@ -511,5 +495,8 @@ fn train_svm_accepts_gamma_instead_of_sigma() {
     assert_eq!(both.status.code(), Some(2));
     let err = String::from_utf8_lossy(&both.stderr);
     let first = err.lines().next().unwrap_or_default();
-    assert!(first.contains("--gamma") && first.contains("--sigma"), "{err}");
+    assert!(
+        first.contains("--gamma") && first.contains("--sigma"),
+        "{err}"
+    );
 }

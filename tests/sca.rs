@@ -45,6 +45,11 @@ fn params(mode: PairingMode) -> GridSampleParams {
     }
 }
 
+/// Both arms of the default setup's pair on a `step_deg` grid, without joints.
+fn prepare(setup: &Setup, step_deg: f64, rows: RowSelection) -> PreparedPair<'_> {
+    PreparedPair::new(setup, 0, Some(step_deg.to_radians()), false, rows).unwrap()
+}
+
 fn run(prep: &PreparedPair<'_>, p: &GridSampleParams) -> (Collect, tandem::sca::SampleSummary) {
     let mut sink = Collect::default();
     let s = prep.sample_grid(p, &mut sink, &mut |_, _| {}).unwrap();
@@ -54,14 +59,7 @@ fn run(prep: &PreparedPair<'_>, p: &GridSampleParams) -> (Collect, tandem::sca::
 #[test]
 fn counts_at_40_deg_match_reference_and_brute_force() {
     let setup = Setup::embedded_default().unwrap();
-    let prep = PreparedPair::new(
-        &setup,
-        0,
-        Some(40f64.to_radians()),
-        false,
-        RowSelection::All,
-    )
-    .unwrap();
+    let prep = prepare(&setup, 40.0, RowSelection::All);
     let (pruned, s) = run(&prep, &params(PairingMode::Pruned));
     assert_eq!(s.accepted_configurations, [9286, 9286]);
     assert_eq!(s.decided, 86_229_796);
@@ -112,13 +110,12 @@ impl PairSink for ByFeatures {
 #[test]
 fn distinct_rows_are_the_brute_force_rows_deduplicated_at_40_deg() {
     let setup = Setup::embedded_default().unwrap();
-    let step = Some(40f64.to_radians());
-    let all = PreparedPair::new(&setup, 0, step, false, RowSelection::All).unwrap();
+    let all = prepare(&setup, 40.0, RowSelection::All);
     let mut brute = ByFeatures::default();
     all.sample_grid(&params(PairingMode::BruteForce), &mut brute, &mut |_, _| {})
         .unwrap();
     assert_eq!(brute.rows, 731_632);
-    let distinct = PreparedPair::new(&setup, 0, step, false, RowSelection::Distinct).unwrap();
+    let distinct = prepare(&setup, 40.0, RowSelection::Distinct);
     let mut p = params(PairingMode::Pruned);
     p.rows = RowSelection::Distinct;
     let mut dedup = ByFeatures::default();
@@ -151,14 +148,7 @@ fn distinct_rows_are_the_brute_force_rows_deduplicated_at_40_deg() {
 #[test]
 fn counts_at_30_deg_match_reference() {
     let setup = Setup::embedded_default().unwrap();
-    let prep = PreparedPair::new(
-        &setup,
-        0,
-        Some(30f64.to_radians()),
-        false,
-        RowSelection::All,
-    )
-    .unwrap();
+    let prep = prepare(&setup, 30.0, RowSelection::All);
     let mut p = params(PairingMode::Pruned);
     p.step = Some(30f64.to_radians());
     let (_, s) = run(&prep, &p);
@@ -172,14 +162,7 @@ fn counts_at_30_deg_match_reference() {
 #[ignore]
 fn pruned_equals_brute_force_at_30_deg() {
     let setup = Setup::embedded_default().unwrap();
-    let prep = PreparedPair::new(
-        &setup,
-        0,
-        Some(30f64.to_radians()),
-        false,
-        RowSelection::All,
-    )
-    .unwrap();
+    let prep = prepare(&setup, 30.0, RowSelection::All);
     let mut p = params(PairingMode::Pruned);
     p.step = Some(30f64.to_radians());
     let (pruned, _) = run(&prep, &p);
@@ -205,14 +188,7 @@ fn shards_partition_the_first_arm() {
 #[test]
 fn max_per_label_keeps_the_smallest_hashes_of_each_label() {
     let setup = Setup::embedded_default().unwrap();
-    let prep = PreparedPair::new(
-        &setup,
-        0,
-        Some(40f64.to_radians()),
-        false,
-        RowSelection::All,
-    )
-    .unwrap();
+    let prep = prepare(&setup, 40.0, RowSelection::All);
     let (all, _) = run(&prep, &params(PairingMode::Pruned));
     let mut p = params(PairingMode::Pruned);
     p.subsample = Subsample::MaxPerLabel(5000);
@@ -256,14 +232,7 @@ impl PairSink for Failing {
 #[test]
 fn a_sink_error_stops_sampling_and_is_returned() {
     let setup = Setup::embedded_default().unwrap();
-    let prep = PreparedPair::new(
-        &setup,
-        0,
-        Some(40f64.to_radians()),
-        false,
-        RowSelection::All,
-    )
-    .unwrap();
+    let prep = prepare(&setup, 40.0, RowSelection::All);
     let mut total = Failing {
         fail_at: usize::MAX,
         calls: 0,

@@ -4,15 +4,13 @@
 //! grid's symmetries repeat most rows) and for off-grid random pairs.
 
 mod common;
-use common::{ok, s};
+use common::{ok, s, sample_sca};
 
 use std::collections::HashSet;
 use std::path::Path;
 
 use tandem::dataset::npy::NpyReader;
 use tandem::sca::feature_bits;
-
-const SETUP: &str = "kinematics/dual-iiwa.toml";
 
 /// Every feature row of a dataset as its bits.
 fn feature_rows(dir: &Path) -> Vec<Vec<u32>> {
@@ -76,17 +74,7 @@ fn shared(train: &Path, test: &Path) -> usize {
 fn no_test_row_of_a_grid_split_occurs_in_the_training_half() {
     let d = tempfile::tempdir().unwrap();
     let ds = d.path().join("all");
-    ok(&[
-        "-q",
-        "sample",
-        "sca",
-        SETUP,
-        "--step",
-        "40",
-        "--all-rows",
-        "-o",
-        s(&ds),
-    ]);
+    sample_sca(&ds, &["--step", "40", "--all-rows"]);
     let rows = feature_rows(&ds);
     let distinct: HashSet<&Vec<u32>> = rows.iter().collect();
     // The case that matters: most rows repeat another's features.
@@ -115,16 +103,7 @@ fn no_test_row_of_a_grid_split_occurs_in_the_training_half() {
 
     // The default (distinct rows) has nothing to leak and splits alike.
     let distinct_ds = d.path().join("distinct");
-    ok(&[
-        "-q",
-        "sample",
-        "sca",
-        SETUP,
-        "--step",
-        "40",
-        "-o",
-        s(&distinct_ds),
-    ]);
+    sample_sca(&distinct_ds, &["--step", "40"]);
     assert_eq!(feature_rows(&distinct_ds).len(), distinct.len());
     let [train, test] = split(&distinct_ds, &d.path().join("dp"), "0.5", "2");
     assert_eq!(shared(&train, &test), 0);
@@ -134,18 +113,7 @@ fn no_test_row_of_a_grid_split_occurs_in_the_training_half() {
 fn no_test_row_of_an_off_grid_split_occurs_in_the_training_half() {
     let d = tempfile::tempdir().unwrap();
     let ds = d.path().join("rnd");
-    ok(&[
-        "-q",
-        "sample",
-        "sca",
-        SETUP,
-        "--random",
-        "300000",
-        "--seed",
-        "5",
-        "-o",
-        s(&ds),
-    ]);
+    sample_sca(&ds, &["--random", "300000", "--seed", "5"]);
     let [train, test] = split(&ds, &d.path().join("rp"), "0.5", "6");
     assert!(feature_rows(&test).len() > 100);
     assert_eq!(shared(&train, &test), 0);

@@ -56,11 +56,11 @@ pub struct RunArgs {
     #[arg(long, value_name = "N")]
     max_per_label: Option<u64>,
     /// Train the boundary on a stratified subsample of N pairs of the grid's training
-    /// half (default 50,000; quick: the whole training half).
+    /// half (default: the whole half, about 40,200 distinct rows at 30 deg).
     #[arg(long, value_name = "N")]
     train_points: Option<u64>,
-    /// Evaluate on a stratified subsample of N pairs of the test half (default
-    /// 1,000,000; quick: the whole test half).
+    /// Evaluate on a stratified subsample of N pairs of the test half (default: the
+    /// whole half, which shares no feature vector with the training half).
     #[arg(long, value_name = "N")]
     test_points: Option<u64>,
     /// Random off-grid configuration pairs drawn for the boundary (`sample sca --random`;
@@ -152,8 +152,9 @@ impl Plan {
             step: a.step.unwrap_or(if q { 40.0 } else { 30.0 }),
             max_per_label: a.max_per_label.or(q.then_some(6000)),
             test_fraction: 0.5,
-            train_points: a.train_points.or((!q).then_some(50_000)),
-            test_points: a.test_points.or((!q).then_some(1_000_000)),
+            // The 30 deg grid has 80,415 distinct rows: both halves are used whole.
+            train_points: a.train_points,
+            test_points: a.test_points,
             random_pairs: a
                 .random_pairs
                 .unwrap_or(if q { 10_000_000 } else { 120_000_000 }),

@@ -49,3 +49,11 @@ pub fn assert_input_error(out: &Output, needles: &[&str]) {
         assert!(err.contains(n), "`{n}` missing from: {err}");
     }
 }
+
+/// `tandem -q sample sca kinematics/dual-iiwa.toml EXTRA... -o OUT`, which must succeed.
+pub fn sample_sca(out: &Path, extra: &[&str]) {
+    let mut args = vec!["-q", "sample", "sca", "kinematics/dual-iiwa.toml"];
+    args.extend(extra);
+    args.extend(["-o", s(out)]);
+    ok(&args);
+}
