@@ -167,10 +167,10 @@ impl Plan {
             min_tpr: a.min_tpr.unwrap_or(if q { 0.90 } else { 0.95 }),
             scenarios: a.scenarios.unwrap_or(if q { 50 } else { 200 }),
             // The quick model (1000 basis vectors on 18 k pairs, Gamma offset 1) let
-            // spheres overlap in 0 and 1 of 201 scenarios (seeds 0, 1; 3 and 4 without
-            // the offset; 0 of its own 51). The gate allows 5, so that a regression of
-            // the controller or of the learner still fails it; the default model is
-            // held to 0.
+            // spheres overlap in 2 and 1 of 201 scenarios (seeds 0, 1; 0 and 1 when its
+            // grid rows repeated feature vectors; 0 of its own 51). The gate allows 5,
+            // so that a regression of the controller or of the learner still fails it;
+            // the default model is held to 0.
             max_failures: a.max_failures.unwrap_or(if q { 5 } else { 0 }),
             workspace_values,
             workspace_heldout_values: workspace_values - 1,
@@ -356,9 +356,15 @@ fn section_files(report: &Path, name: &str) -> [PathBuf; 3] {
 }
 
 /// Digest of a stage: the tool version, its command line and its inputs' contents.
+/// Bumped when a stage's command writes something else than before for the same command
+/// line, so that stamps of the earlier tandem are not current (2: `sample sca` writes one
+/// row per distinct feature vector, and splits group rows by their features).
+const STAGE_OUTPUTS_VERSION: &str = "2";
+
 fn stage_key(argv: &[String], inputs: &[&Path]) -> Result<String> {
     let mut h = Sha256::new();
     h.update(env!("CARGO_PKG_VERSION").as_bytes());
+    h.update(STAGE_OUTPUTS_VERSION.as_bytes());
     for a in argv {
         h.update(b"\0");
         h.update(a.as_bytes());
