@@ -284,6 +284,9 @@ fn world() -> World {
     keep("features.npy", 144);
     keep("labels.npy", 1);
     keep("pairs.npy", 16);
+    if one.join("multiplicity.npy").exists() {
+        keep("multiplicity.npy", 8);
+    }
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(one.join("meta.json")).unwrap()).unwrap();
     v["counts"]["kept"]["collided"] = 0.into();

@@ -2,7 +2,7 @@
 //! boundaries: metrics, gates and exit codes, JSON, markdown, SVG that parses.
 
 mod common;
-use common::{s, tandem};
+use common::{assert_input_error, s, sample_sca, tandem, tandem_with_env};
 
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -15,8 +15,9 @@ fn save(path: &Path, b: RbfBoundary) {
         .unwrap();
 }
 
-/// A dataset of the 60 deg grid, a constant boundary and a Parzen-like one whose basis
-/// is every 10th row weighted by its label.
+/// A dataset of the 60 deg grid (every pair, duplicates included, so the basis below
+/// covers its rows), a constant boundary and a Parzen-like one whose basis is every 10th
+/// row weighted by its label.
 fn fixtures(d: &Path) -> (PathBuf, [PathBuf; 3]) {
     let ds = d.join("ds");
     let out = tandem(&[
@@ -26,6 +27,7 @@ fn fixtures(d: &Path) -> (PathBuf, [PathBuf; 3]) {
         "kinematics/dual-iiwa.toml",
         "--step",
         "60",
+        "--all-rows",
         "--max-per-label",
         "1500",
         "-o",
@@ -465,4 +467,67 @@ fn markdown_links_plots_relative_to_itself() {
         assert!(target.starts_with("../plots/"), "{l}");
         assert!(md.parent().unwrap().join(target).is_file(), "{l}");
     }
+}
+
+/// `--gamma G` (libsvm's parameter) trains the model `--sigma 1/sqrt(2G)` does; the two
+/// flags exclude each other and a bad gamma is refused naming the flag.
+#[test]
+fn train_svm_accepts_gamma_instead_of_sigma() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ds = d.join("ds");
+    sample_sca(&ds, &["--step", "40", "--max-per-label", "300"]);
+    let train = |name: &str, width: [&str; 2]| {
+        let model = d.join(name);
+        let mut args = vec![
+            "-q",
+            "train",
+            "svm",
+            s(&ds),
+            "-o",
+            s(&model),
+            "--kmax",
+            "40",
+        ];
+        args.extend(width);
+        (tandem_with_env(&args, &[("SOURCE_DATE_EPOCH", "0")]), model)
+    };
+    // gamma 2 <=> sigma 0.5.
+    let (a, by_gamma) = train("g.tndm", ["--gamma", "2"]);
+    let (b, by_sigma) = train("s.tndm", ["--sigma", "0.5"]);
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    assert_eq!(
+        std::fs::read(&by_gamma).unwrap(),
+        std::fs::read(&by_sigma).unwrap()
+    );
+    let (c, other) = train("o.tndm", ["--gamma", "3"]);
+    assert!(c.status.success());
+    assert_ne!(
+        std::fs::read(&other).unwrap(),
+        std::fs::read(&by_sigma).unwrap()
+    );
+    for bad in ["0", "-1", "inf"] {
+        let (out, _) = train("bad.tndm", ["--gamma", bad]);
+        assert_input_error(&out, &["--gamma"]);
+    }
+    let both = tandem(&[
+        "train",
+        "svm",
+        s(&ds),
+        "-o",
+        s(&d.join("x.tndm")),
+        "--gamma",
+        "2",
+        "--sigma",
+        "0.5",
+    ]);
+    // A clap usage error: exit 2, the conflict on its first line.
+    assert_eq!(both.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&both.stderr);
+    let first = err.lines().next().unwrap_or_default();
+    assert!(
+        first.contains("--gamma") && first.contains("--sigma"),
+        "{err}"
+    );
 }

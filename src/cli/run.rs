@@ -56,11 +56,11 @@ pub struct RunArgs {
     #[arg(long, value_name = "N")]
     max_per_label: Option<u64>,
     /// Train the boundary on a stratified subsample of N pairs of the grid's training
-    /// half (default 50,000; quick: the whole training half).
+    /// half (default: the whole half, about 40,200 distinct rows at 30 deg).
     #[arg(long, value_name = "N")]
     train_points: Option<u64>,
-    /// Evaluate on a stratified subsample of N pairs of the test half (default
-    /// 1,000,000; quick: the whole test half).
+    /// Evaluate on a stratified subsample of N pairs of the test half (default: the
+    /// whole half, which shares no feature vector with the training half).
     #[arg(long, value_name = "N")]
     test_points: Option<u64>,
     /// Random off-grid configuration pairs drawn for the boundary (`sample sca --random`;
@@ -157,8 +157,9 @@ impl Plan {
             step: a.step.unwrap_or(if q { 40.0 } else { 30.0 }),
             max_per_label: a.max_per_label.or(q.then_some(6000)),
             test_fraction: 0.5,
-            train_points: a.train_points.or((!q).then_some(50_000)),
-            test_points: a.test_points.or((!q).then_some(1_000_000)),
+            // The 30 deg grid has 80,415 distinct rows: both halves are used whole.
+            train_points: a.train_points,
+            test_points: a.test_points,
             random_pairs: a
                 .random_pairs
                 .unwrap_or(if q { 10_000_000 } else { 120_000_000 }),
@@ -171,10 +172,10 @@ impl Plan {
             min_tpr: a.min_tpr.unwrap_or(if q { 0.90 } else { 0.95 }),
             scenarios: a.scenarios.unwrap_or(if q { 50 } else { 200 }),
             // The quick model (1000 basis vectors on 18 k pairs, Gamma offset 1) let
-            // spheres overlap in 0 and 1 of 201 scenarios (seeds 0, 1; 3 and 4 without
-            // the offset; 0 of its own 51). The gate allows 5, so that a regression of
-            // the controller or of the learner still fails it; the default model is
-            // held to 0.
+            // spheres overlap in 2 and 1 of 201 scenarios (seeds 0, 1; 0 and 1 when its
+            // grid rows repeated feature vectors; 0 of its own 51). The gate allows 5,
+            // so that a regression of the controller or of the learner still fails it;
+            // the default model is held to 0.
             max_failures: a.max_failures.unwrap_or(if q { 5 } else { 0 }),
             fig14: !a.no_fig14,
             workspace_values,
@@ -362,9 +363,15 @@ fn section_files(report: &Path, name: &str) -> [PathBuf; 3] {
 }
 
 /// Digest of a stage: the tool version, its command line and its inputs' contents.
+/// Bumped when a stage's command writes something else than before for the same command
+/// line, so that stamps of the earlier tandem are not current (2: `sample sca` writes one
+/// row per distinct feature vector, and splits group rows by their features).
+const STAGE_OUTPUTS_VERSION: &str = "2";
+
 fn stage_key(argv: &[String], inputs: &[&Path]) -> Result<String> {
     let mut h = Sha256::new();
     h.update(env!("CARGO_PKG_VERSION").as_bytes());
+    h.update(STAGE_OUTPUTS_VERSION.as_bytes());
     for a in argv {
         h.update(b"\0");
         h.update(a.as_bytes());
