@@ -493,3 +493,59 @@ fn bad_input_is_refused() {
         &["labels.npy", "expected"],
     );
 }
+
+/// A dataset written before rows were distinct (no multiplicity fields in meta.json)
+/// still opens, reads as one row per configuration pair, and splits without leaking.
+#[test]
+fn datasets_from_before_distinct_rows_still_open() {
+    let d = tempfile::tempdir().unwrap();
+    let ds = d.path().join("old");
+    common::sample_sca(&ds, &["--step", "60", "--all-rows"]);
+    let path = ds.join("meta.json");
+    let mut meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    for key in ["has_multiplicity", "has_equivalents"] {
+        meta.as_object_mut().unwrap().remove(key).unwrap();
+    }
+    for key in [
+        "distinct_configurations",
+        "labelled_multiplicity",
+        "kept_multiplicity",
+    ] {
+        meta["counts"].as_object_mut().unwrap().remove(key).unwrap();
+    }
+    meta["sampling"]
+        .as_object_mut()
+        .unwrap()
+        .remove("rows")
+        .unwrap();
+    std::fs::write(&path, serde_json::to_string_pretty(&meta).unwrap()).unwrap();
+    let v = info(&ds);
+    assert_eq!(v["sampling"]["rows"], "all");
+    assert_eq!(v["rows"], 25_920);
+    assert_eq!(v["total_multiplicity"], 25_920);
+    assert_eq!(v["distinct_rows"], 277);
+    let prefix = d.path().join("sp");
+    ok(&[
+        "-q",
+        "dataset",
+        "split",
+        s(&ds),
+        "--test-fraction",
+        "0.5",
+        "-o",
+        s(&prefix),
+    ]);
+    let (tr, te) = (
+        info(&d.path().join("sp-train")),
+        info(&d.path().join("sp-test")),
+    );
+    assert_eq!(
+        tr["rows"].as_u64().unwrap() + te["rows"].as_u64().unwrap(),
+        25_920
+    );
+    assert_eq!(
+        tr["distinct_rows"].as_u64().unwrap() + te["distinct_rows"].as_u64().unwrap(),
+        277
+    );
+}
