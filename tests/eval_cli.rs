@@ -448,16 +448,8 @@ fn train_svm_accepts_gamma_instead_of_sigma() {
     sample_sca(&ds, &["--step", "40", "--max-per-label", "300"]);
     let train = |name: &str, width: [&str; 2]| {
         let model = d.join(name);
-        let mut args = vec![
-            "-q",
-            "train",
-            "svm",
-            s(&ds),
-            "-o",
-            s(&model),
-            "--kmax",
-            "40",
-        ];
+        let mut args = vec!["-q", "train", "svm", s(&ds)];
+        args.extend(["-o", s(&model), "--kmax", "40"]);
         args.extend(width);
         (tandem_with_env(&args, &[("SOURCE_DATE_EPOCH", "0")]), model)
     };

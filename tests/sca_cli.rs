@@ -525,21 +525,8 @@ fn datasets_from_before_distinct_rows_still_open() {
     assert_eq!(v["rows"], 25_920);
     assert_eq!(v["total_multiplicity"], 25_920);
     assert_eq!(v["distinct_rows"], 277);
-    let prefix = d.path().join("sp");
-    ok(&[
-        "-q",
-        "dataset",
-        "split",
-        s(&ds),
-        "--test-fraction",
-        "0.5",
-        "-o",
-        s(&prefix),
-    ]);
-    let (tr, te) = (
-        info(&d.path().join("sp-train")),
-        info(&d.path().join("sp-test")),
-    );
+    let [train, test] = common::split_dataset(&ds, &d.path().join("sp"), "0.5", "0");
+    let (tr, te) = (info(&train), info(&test));
     assert_eq!(
         tr["rows"].as_u64().unwrap() + te["rows"].as_u64().unwrap(),
         25_920

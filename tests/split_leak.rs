@@ -4,7 +4,7 @@
 //! grid's symmetries repeat most rows) and for off-grid random pairs.
 
 mod common;
-use common::{ok, s, sample_sca};
+use common::{ok, s, sample_sca, split_dataset};
 
 use std::collections::HashSet;
 use std::path::Path;
@@ -24,26 +24,6 @@ fn feature_rows(dir: &Path) -> Vec<Vec<u32>> {
                 .collect()
         })
         .collect()
-}
-
-fn split(ds: &Path, prefix: &Path, fraction: &str, seed: &str) -> [std::path::PathBuf; 2] {
-    ok(&[
-        "-q",
-        "dataset",
-        "split",
-        s(ds),
-        "--test-fraction",
-        fraction,
-        "--seed",
-        seed,
-        "-o",
-        s(prefix),
-    ]);
-    ["-train", "-test"].map(|p| {
-        let mut name = prefix.as_os_str().to_owned();
-        name.push(p);
-        name.into()
-    })
 }
 
 fn subsample(ds: &Path, n: &str, out: &Path) {
@@ -84,7 +64,7 @@ fn no_test_row_of_a_grid_split_occurs_in_the_training_half() {
         distinct.len(),
         rows.len()
     );
-    let [train, test] = split(&ds, &d.path().join("sp"), "0.5", "2");
+    let [train, test] = split_dataset(&ds, &d.path().join("sp"), "0.5", "2");
     assert_eq!(shared(&train, &test), 0);
     // Complete: the halves hold every row of the dataset.
     let (a, b) = (feature_rows(&train), feature_rows(&test));
@@ -105,7 +85,7 @@ fn no_test_row_of_a_grid_split_occurs_in_the_training_half() {
     let distinct_ds = d.path().join("distinct");
     sample_sca(&distinct_ds, &["--step", "40"]);
     assert_eq!(feature_rows(&distinct_ds).len(), distinct.len());
-    let [train, test] = split(&distinct_ds, &d.path().join("dp"), "0.5", "2");
+    let [train, test] = split_dataset(&distinct_ds, &d.path().join("dp"), "0.5", "2");
     assert_eq!(shared(&train, &test), 0);
 }
 
@@ -114,7 +94,7 @@ fn no_test_row_of_an_off_grid_split_occurs_in_the_training_half() {
     let d = tempfile::tempdir().unwrap();
     let ds = d.path().join("rnd");
     sample_sca(&ds, &["--random", "300000", "--seed", "5"]);
-    let [train, test] = split(&ds, &d.path().join("rp"), "0.5", "6");
+    let [train, test] = split_dataset(&ds, &d.path().join("rp"), "0.5", "6");
     assert!(feature_rows(&test).len() > 100);
     assert_eq!(shared(&train, &test), 0);
 }

@@ -57,3 +57,25 @@ pub fn sample_sca(out: &Path, extra: &[&str]) {
     args.extend(["-o", s(out)]);
     ok(&args);
 }
+
+/// `tandem -q dataset split DS --test-fraction F --seed SEED -o PREFIX`, which must
+/// succeed; returns PREFIX-train and PREFIX-test.
+pub fn split_dataset(ds: &Path, prefix: &Path, fraction: &str, seed: &str) -> [PathBuf; 2] {
+    ok(&[
+        "-q",
+        "dataset",
+        "split",
+        s(ds),
+        "--test-fraction",
+        fraction,
+        "--seed",
+        seed,
+        "-o",
+        s(prefix),
+    ]);
+    ["-train", "-test"].map(|p| {
+        let mut name = prefix.as_os_str().to_owned();
+        name.push(p);
+        name.into()
+    })
+}
