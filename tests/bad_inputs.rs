@@ -576,6 +576,15 @@ const CASES: &[Case] = &[
         &["bad.svmgrad", "line"],
     ),
     bad("query workspace @/b.tndm --point 0,0,1", &["b.tndm"]),
+    bad(
+        "query boundary @/b.tndm --setup @/k/other.toml --q 0,0,0,0,0,0,0 --q 0,0,0,0,0,0,0",
+        &["b.tndm", "--allow-other-setup"],
+    ),
+    bad(
+        "check svmgrad-data @/b.tndm @/bad.svmgrad",
+        &["bad.svmgrad"],
+    ),
+    bad("workspace export @/b.tndm -o @/ws-out", &["b.tndm"]),
     // The main job.
     bad("run --quick --out @/afile", &["afile", "not a directory"]),
     bad("run --quick --out @/thesis", &["thesis", ".stamps"]),
