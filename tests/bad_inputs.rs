@@ -734,18 +734,7 @@ fn empty_outputs_succeed_with_a_warning_and_steps_print_as_typed() {
     );
 
     let ds = d.join("ds");
-    ok(&[
-        "-q",
-        "sample",
-        "sca",
-        "kinematics/dual-iiwa.toml",
-        "--step",
-        "60",
-        "--max-per-label",
-        "5",
-        "-o",
-        s(&ds),
-    ]);
+    common::sample_sca(&ds, &["--step", "60", "--max-per-label", "5"]);
     let out = run(&[
         "dataset",
         "split",

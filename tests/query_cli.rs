@@ -3,7 +3,7 @@
 //! with finite differences of Gamma through the command itself.
 
 mod common;
-use common::{ok, s, tandem};
+use common::{ok, s, sample_sca, tandem};
 
 use tandem::model::{Model, ModelFile};
 
@@ -46,19 +46,10 @@ fn gamma_label_and_gradient_at_dataset_rows() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let ds = d.join("ds");
-    ok(&[
-        "-q",
-        "sample",
-        "sca",
-        "kinematics/dual-iiwa.toml",
-        "--step",
-        "60",
-        "--max-per-label",
-        "200",
-        "--keep-joints",
-        "-o",
-        s(&ds),
-    ]);
+    sample_sca(
+        &ds,
+        &["--step", "60", "--max-per-label", "200", "--keep-joints"],
+    );
     let model = d.join("b.tndm");
     ok(&[
         "-q",
