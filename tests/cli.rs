@@ -471,10 +471,11 @@ fn usage_errors_exit_2() {
     assert_input_error(&out, &["does-not-exist.toml", "cannot read"]);
 }
 
-/// `tandem run --no-fig14`: the closed loop runs only the random scenarios (the Fig. 14
-/// case belongs to the default placement), and the verify stage says so.
+/// `tandem run --no-fig14 --no-ds`: the closed loop runs only the random scenarios (the
+/// Fig. 14 case belongs to the default placement), and no DS is fitted (a cell without
+/// its own demonstrations yet).
 #[test]
-fn run_without_the_fig14_case() {
+fn run_without_the_fig14_case_and_the_ds() {
     let dir = tempfile::tempdir().unwrap();
     let out_arg = dir.path().join("run");
     let out = Command::new(env!("CARGO_BIN_EXE_tandem"))
@@ -496,6 +497,7 @@ fn run_without_the_fig14_case() {
             "--max-failures",
             "2",
             "--no-fig14",
+            "--no-ds",
             "--workspace-values",
             "3",
             "--gmm-k",
@@ -530,4 +532,14 @@ fn run_without_the_fig14_case() {
     assert_eq!(run["summary"]["scenarios"], 2, "{}", run["summary"]);
     let report = std::fs::read_to_string(out_arg.join("report.md")).unwrap();
     assert!(report.contains("2 random scenarios, at most"), "{report}");
+    let stages: Vec<&str> = v["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert!(!stages.iter().any(|n| n.starts_with("ds")), "{stages:?}");
+    assert!(v["outputs"]["ds_model"].is_null(), "{v}");
+    assert!(!out_arg.join("models/ds.tndm").exists());
+    assert_eq!(v["passed"], true, "{v}");
 }

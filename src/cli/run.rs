@@ -110,6 +110,10 @@ pub struct RunArgs {
     /// else the copy embedded in tandem).
     #[arg(long, value_name = "DIR")]
     demos: Option<PathBuf>,
+    /// Skip the demonstration DS (its fit, evaluation and exports): for a cell whose
+    /// own demonstrations are not recorded yet.
+    #[arg(long, conflicts_with = "demos")]
+    no_ds: bool,
     /// Seed of every random choice of the run (each stage derives its own).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -443,7 +447,11 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
     let setup = Setup::from_file(&setup_path)?;
     let summary = grid_summary(&setup, Some(plan.step.to_radians())).context("grid")?;
     super::setup::print_summary(&setup, &summary, false, quiet)?;
-    let demos = resolve_demos(&args, &out)?;
+    let demos = if args.no_ds {
+        None
+    } else {
+        Some(resolve_demos(&args, &out)?)
+    };
     let arms: Vec<String> = setup.arms.iter().map(|a| a.arm.name.clone()).collect();
 
     let sub_global = GlobalArgs {
@@ -465,7 +473,7 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
             }
             + usize::from(plan.scenarios > 0)
             + 5 * arms.len()
-            + 4,
+            + if demos.is_some() { 4 } else { 0 },
         records: Vec::new(),
     };
     let started = Instant::now();
@@ -713,59 +721,61 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
 
     // The demonstration DS.
     let ds = models.join("ds.tndm");
-    r.stage(
-        "ds",
-        argv![
-            "fit",
-            "lpvds",
-            s(&demos),
-            "--seed",
-            seed(7),
-            "-o",
-            s(&ds),
-            "--force"
-        ],
-        &[&demos],
-        &[&ds],
-    )?;
-    r.eval("ds-eval", "ds", &ds, &demos, Vec::new())?;
-    let ds_dir = export.join("ds");
-    let ds_yaml = export.join("ds.yml");
-    r.stage(
-        "ds-export",
-        argv![
-            "export",
-            s(&ds),
-            "--format",
-            "multiarm-ds",
-            "-o",
-            s(&ds_dir),
-            "--force"
-        ],
-        &[&ds],
-        &[&ds_dir],
-    )?;
-    r.stage(
-        "ds-export-yaml",
-        argv![
-            "export",
-            s(&ds),
-            "--format",
-            "lpvds-yaml",
-            "-o",
-            s(&ds_yaml),
-            "--force"
-        ],
-        &[&ds],
-        &[&ds_yaml],
-    )?;
+    if let Some(demos) = &demos {
+        r.stage(
+            "ds",
+            argv![
+                "fit",
+                "lpvds",
+                s(demos),
+                "--seed",
+                seed(7),
+                "-o",
+                s(&ds),
+                "--force"
+            ],
+            &[demos],
+            &[&ds],
+        )?;
+        r.eval("ds-eval", "ds", &ds, demos, Vec::new())?;
+        let ds_dir = export.join("ds");
+        let ds_yaml = export.join("ds.yml");
+        r.stage(
+            "ds-export",
+            argv![
+                "export",
+                s(&ds),
+                "--format",
+                "multiarm-ds",
+                "-o",
+                s(&ds_dir),
+                "--force"
+            ],
+            &[&ds],
+            &[&ds_dir],
+        )?;
+        r.stage(
+            "ds-export-yaml",
+            argv![
+                "export",
+                s(&ds),
+                "--format",
+                "lpvds-yaml",
+                "-o",
+                s(&ds_yaml),
+                "--force"
+            ],
+            &[&ds],
+            &[&ds_yaml],
+        )?;
+    }
 
     // One report of everything the run trained.
     let names: Vec<String> = std::iter::once("boundary".to_string())
         .chain(random.is_some().then(|| "boundary-offgrid".to_string()))
         .chain((plan.scenarios > 0).then(|| "verify".to_string()))
         .chain(arms.iter().map(|a| format!("workspace-{a}")))
-        .chain(std::iter::once("ds".to_string()))
+        .chain(demos.is_some().then(|| "ds".to_string()))
         .collect();
     let sections: Vec<(&str, PathBuf, PathBuf, PathBuf)> = names
         .iter()
@@ -802,7 +812,7 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
                 "offgrid_test": random.as_ref().map(|[_, t]| t),
                 "boundary": boundary,
                 "workspace_models": workspace_models,
-                "ds_model": ds,
+                "ds_model": demos.is_some().then_some(&ds),
                 "export": export,
                 "report": report_md,
             },
