@@ -299,6 +299,13 @@ fn run_makes_every_model_and_skips_current_stages() {
         report.contains("**FAIL**: gates failed in boundary-eval, boundary-offgrid-eval"),
         "{report}"
     );
+    // ... and what to try, first of all a larger boundary and C and sigma for the cell.
+    assert!(
+        report.contains("What to try:\n\n- a boundary with more basis vectors (`--kmax`"),
+        "{report}"
+    );
+    assert!(report.contains("--cv 5"), "{report}");
+    assert!(!report.contains("--workspace-values"), "{report}");
 }
 
 #[test]

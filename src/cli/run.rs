@@ -832,6 +832,9 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> Result<Outcome> {
             outln!("every gate passed");
         } else {
             outln!("FAILED gates: {}", failed.join(", "));
+            for hint in gate_hints(&failed) {
+                outln!("  try: {hint}");
+            }
         }
     }
     Ok(if passed {
@@ -899,17 +902,25 @@ fn assemble_report(
 ) -> Result<String> {
     use std::fmt::Write as _;
     let mut t = String::new();
+    let failed: Vec<&str> = records
+        .iter()
+        .filter(|s| s.gate_failed)
+        .map(|s| s.name.as_str())
+        .collect();
     let verdict = if passed {
         "**PASS**: every gate passed".to_string()
     } else {
-        let failed: Vec<&str> = records
-            .iter()
-            .filter(|s| s.gate_failed)
-            .map(|s| s.name.as_str())
-            .collect();
         format!("**FAIL**: gates failed in {}", failed.join(", "))
     };
     writeln!(t, "# tandem run: {}\n\n{verdict}\n", setup.name)?;
+    let hints = gate_hints(&failed);
+    if !hints.is_empty() {
+        writeln!(t, "What to try:\n")?;
+        for h in hints {
+            writeln!(t, "- {h}")?;
+        }
+        writeln!(t)?;
+    }
     writeln!(
         t,
         "SCA grid {} deg and {} random off-grid pairs drawn, boundary k_max {}, gates \
@@ -976,6 +987,36 @@ fn assemble_report(
         }
     }
     Ok(t)
+}
+
+/// What to try when the named stages failed their gates, in the order a user would.
+fn gate_hints(failed: &[&str]) -> Vec<&'static str> {
+    let mut hints = Vec::new();
+    if failed.iter().any(|f| f.starts_with("boundary")) {
+        hints.extend([
+            "a boundary with more basis vectors (`--kmax`, e.g. 2x) and more training pairs \
+             (`--random-train-points`, `--train-points`)",
+            "C and sigma chosen for this cell: `tandem train svm TRAIN --cv 5 --c-grid 1:10000:9 \
+             --sigma-grid 0.2:2:7 --select fpr-at-tpr:0.95` on the run's training set, then \
+             rerun the eval stages with that model (the published C = 223, sigma = 0.733 \
+             were chosen for the default cell)",
+            "a smaller safety offset (`--gamma-offset 0.5`) if TPR is the failing gate; it \
+             trades TPR for FPR",
+        ]);
+    }
+    if failed.iter().any(|f| *f == "verify") {
+        hints.push(
+            "the failing scenarios' traces in report/verify-plots: a boundary with lower \
+             off-grid FPR (above), or `--no-fig14` when the cell is not the default placement",
+        );
+    }
+    if failed.iter().any(|f| f.starts_with("workspace")) {
+        hints.push("a denser workspace grid (`--workspace-values`) or a wider `--gmm-k` range");
+    }
+    if failed.iter().any(|f| f.starts_with("ds")) {
+        hints.push("the cell's own demonstrations (`--demos DIR`), or `--no-ds` until they exist");
+    }
+    hints
 }
 
 fn stem(p: &Path) -> String {
