@@ -1004,7 +1004,7 @@ fn gate_hints(failed: &[&str]) -> Vec<&'static str> {
              trades TPR for FPR",
         ]);
     }
-    if failed.iter().any(|f| *f == "verify") {
+    if failed.contains(&"verify") {
         hints.push(
             "the failing scenarios' traces in report/verify-plots: a boundary with lower \
              off-grid FPR (above), or `--no-fig14` when the cell is not the default placement",
