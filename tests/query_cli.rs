@@ -61,6 +61,14 @@ fn gamma_label_and_gradient_at_dataset_rows() {
         "--kmax",
         "40",
     ]);
+    // model info names the setup and gives the creation time as a date.
+    let info = ok(&["model", "info", s(&model)]);
+    let info = String::from_utf8_lossy(&info.stdout);
+    assert!(info.contains("param setup: dual-iiwa\n"), "{info}");
+    assert!(
+        info.contains("created: 20") && info.contains("Z (unix "),
+        "{info}"
+    );
     let Model::Boundary(b) = ModelFile::load(&model).unwrap().model else {
         panic!("not a boundary")
     };

@@ -255,6 +255,7 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
         .with_param("gamma_offset", args.gamma_offset)
         .with_param("line_search", !args.no_line_search)
         .with_param("seed", args.seed)
+        .with_param("setup", &sets[0].meta.setup_name)
         .with_param("setup_sha256", &sets[0].meta.setup.sha256);
     if let Some(r) = &report {
         meta = meta
