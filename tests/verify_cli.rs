@@ -210,3 +210,55 @@ fn exact_boundary_keeps_the_arms_apart_and_excludes_models() {
         assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
     }
 }
+
+/// The Fig. 14 case belongs to the default placement: on a cell where driving the arms
+/// to its targets does not make them collide, it is left out (and said so) instead of
+/// counting as a passed scenario; with nothing else to verify the command refuses.
+#[test]
+fn a_fig14_case_that_does_not_apply_is_not_counted() {
+    let d = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(common::root().join("kinematics/dual-iiwa.toml"))
+        .unwrap()
+        .replace("-1.3, 0.144383", "-3.0, 0.144383")
+        .replace(
+            "{ axis = \"y\", min = -1.4 }",
+            "{ axis = \"y\", min = -3.1 }",
+        );
+    let far = d.path().join("far.toml");
+    std::fs::write(&far, text).unwrap();
+    std::fs::copy(
+        common::root().join("kinematics/iiwa7.toml"),
+        d.path().join("iiwa7.toml"),
+    )
+    .unwrap();
+    let out = tandem(&[
+        "verify",
+        "sca",
+        s(&far),
+        "--exact-boundary",
+        "--scenarios",
+        "0",
+    ]);
+    assert_input_error(
+        &out,
+        &["no scenario left to verify", "fig14", "default placement"],
+    );
+    // On the default placement the case collides unconstrained and counts.
+    let out = tandem(&[
+        "verify",
+        "sca",
+        "kinematics/dual-iiwa.toml",
+        "--exact-boundary",
+        "--scenarios",
+        "0",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["summary"]["scenarios"], 1, "{}", v["summary"]);
+    assert_eq!(v["summary"]["excluded"], serde_json::json!([]));
+}

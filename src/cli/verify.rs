@@ -151,6 +151,9 @@ fn print_summary(run: &VerifyRun, worst: &[usize]) -> Result<()> {
             "OFF (--no-gamma)"
         }
     );
+    for e in &s.excluded {
+        outln!("not counted: {e}");
+    }
     outln!("failures (spheres overlapped):   {}", s.failures);
     outln!(
         "unconstrained motion collided:   {} of {}",
@@ -253,6 +256,12 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
         verify_sca(&setup, &boundaries, &params, &progress)?
     };
     drop(bar);
+    if run.summary.scenarios == 0 {
+        anyhow::bail!(
+            "verify sca: no scenario left to verify ({}); give --scenarios N",
+            run.summary.excluded.join("; ")
+        );
+    }
     let worst = run.worst(args.worst);
     let mut images = Vec::new();
     let mut files: Vec<(PathBuf, String)> = Vec::new();

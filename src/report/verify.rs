@@ -63,6 +63,9 @@ pub fn verify_markdown(
             "**Gamma constraint off** (`--no-gamma`: Gamma monitored only)".into()
         }
     ));
+    for e in &s.excluded {
+        out.push_str(&format!("Not counted: {e}.\n\n"));
+    }
     out.push_str("| metric | value |\n|---|---|\n");
     let rows = [
         (

@@ -147,6 +147,8 @@ pub struct ScenarioResult {
 #[derive(Debug, Clone, Serialize)]
 pub struct VerifySummary {
     pub gamma_constraint: bool,
+    /// Cases left out, with the reason (a Fig. 14 case that does not apply to the setup).
+    pub excluded: Vec<String>,
     pub scenarios: usize,
     pub failures: usize,
     pub failed: Vec<String>,
@@ -253,6 +255,23 @@ where
         )
         .collect();
     let results = results.into_iter().collect::<Result<Vec<_>, _>>()?;
+    // The Fig. 14 start and targets are the default placement's: on another cell whose
+    // arms do not collide when driven there unconstrained, the case tests nothing, and
+    // counting it would pad the scenarios (random ones are drawn to collide).
+    let mut excluded = Vec::new();
+    let results: Vec<ScenarioResult> = results
+        .into_iter()
+        .filter(|r| {
+            let applies = r.scenario.kind != ScenarioKind::Fig14 || r.unconstrained.collided;
+            if !applies {
+                excluded.push(format!(
+                    "{}: its unconstrained motion does not collide on {} (the case belongs to the default placement); left out",
+                    r.scenario.name, setup.name
+                ));
+            }
+            applies
+        })
+        .collect();
     let mut times = CycleTimes::default();
     for r in &results {
         times.merge(&r.run.cycle_times);
@@ -288,6 +307,7 @@ where
         max_cycle_seconds: times.max_seconds,
         mean_cycle_cpu_seconds: times.mean_cpu_seconds(),
         wall_seconds: started.elapsed().as_secs_f64(),
+        excluded,
     };
     Ok(VerifyRun {
         params: *params,
