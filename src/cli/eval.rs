@@ -199,19 +199,17 @@ pub fn check_boundary_data(
     ds: &ScaDataset,
     allow_other_setup: bool,
 ) -> Result<()> {
-    if let Some(trained) = file.meta.param("setup_sha256") {
-        let sampled = &ds.meta.setup.sha256;
-        if trained != sampled && !allow_other_setup {
-            anyhow::bail!(
-                "{}: sampled on setup {} (sha256 {}), but the boundary {} was trained on a setup with sha256 {}; pass --allow-other-setup to evaluate it anyway",
-                ds.dir.display(),
-                ds.meta.setup_name,
-                short(sampled),
-                model.display(),
-                short(trained)
-            );
-        }
-    }
+    super::check_model_setup(
+        file,
+        model,
+        &ds.meta.setup.sha256,
+        &format!(
+            "dataset {} (setup {})",
+            ds.dir.display(),
+            ds.meta.setup_name
+        ),
+        allow_other_setup,
+    )?;
     let kept = &ds.meta.counts.kept;
     for (count, what, rate) in [
         (kept.collided, "collided (-1)", "FPR"),
@@ -228,10 +226,6 @@ pub fn check_boundary_data(
     Ok(())
 }
 
-fn short(sha: &str) -> &str {
-    &sha[..sha.len().min(12)]
-}
-
 /// Loads a boundary model and evaluates it with a progress bar.
 fn evaluate(
     model: &Path,
@@ -240,15 +234,9 @@ fn evaluate(
     quiet: bool,
 ) -> Result<BoundaryEvaluation> {
     let file = ModelFile::load(model)?;
-    let Model::Boundary(boundary) = &file.model else {
-        anyhow::bail!(
-            "{}: is a {} model, expected a boundary",
-            model.display(),
-            file.kind()
-        );
-    };
     let ds = ScaDataset::open(data)?;
     check_boundary_data(&file, model, &ds, allow_other_setup)?;
+    let boundary = &super::into_boundary(file, model)?;
     let mut bar = Progress::new(quiet, "pairs");
     let e = report::evaluate_boundary(boundary, &ds, &mut |d, t| bar.update(d, t))?;
     bar.finish();

@@ -310,6 +310,43 @@ pub fn write_text(path: &std::path::Path, text: &str, force: bool) -> Result<()>
     )?)
 }
 
+/// Refuses a model trained on another setup than the one it is used with (compared by
+/// the setup file's sha256 the model recorded) unless `allow_other_setup`. `used_with`
+/// names that setup or dataset in the message.
+pub fn check_model_setup(
+    file: &tandem::model::ModelFile,
+    model: &std::path::Path,
+    setup_sha: &str,
+    used_with: &str,
+    allow_other_setup: bool,
+) -> Result<()> {
+    let short = |sha: &str| sha[..sha.len().min(12)].to_string();
+    match file.meta.param("setup_sha256") {
+        Some(trained) if trained != setup_sha && !allow_other_setup => anyhow::bail!(
+            "{}: trained on a setup with sha256 {}, but {used_with} has sha256 {}; pass --allow-other-setup to use it there anyway",
+            model.display(),
+            short(trained),
+            short(setup_sha)
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// The boundary in a model file, or an error naming the kind it holds instead.
+pub fn into_boundary(
+    file: tandem::model::ModelFile,
+    model: &std::path::Path,
+) -> Result<tandem::model::RbfBoundary> {
+    match file.model {
+        tandem::model::Model::Boundary(b) => Ok(b),
+        _ => anyhow::bail!(
+            "{}: is a {} model, expected a boundary",
+            model.display(),
+            file.kind()
+        ),
+    }
+}
+
 /// Writes several text files so that none appears unless all were written: each goes
 /// to a temporary file first (refusing existing outputs without `force`), and only when
 /// every one is complete are they renamed into place.

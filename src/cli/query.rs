@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Subcommand;
 use tandem::kinematics::Setup;
-use tandem::model::{joint_feasibility, Model, ModelFile, PairBoundaryEvaluator, PairOptions};
+use tandem::model::{joint_feasibility, ModelFile, PairBoundaryEvaluator, PairOptions};
 use tandem::sca::{BoundaryLabel, PairLabeler};
 
 use super::{parse_list, GlobalArgs, Outcome};
@@ -94,24 +94,14 @@ fn boundary(args: BoundaryArgs, global: &GlobalArgs) -> Result<Outcome> {
         setup.pairs.len()
     );
     let file = ModelFile::load(&args.model)?;
-    if let Some(trained) = file.meta.param("setup_sha256") {
-        let sha = tandem::dataset::sca::sha256_hex(setup.text.as_bytes());
-        anyhow::ensure!(
-            args.allow_other_setup || trained == sha,
-            "{}: trained on a setup with sha256 {}, but {} has sha256 {}; pass --allow-other-setup to query it on this setup anyway",
-            args.model.display(),
-            &trained[..trained.len().min(12)],
-            args.setup.display(),
-            &sha[..12]
-        );
-    }
-    let Model::Boundary(b) = file.model else {
-        anyhow::bail!(
-            "{}: is a {} model, expected a boundary",
-            args.model.display(),
-            file.kind()
-        );
-    };
+    super::check_model_setup(
+        &file,
+        &args.model,
+        &tandem::dataset::sca::sha256_hex(setup.text.as_bytes()),
+        &args.setup.display().to_string(),
+        args.allow_other_setup,
+    )?;
+    let b = super::into_boundary(file, &args.model)?;
     let pair = setup.arm_pair(args.pair);
     let [qi, qj] = match &args.q[..] {
         [a, b] => [

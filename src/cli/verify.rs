@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::Subcommand;
 use tandem::dataset::Owned;
 use tandem::kinematics::Setup;
-use tandem::model::{Model, ModelFile, PairBoundaryEvaluator, PairOptions};
+use tandem::model::{ModelFile, PairBoundaryEvaluator, PairOptions};
 use tandem::report::verify::{verify_markdown, verify_plots};
 use tandem::verify::{verify_sca, DistanceBoundary, VerifyParams, VerifyRun};
 
@@ -105,23 +105,9 @@ fn load_boundaries(
         .enumerate()
         .map(|(k, path)| {
             let file = ModelFile::load(path)?;
-            if let Some(trained) = file.meta.param("setup_sha256") {
-                anyhow::ensure!(
-                    allow_other_setup || trained == setup_sha,
-                    "{}: trained on a setup with sha256 {}, but {} has sha256 {}; pass --allow-other-setup to verify it on this setup anyway",
-                    path.display(),
-                    &trained[..trained.len().min(12)],
-                    setup.path.display(),
-                    &setup_sha[..12]
-                );
-            }
-            let Model::Boundary(boundary) = file.model else {
-                anyhow::bail!(
-                    "{}: is a {} model, expected a boundary",
-                    path.display(),
-                    file.kind()
-                );
-            };
+            let used_with = setup.path.display().to_string();
+            super::check_model_setup(&file, path, &setup_sha, &used_with, allow_other_setup)?;
+            let boundary = super::into_boundary(file, path)?;
             PairBoundaryEvaluator::new(setup.arm_pair(k), boundary, PairOptions::default())
                 .with_context(|| format!("{}", path.display()))
         })
