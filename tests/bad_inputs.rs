@@ -559,6 +559,10 @@ const CASES: &[Case] = &[
         &["b.tndm", "--allow-other-setup"],
     ),
     bad(
+        "verify sca @/k/dual-iiwa.toml @/b.tndm --scenarios 2 --plots @/afile",
+        &["afile", "not a directory"],
+    ),
+    bad(
         "verify sca @/k/dual-iiwa.toml @/b.tndm @/b.tndm --scenarios 2",
         &["dual-iiwa.toml", "model"],
     ),

@@ -264,7 +264,13 @@ pub fn run(args: EvalArgs, global: &GlobalArgs) -> Result<Outcome> {
     check_positive("--probe-margin", args.probe_margin)?;
     check_positive("--max-rmse", args.max_rmse)?;
     check_positive("--max-final-error", args.max_final_error)?;
-    check_outputs(&args)?;
+    // The plots' names depend on the model kind and are checked as they are written.
+    super::check_report_outputs(
+        [&args.json, &args.markdown],
+        args.plots.as_deref(),
+        &[],
+        args.force,
+    )?;
     let file = ModelFile::load(&args.model)?;
     let kind = ModelKindFlags::of(&file.model);
     for (k, flags) in kind_flags(&args) {
@@ -304,25 +310,6 @@ pub fn run(args: EvalArgs, global: &GlobalArgs) -> Result<Outcome> {
         Model::WorkspaceGmm(ws) => run_workspace(&args, global, &file, ws),
         Model::LpvDs(ds) => run_lpvds(&args, global, &file, ds),
     }
-}
-
-/// Refuses, before any work, outputs that exist (without `--force`) or are not what
-/// tandem writes there.
-fn check_outputs(args: &EvalArgs) -> Result<()> {
-    for p in [&args.json, &args.markdown].into_iter().flatten() {
-        if p.as_path() != Path::new("-") {
-            check_destination(p, args.force, Owned::File)?;
-        }
-    }
-    if let Some(dir) = &args.plots {
-        if dir.exists() && !dir.is_dir() {
-            anyhow::bail!(
-                "{}: --plots: exists and is not a directory; expected a directory for the SVG plots",
-                dir.display()
-            );
-        }
-    }
-    Ok(())
 }
 
 /// Writes the JSON, the markdown (the section under `###`) and the plots the flags ask

@@ -347,6 +347,35 @@ pub fn into_boundary(
     }
 }
 
+/// Refuses, before any work, report outputs that exist (without `force`) or are not
+/// what tandem writes there: the `--json` / `--markdown` files (`-` is stdout) and the
+/// `--plots` directory with the `plot_files` it will hold (those known in advance).
+pub fn check_report_outputs(
+    files: [&Option<std::path::PathBuf>; 2],
+    plots: Option<&std::path::Path>,
+    plot_files: &[&str],
+    force: bool,
+) -> Result<()> {
+    use tandem::dataset::{check_destination, Owned};
+    for p in files.into_iter().flatten() {
+        if p.as_path() != std::path::Path::new("-") {
+            check_destination(p, force, Owned::File)?;
+        }
+    }
+    if let Some(dir) = plots {
+        if dir.exists() && !dir.is_dir() {
+            anyhow::bail!(
+                "{}: --plots: exists and is not a directory; expected a directory for the SVG plots",
+                dir.display()
+            );
+        }
+        for name in plot_files {
+            check_destination(&dir.join(name), force, Owned::File)?;
+        }
+    }
+    Ok(())
+}
+
 /// Writes several text files so that none appears unless all were written: each goes
 /// to a temporary file first (refusing existing outputs without `force`), and only when
 /// every one is complete are they renamed into place.

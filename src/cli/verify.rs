@@ -6,13 +6,12 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Subcommand;
-use tandem::dataset::Owned;
 use tandem::kinematics::Setup;
 use tandem::model::{ModelFile, PairBoundaryEvaluator, PairOptions};
 use tandem::report::verify::{verify_markdown, verify_plots};
 use tandem::verify::{verify_sca, DistanceBoundary, VerifyParams, VerifyRun};
 
-use super::{table, write_texts_together, GlobalArgs, Outcome, Progress};
+use super::{check_report_outputs, table, write_texts_together, GlobalArgs, Outcome, Progress};
 
 #[derive(Debug, Subcommand)]
 pub enum VerifyCommand {
@@ -218,16 +217,12 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
     let setup = Setup::from_file(&args.setup)?;
     let params = params(&args);
     params.check().context("verify sca")?;
-    for path in [&args.markdown, &args.json].into_iter().flatten() {
-        if path != Path::new("-") {
-            tandem::dataset::check_destination(path, args.force, Owned::File)?;
-        }
-    }
-    if let Some(dir) = &args.plots {
-        for name in PLOT_FILES {
-            tandem::dataset::check_destination(&dir.join(name), args.force, Owned::File)?;
-        }
-    }
+    check_report_outputs(
+        [&args.markdown, &args.json],
+        args.plots.as_deref(),
+        &PLOT_FILES,
+        args.force,
+    )?;
     let to_stdout = args.json.as_deref() == Some(Path::new("-"));
     let quiet = global.quiet || to_stdout;
     let bar = Progress::new(quiet, "scenarios");
