@@ -658,8 +658,9 @@ impl ScaDataset {
     /// Reads every array whole, checking each against its recorded CRC-32 and the label
     /// counts against `meta.json`. Returns whether checksums were recorded at all.
     pub fn verify(&self) -> Result<bool, DatasetError> {
+        // The labels (checksum and counts), then every other array's checksum.
         self.labels()?;
-        for name in self.arrays() {
+        for name in self.arrays().into_iter().filter(|n| *n != LABELS) {
             let mut r = self.reader(name)?;
             let mut buf = vec![0u8; r.row_len() * 4096];
             let mut left = r.rows;
