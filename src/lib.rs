@@ -10,6 +10,7 @@ pub mod gmm;
 pub mod kinematics;
 pub mod lpvds;
 pub mod model;
+pub mod pipeline;
 pub mod report;
 pub mod sca;
 pub mod svm;

@@ -275,10 +275,29 @@ fn run_makes_every_model_and_skips_current_stages() {
     let (code, v) = run(LOOSE);
     assert_eq!(code, Some(0));
     assert!(ran(&v).is_empty(), "{v}");
-    // One demonstration changed: only the DS and its exports are redone.
+    // One demonstration file changed, not its numbers: the DS is refitted and
+    // evaluated, and as the model file comes out byte-identical (SOURCE_DATE_EPOCH),
+    // its exports stay current.
     let demo = demos.join("demo_0.csv");
     let text = std::fs::read_to_string(&demo).unwrap();
     std::fs::write(&demo, format!("{text}\n")).unwrap();
+    let (_, v) = run(LOOSE);
+    assert_eq!(ran(&v), ["ds", "ds-eval"], "{v}");
+    // Its numbers changed: the DS and everything made from it are redone.
+    let moved: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            // The second data row's first coordinate, nudged.
+            if i == 2 {
+                let (x, rest) = l.split_once(',').unwrap();
+                format!("{},{rest}\n", x.trim().parse::<f64>().unwrap() + 1e-3)
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    std::fs::write(&demo, moved).unwrap();
     let (_, v) = run(LOOSE);
     assert_eq!(
         ran(&v),

@@ -4,9 +4,10 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Subcommand;
-use tandem::dataset::{self, ExportFormat, Sampling, ScaDataset};
+use tandem::dataset::{self, ExportFormat, ScaDataset};
+use tandem::pipeline::{Silent, SplitJob, SplitOutput, SubsampleJob};
 
-use super::{table, GlobalArgs, Outcome};
+use super::{GlobalArgs, Outcome};
 
 #[derive(Debug, Subcommand)]
 pub enum DatasetCommand {
@@ -98,24 +99,11 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
     match cmd {
         DatasetCommand::Info { dataset, json } => {
             let ds = ScaDataset::open(&dataset)?;
-            let distinct = ds.distinct_rows()?;
-            let multiplicity: u64 = ds.multiplicity()?.iter().sum();
             if json {
-                let mut v = serde_json::to_value(&ds.meta)?;
-                v["distinct_rows"] = distinct.into();
-                v["total_multiplicity"] = multiplicity.into();
-                // The embedded file texts are long; info shows their hashes.
-                v["setup"]["text"] = serde_json::Value::Null;
-                for r in v["robots"].as_array_mut().into_iter().flatten() {
-                    r["text"] = serde_json::Value::Null;
-                }
+                let v = tandem::report::text::dataset_info_json(&ds)?;
                 outln!("{}", serde_json::to_string_pretty(&v)?);
             } else {
-                print_info(&ds)?;
-                outln!(
-                    "rows {}, distinct feature rows {distinct}, total multiplicity {multiplicity} (configuration pairs the rows stand for)",
-                    ds.meta.rows
-                );
+                out!("{}", tandem::report::text::dataset_info(&ds)?);
             }
         }
         DatasetCommand::Split {
@@ -125,19 +113,15 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
             output,
             force,
         } => {
-            let ds = ScaDataset::open(&dataset)?;
-            let [a, b] = dataset::split(&ds, test_fraction, seed, &output, force)?;
-            for half in [&a, &b] {
-                let rows = ScaDataset::open(half)?.meta.rows;
-                if rows == 0 && !global.quiet {
-                    eprintln!(
-                        "warning: {}: the split left this half empty ({} rows in all, test fraction {test_fraction})",
-                        half.display(),
-                        ds.meta.rows
-                    );
-                }
-            }
-            say(format!("{} and {}", a.display(), b.display()))?;
+            let job = SplitJob {
+                dataset,
+                test_fraction,
+                seed,
+                prefix: output,
+                force,
+            };
+            let out = job.run(&mut Silent)?;
+            print_split(&out, global.quiet)?;
         }
         DatasetCommand::Subsample {
             dataset,
@@ -146,10 +130,14 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
             output,
             force,
         } => {
-            let ds = ScaDataset::open(&dataset)?;
-            say(dataset::subsample(&ds, n, seed, &output, force)?
-                .display()
-                .to_string())?;
+            let job = SubsampleJob {
+                dataset,
+                n,
+                seed,
+                output,
+                force,
+            };
+            say(job.run(&mut Silent)?.display().to_string())?;
         }
         DatasetCommand::Export {
             dataset,
@@ -181,116 +169,15 @@ pub fn run(cmd: DatasetCommand, global: &GlobalArgs) -> Result<Outcome> {
     Ok(Outcome::Success)
 }
 
-fn print_info(ds: &ScaDataset) -> Result<()> {
-    let m = &ds.meta;
-    outln!(
-        "{}: SCA dataset of setup {} ({}), arms {} / {}",
-        ds.dir.display(),
-        m.setup_name,
-        &m.setup.sha256[..12],
-        m.arms[0],
-        m.arms[1]
-    );
-    let sampling = match &m.sampling {
-        Sampling::Grid {
-            step_deg,
-            subsample,
-            seed,
-            grids,
-            rows,
-        } => format!(
-            "grid (step {}, {} x {} values), {} rows, subsample: {subsample}, seed {seed}",
-            step_deg
-                .map(|s| format!("{} deg", super::fmt_angle_deg(s)))
-                .unwrap_or_else(|| "as in the setup".into()),
-            grids[0]
-                .iter()
-                .map(|a| a.len().to_string())
-                .collect::<Vec<_>>()
-                .join("x"),
-            grids[1]
-                .iter()
-                .map(|a| a.len().to_string())
-                .collect::<Vec<_>>()
-                .join("x"),
-            match rows {
-                tandem::sca::RowSelection::Distinct => "distinct",
-                tandem::sca::RowSelection::All => "all",
-            },
-        ),
-        Sampling::Random {
-            drawn,
-            drawn_passing_filters,
-            seed,
-        } => {
-            format!("random: {drawn} pairs drawn, {drawn_passing_filters} passed the filters, seed {seed}")
-        }
-    };
-    outln!("sampling: {sampling}");
-    outln!(
-        "labels: rule {}, band [{}, {}] m{}",
-        m.rule,
-        m.boundary[0],
-        m.boundary[1],
-        m.shard
-            .map(|s| format!(", shard {}/{}", s.index, s.count))
-            .unwrap_or_default()
-    );
-    let c = &m.counts;
-    let rows = vec![
-        vec![
-            "collided (-1)".to_string(),
-            c.labelled.collided.to_string(),
-            c.kept.collided.to_string(),
-        ],
-        vec![
-            "boundary (+1)".to_string(),
-            c.labelled.boundary.to_string(),
-            c.kept.boundary.to_string(),
-        ],
-        vec![
-            "total".to_string(),
-            c.labelled.total().to_string(),
-            c.kept.total().to_string(),
-        ],
-    ];
-    out!("\n{}", table(&["label", "labelled", "rows"], &rows));
-    let configurations = match &m.sampling {
-        Sampling::Random { drawn, .. } => format!(
-            "configurations passing each arm's filters {} / {} of {drawn} drawn",
-            c.accepted_configurations[0], c.accepted_configurations[1]
-        ),
-        Sampling::Grid { .. } => format!(
-            "configurations per arm {} / {} (of {} / {} on the grid)",
-            c.accepted_configurations[0],
-            c.accepted_configurations[1],
-            c.grid_configurations[0],
-            c.grid_configurations[1]
-        ),
-    };
-    outln!(
-        "\nrows {}, features {} (f32), joints {}, {configurations}, pairs decided {}",
-        m.rows,
-        m.feature_dim(),
-        m.joint_names
-            .as_ref()
-            .map(|j| j.len().to_string())
-            .unwrap_or_else(|| "not stored".into()),
-        c.decided
-    );
-    for d in &m.derived_from {
-        outln!(
-            "derived: {} of {} rows (seed {}, parameter {})",
-            d.operation,
-            d.source_rows,
-            d.seed,
-            d.parameter
-        );
+/// A split's halves and its warnings.
+pub fn print_split(out: &SplitOutput, quiet: bool) -> Result<()> {
+    if quiet {
+        return Ok(());
     }
-    if ds.verify()? {
-        outln!("checksums: every array matches its CRC-32 in meta.json");
-    } else {
-        outln!("checksums: none recorded (written by an earlier tandem); labels match the counts");
+    for w in &out.warnings {
+        eprintln!("warning: {w}");
     }
+    let [a, b] = &out.halves;
+    outln!("{} and {}", a.display(), b.display());
     Ok(())
 }

@@ -4,21 +4,17 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Subcommand;
-use tandem::dataset::{check_destination, load_points, Owned, ScaDataset};
-use tandem::lpvds::load_demonstrations;
-use tandem::model::{LpvDsModel, Model, ModelFile, WorkspaceModel};
-use tandem::report::workspace::{
-    DEFAULT_MIN_REACHABLE_ABOVE, DEFAULT_MIN_UNREACHABLE_BELOW, DEFAULT_PROBES,
-    DEFAULT_PROBE_MARGIN,
+use tandem::dataset::{check_destination, Owned};
+use tandem::pipeline::eval::{
+    boundary_metrics_json, evaluate_boundary_file, BoundaryEvalOptions, DsEvalOptions,
+    WorkspaceEvalOptions,
 };
-use tandem::report::{
-    self, plots, BoundaryEvaluation, DataKind, Gates, LpvEvalOptions, LpvGates, ProbeParams,
-    Section, Verdict, WorkspaceGates,
-};
+use tandem::pipeline::{EvaluateJob, EvaluateOutput, Evaluation};
+use tandem::report::{plots, text, BoundaryEvaluation, Gates};
 
-use super::{write_text, GlobalArgs, Outcome, Progress};
+use super::{GlobalArgs, Outcome, Progress};
 
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
@@ -102,435 +98,62 @@ pub enum ReportCommand {
     },
 }
 
-fn check_fraction(flag: &str, v: Option<f64>) -> Result<()> {
-    if let Some(x) = v {
-        anyhow::ensure!(
-            (0.0..=1.0).contains(&x),
-            "{flag}: expected a fraction in [0, 1], got {x}"
-        );
-    }
-    Ok(())
-}
-
-fn check_positive(flag: &str, v: Option<f64>) -> Result<()> {
-    if let Some(x) = v {
-        anyhow::ensure!(
-            x.is_finite() && x >= 0.0,
-            "{flag}: expected a finite value >= 0, got {x}"
-        );
-    }
-    Ok(())
-}
-
-/// The flags of each kind; one given for another kind's model is a usage error.
-fn kind_flags(args: &EvalArgs) -> [(ModelKindFlags, Vec<&'static str>); 3] {
-    let mut b = Vec::new();
-    let mut w = Vec::new();
-    let mut l = Vec::new();
-    let add = |set: &mut Vec<&'static str>, on: bool, name| {
-        if on {
-            set.push(name);
-        }
-    };
-    add(&mut b, args.max_fpr.is_some(), "--max-fpr");
-    add(&mut b, args.min_tpr.is_some(), "--min-tpr");
-    add(
-        &mut w,
-        args.min_reachable_above.is_some(),
-        "--min-reachable-above",
-    );
-    add(
-        &mut w,
-        args.min_unreachable_below.is_some(),
-        "--min-unreachable-below",
-    );
-    add(&mut w, args.probes.is_some(), "--probes");
-    add(&mut w, args.probe_margin.is_some(), "--probe-margin");
-    add(&mut w, args.seed.is_some(), "--seed");
-    add(&mut l, args.max_rmse.is_some(), "--max-rmse");
-    add(&mut l, args.max_final_error.is_some(), "--max-final-error");
-    add(&mut l, args.no_convergence_gate, "--no-convergence-gate");
-    add(&mut b, args.allow_other_setup, "--allow-other-setup");
-    [
-        (ModelKindFlags::Boundary, b),
-        (ModelKindFlags::Workspace, w),
-        (ModelKindFlags::LpvDs, l),
-    ]
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum ModelKindFlags {
-    Boundary,
-    Workspace,
-    LpvDs,
-}
-
-impl ModelKindFlags {
-    fn of(m: &Model) -> Self {
-        match m {
-            Model::Boundary(_) => ModelKindFlags::Boundary,
-            Model::WorkspaceGmm(_) => ModelKindFlags::Workspace,
-            Model::LpvDs(_) => ModelKindFlags::LpvDs,
-        }
-    }
-
-    fn models(self) -> &'static str {
-        match self {
-            ModelKindFlags::Boundary => "boundary models",
-            ModelKindFlags::Workspace => "workspace GMMs",
-            ModelKindFlags::LpvDs => "LPV-DS models",
-        }
-    }
-
-    fn data(self) -> &'static str {
-        match self {
-            ModelKindFlags::Boundary => "an SCA dataset (tandem sample sca)",
-            ModelKindFlags::Workspace => "a workspace dataset (tandem sample workspace)",
-            ModelKindFlags::LpvDs => "a directory of demonstration CSV files",
-        }
-    }
-}
-
-/// Refuses a dataset of another setup than the boundary's (unless `allow`), and one
-/// without both labels, on which FPR or TPR is undefined.
-pub fn check_boundary_data(
-    file: &ModelFile,
-    model: &Path,
-    ds: &ScaDataset,
-    allow_other_setup: bool,
-) -> Result<()> {
-    super::check_model_setup(
-        file,
-        model,
-        &ds.meta.setup.sha256,
-        &format!(
-            "dataset {} (setup {})",
-            ds.dir.display(),
-            ds.meta.setup_name
-        ),
-        allow_other_setup,
-    )?;
-    let kept = &ds.meta.counts.kept;
-    for (count, what, rate) in [
-        (kept.collided, "collided (-1)", "FPR"),
-        (kept.boundary, "boundary (+1)", "TPR"),
-    ] {
-        if count == 0 {
-            anyhow::bail!(
-                "{}: has no {what} pairs ({} rows), so its {rate} is undefined; evaluate on a dataset with both labels",
-                ds.dir.display(),
-                ds.meta.rows
-            );
-        }
-    }
-    Ok(())
-}
-
-/// Loads a boundary model and evaluates it with a progress bar.
-fn evaluate(
-    model: &Path,
-    data: &Path,
-    allow_other_setup: bool,
-    quiet: bool,
-) -> Result<BoundaryEvaluation> {
-    let file = ModelFile::load(model)?;
-    let ds = ScaDataset::open(data)?;
-    check_boundary_data(&file, model, &ds, allow_other_setup)?;
-    let boundary = &super::into_boundary(file, model)?;
-    let mut bar = Progress::new(quiet, "pairs");
-    let e = report::evaluate_boundary(boundary, &ds, &mut |d, t| bar.update(d, t))?;
-    bar.finish();
-    Ok(e)
-}
-
-fn metrics_json(
-    e: &BoundaryEvaluation,
-    verdict: &report::GateVerdict,
-    gates: &Gates,
-) -> serde_json::Value {
-    serde_json::json!({
-        "fpr": e.fpr, "tpr": e.tpr, "acc": e.acc, "f1": e.f1, "n_sv": e.n_sv,
-        "confusion": e.confusion, "rows": e.rows, "seconds": e.seconds,
-        "throughput": e.throughput, "gates": gates, "passed": verdict.passed,
-        "failures": verdict.failures,
-    })
-}
-
 pub fn run(args: EvalArgs, global: &GlobalArgs) -> Result<Outcome> {
-    check_fraction("--max-fpr", args.max_fpr)?;
-    check_fraction("--min-tpr", args.min_tpr)?;
-    check_fraction("--min-reachable-above", args.min_reachable_above)?;
-    check_fraction("--min-unreachable-below", args.min_unreachable_below)?;
-    check_positive("--probe-margin", args.probe_margin)?;
-    check_positive("--max-rmse", args.max_rmse)?;
-    check_positive("--max-final-error", args.max_final_error)?;
-    // The plots' names depend on the model kind and are checked as they are written.
-    super::check_report_outputs(
-        [&args.json, &args.markdown],
-        args.plots.as_deref(),
-        &[],
-        args.force,
-    )?;
-    let file = ModelFile::load(&args.model)?;
-    let kind = ModelKindFlags::of(&file.model);
-    for (k, flags) in kind_flags(&args) {
-        if k != kind && !flags.is_empty() {
-            anyhow::bail!(
-                "{}: apply to {}, not to {} ({})",
-                flags.join(", "),
-                k.models(),
-                args.model.display(),
-                file.kind()
-            );
-        }
-    }
-    let data_kind = report::detect_data(&args.data)?;
-    let expected = match kind {
-        ModelKindFlags::Boundary => data_kind == DataKind::Sca,
-        ModelKindFlags::Workspace => data_kind == DataKind::Workspace,
-        ModelKindFlags::LpvDs => data_kind == DataKind::Demonstrations,
+    let job = EvaluateJob {
+        model: args.model,
+        data: args.data,
+        boundary: BoundaryEvalOptions {
+            max_fpr: args.max_fpr,
+            min_tpr: args.min_tpr,
+            allow_other_setup: args.allow_other_setup,
+        },
+        workspace: WorkspaceEvalOptions {
+            min_reachable_above: args.min_reachable_above,
+            min_unreachable_below: args.min_unreachable_below,
+            probes: args.probes,
+            probe_margin: args.probe_margin,
+            seed: args.seed,
+        },
+        ds: DsEvalOptions {
+            max_rmse: args.max_rmse,
+            max_final_error: args.max_final_error,
+            no_convergence_gate: args.no_convergence_gate,
+        },
+        json: args.json,
+        markdown: args.markdown,
+        plots: args.plots,
+        force: args.force,
     };
-    if !expected {
-        let why = if data_kind == DataKind::Npy && kind == ModelKindFlags::Workspace {
-            " (a bare NPY file has no robot, tool or z cut to place unreachable probes)"
-        } else {
-            ""
-        };
-        anyhow::bail!(
-            "{}: is {}; the {} model {} is evaluated on {}{why}",
-            args.data.display(),
-            data_kind.describe(),
-            file.kind(),
-            args.model.display(),
-            kind.data()
-        );
+    let to_stdout = job.json.as_deref() == Some(Path::new("-"));
+    let out = job.run(&mut Progress::new(global.quiet || to_stdout))?;
+    if !global.quiet && !to_stdout {
+        print_evaluation_of(&out)?;
     }
-    match &file.model {
-        Model::Boundary(_) => run_boundary(&args, global),
-        Model::WorkspaceGmm(ws) => run_workspace(&args, global, &file, ws),
-        Model::LpvDs(ds) => run_lpvds(&args, global, &file, ds),
-    }
-}
-
-/// Writes the JSON, the markdown (the section under `###`) and the plots the flags ask
-/// for, prints the failed gates, and gives the outcome. Every file is written in full
-/// under a temporary name before any is renamed into place, so a failed write (a full
-/// disk) leaves no report that claims a verdict.
-fn finish(
-    args: &EvalArgs,
-    json: serde_json::Value,
-    section: &Section,
-    verdict: &Verdict,
-) -> Result<Outcome> {
-    let mut files: Vec<(PathBuf, String)> = Vec::new();
-    let mut json_text = None;
-    if let Some(p) = &args.json {
-        let text = serde_json::to_string_pretty(&json)? + "\n";
-        if p.as_path() == Path::new("-") {
-            json_text = Some(text);
-        } else {
-            files.push((p.clone(), text));
-        }
-    }
-    if let Some(p) = &args.markdown {
-        // Plots are linked relative to the markdown file, so the links work wherever
-        // the report is viewed.
-        let from = p.parent().unwrap_or(Path::new(""));
-        let link = |name: &str| {
-            args.plots
-                .as_ref()
-                .map(|dir| tandem::report::section::relative_link(from, &dir.join(name)))
-        };
-        files.push((p.clone(), section.to_markdown_linked(3, &link)));
-    }
-    if let Some(dir) = &args.plots {
-        for (name, svg) in &section.plots {
-            files.push((dir.join(name), svg.clone()));
-        }
-    }
-    super::write_texts_together(&files, args.force)?;
-    if let Some(text) = json_text {
+    if let Some(text) = &out.stdout_json {
         out!("{text}");
     }
-    if verdict.passed {
+    if out.verdict.passed {
         Ok(Outcome::Success)
     } else {
-        for f in &verdict.failures {
+        for f in &out.verdict.failures {
             eprintln!("gate failed: {f}");
         }
         Ok(Outcome::GateFailed)
     }
 }
 
-fn with_verdict(
-    mut v: serde_json::Value,
-    verdict: &Verdict,
-    gates: serde_json::Value,
-) -> serde_json::Value {
-    v["gates"] = gates;
-    v["passed"] = serde_json::json!(verdict.passed);
-    v["failures"] = serde_json::json!(verdict.failures);
-    v
-}
-
-fn run_boundary(args: &EvalArgs, global: &GlobalArgs) -> Result<Outcome> {
-    let to_stdout = args.json.as_deref() == Some(Path::new("-"));
-    let e = evaluate(
-        &args.model,
-        &args.data,
-        args.allow_other_setup,
-        global.quiet || to_stdout,
-    )?;
-    let gates = Gates {
-        max_fpr: args.max_fpr,
-        min_tpr: args.min_tpr,
+/// The metrics line of an evaluation, and `gates passed` when gates were set and held.
+pub fn print_evaluation_of(out: &EvaluateOutput) -> Result<()> {
+    let line = match &out.evaluation {
+        Evaluation::Boundary(e) => text::boundary_line(e),
+        Evaluation::Workspace(e) => text::workspace_line(e),
+        Evaluation::Ds(e) => text::lpvds_line(e),
     };
-    let verdict = gates.check(&e);
-    let section = report::boundary_section(&args.model, &args.data, &e, &gates)?;
-    if !global.quiet && !to_stdout {
-        let c = &e.confusion;
-        outln!(
-            "FPR {:.4}%  TPR {:.4}%  ACC {:.4}%  F1 {:.4}  N_sv {}  ({} pairs: TP {} FN {} FP {} TN {}; {:.0} pairs/s)",
-            100.0 * e.fpr, 100.0 * e.tpr, 100.0 * e.acc, e.f1, e.n_sv, e.rows, c.tp, c.fn_, c.fp, c.tn, e.throughput
-        );
-        if verdict.passed && (gates.max_fpr.is_some() || gates.min_tpr.is_some()) {
-            outln!("gates passed");
-        }
+    outln!("{line}");
+    if out.verdict.passed && out.gated {
+        outln!("gates passed");
     }
-    finish(args, metrics_json(&e, &verdict, &gates), &section, &verdict)
-}
-
-fn run_workspace(
-    args: &EvalArgs,
-    global: &GlobalArgs,
-    file: &ModelFile,
-    ws: &WorkspaceModel,
-) -> Result<Outcome> {
-    let to_stdout = args.json.as_deref() == Some(Path::new("-"));
-    let loaded = load_points(&args.data)?;
-    let meta = loaded
-        .meta
-        .as_ref()
-        .expect("a workspace dataset has meta.json");
-    if let Some(arm) = file.meta.param("arm") {
-        anyhow::ensure!(
-            arm == meta.arm,
-            "{}: is of arm `{}`, the model {} was trained for arm `{arm}`",
-            args.data.display(),
-            meta.arm,
-            args.model.display()
-        );
-    }
-    let probes = ProbeParams {
-        count: args.probes.unwrap_or(DEFAULT_PROBES),
-        seed: args.seed.unwrap_or(0),
-        margin: args.probe_margin.unwrap_or(DEFAULT_PROBE_MARGIN),
-    };
-    let e =
-        report::evaluate_workspace_dataset(ws, loaded.points.view(), meta, &probes, &args.data)?;
-    let gates = WorkspaceGates {
-        min_reachable_above: Some(
-            args.min_reachable_above
-                .unwrap_or(DEFAULT_MIN_REACHABLE_ABOVE),
-        ),
-        min_unreachable_below: Some(
-            args.min_unreachable_below
-                .unwrap_or(DEFAULT_MIN_UNREACHABLE_BELOW),
-        ),
-    };
-    let verdict = gates.check(&e);
-    let section = report::workspace_section(&args.model, &args.data, &e, &gates)?;
-    if !global.quiet && !to_stdout {
-        let kinds: Vec<String> = e
-            .probes_by_kind
-            .iter()
-            .map(|g| format!("{} {:.4}%", g.kind.describe(), 100.0 * g.share.fraction))
-            .collect();
-        outln!(
-            "reachable above delta {:.4}% ({} of {})  unreachable probes below {:.4}% ({} of {}: {})  K {}  delta {:.4e}  reach {:.4} m",
-            100.0 * e.reachable_above.fraction,
-            e.reachable_above.expected_side,
-            e.reachable_above.count,
-            100.0 * e.unreachable_below.fraction,
-            e.unreachable_below.expected_side,
-            e.unreachable_below.count,
-            kinds.join(", "),
-            e.n_components,
-            e.threshold,
-            e.reach.radius
-        );
-        if verdict.passed {
-            outln!("gates passed");
-        }
-    }
-    let mut json = with_verdict(
-        serde_json::to_value(&e)?,
-        &verdict,
-        serde_json::to_value(gates)?,
-    );
-    json["kind"] = serde_json::json!("workspace");
-    finish(args, json, &section, &verdict)
-}
-
-fn run_lpvds(
-    args: &EvalArgs,
-    global: &GlobalArgs,
-    file: &ModelFile,
-    ds: &LpvDsModel,
-) -> Result<Outcome> {
-    let to_stdout = args.json.as_deref() == Some(Path::new("-"));
-    let demos = load_demonstrations(&args.data)
-        .with_context(|| format!("reading demonstrations {}", args.data.display()))?;
-    // The fit's integration step when it recorded one, so eval reproduces what fit saw.
-    let dt = file.meta.param("dt").and_then(|v| v.parse::<f64>().ok());
-    let opts = LpvEvalOptions {
-        dt,
-        ..LpvEvalOptions::default()
-    };
-    let e = report::evaluate_lpvds(ds, &demos, &opts, &args.data)?;
-    let gates = LpvGates {
-        max_rmse: args.max_rmse,
-        max_final_error: args.max_final_error,
-        require_certificate: true,
-        require_convergence: !args.no_convergence_gate,
-    };
-    let verdict = gates.check(&e);
-    let section = report::lpvds_section(&args.model, &args.data, ds, &e, &gates)?;
-    if !global.quiet && !to_stdout {
-        let cert = e.certificate.as_ref().map_or("none".to_string(), |c| {
-            format!(
-                "{:.4e} ({})",
-                c.certificate,
-                if c.certificate < 0.0 {
-                    "certified"
-                } else {
-                    "NOT certified"
-                }
-            )
-        });
-        outln!(
-            "RMSE {:.4e}  e_dot {:.4e}  DTW {:.4e}  final distance max {:.4e}  converged {} of {}  certificate {cert}  (order {}, K {}, {} demonstrations)",
-            e.rmse,
-            e.e_dot,
-            e.dtw_mean,
-            e.final_error_max,
-            e.converged,
-            e.reproductions.len(),
-            e.order,
-            e.n_components,
-            e.n_demonstrations
-        );
-        if verdict.passed {
-            outln!("gates passed");
-        }
-    }
-    let mut json = with_verdict(
-        serde_json::to_value(&e)?,
-        &verdict,
-        serde_json::to_value(gates)?,
-    );
-    json["kind"] = serde_json::json!("lpvds");
-    finish(args, json, &section, &verdict)
+    Ok(())
 }
 
 pub fn run_report(cmd: ReportCommand, global: &GlobalArgs) -> Result<Outcome> {
@@ -548,18 +171,19 @@ pub fn run_report(cmd: ReportCommand, global: &GlobalArgs) -> Result<Outcome> {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        evals.push((name, evaluate(m, &data, false, global.quiet || json)?));
+        let mut bar = Progress::new(global.quiet || json);
+        evals.push((name, evaluate_boundary_file(m, &data, false, &mut bar)?));
     }
     let refs: Vec<(String, &BoundaryEvaluation)> =
         evals.iter().map(|(n, e)| (n.clone(), e)).collect();
     let title = format!("boundaries on {}", data.display());
-    write_text(&output, &plots::compare(&refs, &title)?, force)?;
+    tandem::dataset::write_file_atomic(&output, plots::compare(&refs, &title)?.as_bytes(), force)?;
     if json {
         let none = Gates::default();
         let v: Vec<_> = evals
             .iter()
             .map(|(n, e)| {
-                let mut j = metrics_json(e, &none.check(e), &none);
+                let mut j = boundary_metrics_json(e, &none.check(e), &none);
                 j["model"] = serde_json::json!(n);
                 j
             })

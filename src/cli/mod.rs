@@ -225,12 +225,8 @@ fn dispatch(cli: Cli) -> Result<Outcome> {
             .build_global()
             .map_err(|e| anyhow::anyhow!("--threads: {e}"))?;
     }
-    run_command(cli.command, &cli.global)
-}
-
-/// Runs one subcommand (the thread pool is already set up).
-fn run_command(command: Command, global: &GlobalArgs) -> Result<Outcome> {
-    match command {
+    let global = &cli.global;
+    match cli.command {
         Command::Robot(c) => robot::run(c, global),
         Command::Setup(c) => setup::run(c, global),
         Command::Sample(c) => sample::run(c, global),
@@ -250,16 +246,6 @@ fn run_command(command: Command, global: &GlobalArgs) -> Result<Outcome> {
     }
 }
 
-/// Runs a subcommand given as its command line (without the leading `tandem`), as the
-/// binary would, with the caller's global options. `tandem run` drives its stages this
-/// way so that every stage is exactly a command a user can run by hand.
-pub fn invoke(argv: &[String], global: &GlobalArgs) -> Result<Outcome> {
-    let cli =
-        Cli::try_parse_from(std::iter::once("tandem".to_string()).chain(argv.iter().cloned()))
-            .map_err(|e| anyhow::anyhow!("internal: tandem {}: {e}", argv.join(" ")))?;
-    run_command(cli.command, global)
-}
-
 /// Parses a comma-separated list of numbers (`--q 0.1,-0.2,...`).
 pub fn parse_list(flag: &str, text: &str) -> Result<Vec<f64>> {
     text.split(',')
@@ -273,174 +259,68 @@ pub fn parse_list(flag: &str, text: &str) -> Result<Vec<f64>> {
         .collect()
 }
 
-/// Renders rows as a left-aligned text table with a header.
-pub fn table(header: &[&str], rows: &[Vec<String>]) -> String {
-    let mut widths: Vec<usize> = header.iter().map(|h| h.len()).collect();
-    for r in rows {
-        for (w, c) in widths.iter_mut().zip(r) {
-            *w = (*w).max(c.chars().count());
-        }
-    }
-    let line = |cells: Vec<&str>| {
-        cells
-            .iter()
-            .zip(&widths)
-            .map(|(c, w)| format!("{c:<w$}"))
-            .collect::<Vec<_>>()
-            .join("  ")
-            .trim_end()
-            .to_string()
-    };
-    let mut out = line(header.to_vec());
-    out.push('\n');
-    for r in rows {
-        out.push_str(&line(r.iter().map(String::as_str).collect()));
-        out.push('\n');
-    }
-    out
-}
+pub use tandem::report::text::table;
 
-/// Writes a text file atomically (temporary name, then rename); an existing file is
-/// kept unless `force`.
-pub fn write_text(path: &std::path::Path, text: &str, force: bool) -> Result<()> {
-    Ok(tandem::dataset::write_file_atomic(
-        path,
-        text.as_bytes(),
-        force,
-    )?)
-}
-
-/// Refuses a model trained on another setup than the one it is used with (compared by
-/// the setup file's sha256 the model recorded) unless `allow_other_setup`. `used_with`
-/// names that setup or dataset in the message.
-pub fn check_model_setup(
-    file: &tandem::model::ModelFile,
-    model: &std::path::Path,
-    setup_sha: &str,
-    used_with: &str,
-    allow_other_setup: bool,
-) -> Result<()> {
-    let short = |sha: &str| sha[..sha.len().min(12)].to_string();
-    match file.meta.param("setup_sha256") {
-        Some(trained) if trained != setup_sha && !allow_other_setup => anyhow::bail!(
-            "{}: trained on a setup with sha256 {}, but {used_with} has sha256 {}; pass --allow-other-setup to use it there anyway",
-            model.display(),
-            short(trained),
-            short(setup_sha)
-        ),
-        _ => Ok(()),
-    }
-}
-
-/// The boundary in a model file, or an error naming the kind it holds instead.
-pub fn into_boundary(
-    file: tandem::model::ModelFile,
-    model: &std::path::Path,
-) -> Result<tandem::model::RbfBoundary> {
-    match file.model {
-        tandem::model::Model::Boundary(b) => Ok(b),
-        _ => anyhow::bail!(
-            "{}: is a {} model, expected a boundary",
-            model.display(),
-            file.kind()
-        ),
-    }
-}
-
-/// Refuses, before any work, report outputs that exist (without `force`) or are not
-/// what tandem writes there: the `--json` / `--markdown` files (`-` is stdout) and the
-/// `--plots` directory with the `plot_files` it will hold (those known in advance).
-pub fn check_report_outputs(
-    files: [&Option<std::path::PathBuf>; 2],
-    plots: Option<&std::path::Path>,
-    plot_files: &[&str],
-    force: bool,
-) -> Result<()> {
-    use tandem::dataset::{check_destination, Owned};
-    for p in files.into_iter().flatten() {
-        if p.as_path() != std::path::Path::new("-") {
-            check_destination(p, force, Owned::File)?;
-        }
-    }
-    if let Some(dir) = plots {
-        if dir.exists() && !dir.is_dir() {
-            anyhow::bail!(
-                "{}: --plots: exists and is not a directory; expected a directory for the SVG plots",
-                dir.display()
-            );
-        }
-        for name in plot_files {
-            check_destination(&dir.join(name), force, Owned::File)?;
-        }
-    }
-    Ok(())
-}
-
-/// Writes several text files so that none appears unless all were written: each goes
-/// to a temporary file first (refusing existing outputs without `force`), and only when
-/// every one is complete are they renamed into place.
-pub fn write_texts_together(files: &[(std::path::PathBuf, String)], force: bool) -> Result<()> {
-    use std::io::Write as _;
-    let mut pending = Vec::with_capacity(files.len());
-    for (path, text) in files {
-        let (out, mut f) = tandem::dataset::AtomicFile::create(path, force)?;
-        f.write_all(text.as_bytes())
-            .and_then(|()| f.sync_all())
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        pending.push(out);
-    }
-    for out in pending {
-        out.commit()?;
-    }
-    Ok(())
-}
-
-/// An angle in degrees as a user typed it: `30`, not the `29.999999999999996` that the
-/// round trip through radians leaves (9 decimals at most, trailing zeros dropped).
-pub fn fmt_angle_deg(deg: f64) -> String {
-    let s = format!("{deg:.9}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" {
-        "0".into()
-    } else {
-        s.into()
-    }
-}
-
-/// Formats a point as `(x, y, z)` with 6 decimals.
-pub fn fmt_point(p: &nalgebra::Point3<f64>) -> String {
-    format!("({:.6}, {:.6}, {:.6})", p.x, p.y, p.z)
-}
-
-/// A progress bar with rate and ETA on stderr, silent when quiet.
+/// Progress on stderr, silent when quiet: a bar with rate and ETA for counted work, a
+/// spinner with the job's message for the rest.
 pub struct Progress {
+    quiet: bool,
     bar: Option<indicatif::ProgressBar>,
 }
 
 impl Progress {
-    pub fn new(quiet: bool, unit: &str) -> Self {
-        let bar = (!quiet).then(|| {
-            let b = indicatif::ProgressBar::new(0);
-            let style = indicatif::ProgressStyle::with_template(&format!(
-                "{{bar:30}} {{human_pos}}/{{human_len}} {unit} ({{per_sec}}, ETA {{eta}})"
-            ))
-            .expect("valid template");
-            b.set_style(style);
-            b
-        });
-        Progress { bar }
+    pub fn new(quiet: bool) -> Self {
+        Progress { quiet, bar: None }
+    }
+}
+
+impl tandem::pipeline::Progress for Progress {
+    fn start(&mut self, unit: &str) {
+        self.finish();
+        if self.quiet {
+            return;
+        }
+        let b = indicatif::ProgressBar::new(0);
+        let style = indicatif::ProgressStyle::with_template(&format!(
+            "{{bar:30}} {{human_pos}}/{{human_len}} {unit} ({{per_sec}}, ETA {{eta}})"
+        ))
+        .expect("valid template");
+        b.set_style(style);
+        self.bar = Some(b);
     }
 
-    pub fn update(&self, done: u64, total: u64) {
+    fn update(&mut self, done: u64, total: u64) {
         if let Some(b) = &self.bar {
             b.set_length(total);
             b.set_position(done);
         }
     }
 
-    pub fn finish(&mut self) {
+    fn message(&mut self, text: &str) {
+        if self.quiet {
+            return;
+        }
+        let b = self.bar.get_or_insert_with(|| {
+            let b = indicatif::ProgressBar::new_spinner();
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{spinner} {msg} ({elapsed})")
+                    .expect("valid template"),
+            );
+            b.enable_steady_tick(std::time::Duration::from_millis(120));
+            b
+        });
+        b.set_message(text.to_string());
+    }
+
+    fn finish(&mut self) {
         if let Some(b) = self.bar.take() {
             b.finish_and_clear();
         }
+    }
+}
+
+impl Drop for Progress {
+    fn drop(&mut self) {
+        tandem::pipeline::Progress::finish(self);
     }
 }

@@ -40,22 +40,11 @@ pub fn run(cmd: ModelCommand, _global: &GlobalArgs) -> Result<Outcome> {
             "count": info.count,
             "count_name": info.count_name,
             "details": details,
-            "meta": meta_json(&info.meta),
+            "meta": tandem::pipeline::export::meta_json(&info.meta),
         });
         outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         out!("{info}");
     }
     Ok(Outcome::Success)
-}
-
-/// The metadata envelope as JSON.
-pub fn meta_json(m: &tandem::model::ModelMeta) -> serde_json::Value {
-    serde_json::json!({
-        "tool_version": m.tool_version,
-        "created_unix_seconds": m.created_unix_seconds,
-        "training_seconds": m.training_seconds,
-        "dataset_hash": m.dataset_hash,
-        "params": m.params.iter().map(|(k, v)| serde_json::json!([k, v])).collect::<Vec<_>>(),
-    })
 }

@@ -4,11 +4,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Subcommand;
 use tandem::kinematics::Setup;
-use tandem::model::{joint_feasibility, ModelFile, PairBoundaryEvaluator, PairOptions};
-use tandem::sca::{BoundaryLabel, PairLabeler};
+use tandem::pipeline::query::{query_boundary, query_workspace};
+use tandem::sca::BoundaryLabel;
 
 use super::{parse_list, GlobalArgs, Outcome};
 
@@ -86,81 +86,35 @@ pub fn run(cmd: QueryCommand, global: &GlobalArgs) -> Result<Outcome> {
 
 fn boundary(args: BoundaryArgs, global: &GlobalArgs) -> Result<Outcome> {
     let setup = Setup::from_file(&args.setup)?;
-    anyhow::ensure!(
-        args.pair < setup.pairs.len(),
-        "--pair {}: {} has {} arm pair(s) (0-based)",
-        args.pair,
-        args.setup.display(),
-        setup.pairs.len()
-    );
-    let file = ModelFile::load(&args.model)?;
-    super::check_model_setup(
-        &file,
-        &args.model,
-        &tandem::dataset::sca::sha256_hex(setup.text.as_bytes()),
-        &args.setup.display().to_string(),
-        args.allow_other_setup,
-    )?;
-    let b = super::into_boundary(file, &args.model)?;
-    let pair = setup.arm_pair(args.pair);
-    let [qi, qj] = match &args.q[..] {
-        [a, b] => [
+    // The joints are parsed against the pair's robots (their units and limits).
+    let robots = setup
+        .pairs
+        .get(args.pair)
+        .map(|_| setup.arm_pair(args.pair));
+    let q = match (&args.q[..], &robots) {
+        ([a, b], Some(pair)) => [
             super::robot::parse_joints("--q (first)", a, &pair.first.robot, args.deg)?,
             super::robot::parse_joints("--q (second)", b, &pair.second.robot, args.deg)?,
         ],
-        other => anyhow::bail!(
+        (other, Some(pair)) => anyhow::bail!(
             "--q: expected two, one per arm of the pair ({} then {}), got {}",
             pair.first.name,
             pair.second.name,
             other.len()
         ),
+        // query_boundary names the pair count.
+        (_, None) => [Vec::new(), Vec::new()],
     };
-    let (ri, rj) = (pair.first.robot.clone(), pair.second.robot.clone());
-    let names = [pair.first.name.clone(), pair.second.name.clone()];
-    let mut eval = PairBoundaryEvaluator::new(pair, b, PairOptions::default())
-        .with_context(|| format!("{}", args.model.display()))?;
-    let mut gi = vec![0.0; qi.len()];
-    let mut gj = vec![0.0; qj.len()];
-    let gamma = eval
-        .gamma_gradient(&qi, &qj, &mut gi, &mut gj)
-        .context("--q")?;
-    // The closest sphere pair between the arms, and the setup's label.
-    let points: Vec<[f64; 3]> = eval.points().map(|p| [p.x, p.y, p.z]).collect();
-    let (pa, pb) = points.split_at(ri.points().len());
-    let mut closest = (f64::INFINITY, 0, 0);
-    for (k, a) in pa.iter().enumerate() {
-        for (l, b) in pb.iter().enumerate() {
-            let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
-            if d < closest.0 {
-                closest = (d, k, l);
-            }
-        }
-    }
-    let soa =
-        |p: &[[f64; 3]]| -> Vec<f64> { (0..3).flat_map(|c| p.iter().map(move |x| x[c])).collect() };
-    let label = PairLabeler::new(&setup.labels, &ri, &rj).label(&soa(pa), &soa(pb));
-    let label_text = match label {
-        Some(BoundaryLabel::Collided) => "collided (-1)",
-        Some(BoundaryLabel::Boundary) => "boundary (+1)",
-        None => "not labelled (between the collision distance and the band, or beyond it)",
-    };
-    let (d, k, l) = closest;
-    let (pk, pl) = (&ri.points()[k], &rj.points()[l]);
-    let surface = d - pk.radius - pl.radius;
+    let r = query_boundary(
+        &setup,
+        &args.model,
+        args.pair,
+        [&q[0], &q[1]],
+        args.allow_other_setup,
+    )?;
+    let c = &r.closest;
     if args.json {
-        let v = serde_json::json!({
-            "gamma": gamma,
-            "free": gamma > 0.0,
-            "arms": names,
-            "grad_q": [gi, gj],
-            "closest": {
-                "points": [pk.name, pl.name],
-                "centre_distance": d,
-                "surface_distance": surface,
-            },
-            "label": label.map(|l| l.as_i8()),
-        });
-        outln!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&r.summary_json())?);
     } else if !global.quiet {
         let fmt = |g: &[f64]| {
             g.iter()
@@ -168,24 +122,32 @@ fn boundary(args: BoundaryArgs, global: &GlobalArgs) -> Result<Outcome> {
                 .collect::<Vec<_>>()
                 .join(", ")
         };
+        let label = match r.label {
+            Some(BoundaryLabel::Collided) => "collided (-1)",
+            Some(BoundaryLabel::Boundary) => "boundary (+1)",
+            None => "not labelled (between the collision distance and the band, or beyond it)",
+        };
         outln!(
-            "Gamma {gamma:.6} ({})",
-            if gamma > 0.0 {
+            "Gamma {:.6} ({})",
+            r.gamma,
+            if r.gamma > 0.0 {
                 "free: the boundary side"
             } else {
                 "collided side"
             }
         );
-        outln!("dGamma/dq {}: [{}]", names[0], fmt(&gi));
-        outln!("dGamma/dq {}: [{}]", names[1], fmt(&gj));
+        outln!("dGamma/dq {}: [{}]", r.arms[0], fmt(&r.grad_q[0]));
+        outln!("dGamma/dq {}: [{}]", r.arms[1], fmt(&r.grad_q[1]));
         outln!(
-            "closest spheres: {}.{} - {}.{}, centres {d:.6} m apart, surfaces {surface:.6} m",
-            names[0],
-            pk.name,
-            names[1],
-            pl.name
+            "closest spheres: {}.{} - {}.{}, centres {:.6} m apart, surfaces {:.6} m",
+            r.arms[0],
+            c.points[0],
+            r.arms[1],
+            c.points[1],
+            c.centre_distance,
+            c.surface_distance
         );
-        outln!("label by the setup's rule: {label_text}");
+        outln!("label by the setup's rule: {label}");
     }
     Ok(Outcome::Success)
 }
@@ -194,85 +156,35 @@ fn workspace(args: WorkspaceArgs, global: &GlobalArgs) -> Result<Outcome> {
     let point = xyz("--point", &args.point)?;
     let bases: Vec<[f64; 3]> = if args.base.is_empty() {
         vec![[0.0; 3]; args.models.len()]
-    } else if args.base.len() == args.models.len() {
+    } else {
         args.base
             .iter()
             .map(|b| xyz("--base", b))
             .collect::<Result<_>>()?
-    } else {
-        anyhow::bail!(
-            "--base: expected one per model ({}), got {}",
-            args.models.len(),
-            args.base.len()
-        );
     };
-    let models = args
-        .models
-        .iter()
-        .map(|p| super::workspace::load_workspace(p))
-        .collect::<Result<Vec<_>>>()?;
-    let local: Vec<[f64; 3]> = bases
-        .iter()
-        .map(|b| [point[0] - b[0], point[1] - b[1], point[2] - b[2]])
-        .collect();
-    let mut arms = Vec::new();
-    for ((path, m), x) in args.models.iter().zip(&models).zip(&local) {
-        let log_pdf = m
-            .log_pdf(x)
-            .with_context(|| format!("evaluating {}", path.display()))?;
-        arms.push(serde_json::json!({
-            "model": path,
-            "position": x,
-            "pdf": log_pdf.exp(),
-            "log_pdf": log_pdf,
-            "threshold": m.threshold(),
-            "feasible": log_pdf.exp() >= m.threshold(),
-        }));
-    }
-    let pairs: Vec<_> = models
-        .iter()
-        .zip(&local)
-        .map(|(m, x)| (m, &x[..]))
-        .collect();
-    let joint = joint_feasibility(&pairs).context("joint feasibility")?;
+    let r = query_workspace(&args.models, &bases, point)?;
     if args.json {
-        let v = serde_json::json!({
-            "point": point,
-            "arms": arms,
-            "joint": {
-                "log_pdf_product": joint.log_pdf_product,
-                "log_threshold_product": joint.log_threshold_product,
-                "feasible": joint.feasible,
-            },
-        });
-        outln!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&r)?);
     } else if !global.quiet {
-        for a in &arms {
+        let verdict = |f: bool| if f { "feasible" } else { "infeasible" };
+        for a in &r.arms {
             outln!(
                 "{}: at ({:.6}, {:.6}, {:.6}) pdf {:e} (log {:.6}), threshold {:e}: {}",
-                a["model"].as_str().unwrap_or("?"),
-                a["position"][0].as_f64().unwrap_or(f64::NAN),
-                a["position"][1].as_f64().unwrap_or(f64::NAN),
-                a["position"][2].as_f64().unwrap_or(f64::NAN),
-                a["pdf"].as_f64().unwrap_or(f64::NAN),
-                a["log_pdf"].as_f64().unwrap_or(f64::NAN),
-                a["threshold"].as_f64().unwrap_or(f64::NAN),
-                if a["feasible"].as_bool() == Some(true) {
-                    "feasible"
-                } else {
-                    "infeasible"
-                }
+                a.model.display(),
+                a.position[0],
+                a.position[1],
+                a.position[2],
+                a.pdf,
+                a.log_pdf,
+                a.threshold,
+                verdict(a.feasible)
             );
         }
         outln!(
             "joint: log product of pdfs {:.6} vs log product of thresholds {:.6}: {}",
-            joint.log_pdf_product,
-            joint.log_threshold_product,
-            if joint.feasible {
-                "feasible"
-            } else {
-                "infeasible"
-            }
+            r.joint.log_pdf_product,
+            r.joint.log_threshold_product,
+            verdict(r.joint.feasible)
         );
     }
     Ok(Outcome::Success)

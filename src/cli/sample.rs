@@ -3,11 +3,12 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Subcommand;
-use tandem::dataset::{sample_grid_to_dir, sample_random_to_dir, WrittenDataset};
-use tandem::kinematics::{LabelRule, Setup};
-use tandem::sca::{GridSampleParams, PairingMode, RowSelection, Shard, Subsample};
+use tandem::dataset::WrittenDataset;
+use tandem::kinematics::LabelRule;
+use tandem::pipeline::SampleScaJob;
+use tandem::sca::Shard;
 
 use super::{GlobalArgs, Outcome, Progress};
 
@@ -73,12 +74,13 @@ pub enum RuleArg {
     Reference,
 }
 
-fn parse_shard(text: &str) -> Result<Shard> {
+fn parse_shard(text: &str) -> Result<[usize; 2]> {
     let (i, n) = text
         .split_once('/')
         .and_then(|(i, n)| Some((i.trim().parse().ok()?, n.trim().parse().ok()?)))
         .ok_or_else(|| anyhow::anyhow!("--shard: expected I/N (e.g. 2/8), got `{text}`"))?;
-    Ok(Shard::new(i, n)?)
+    Shard::new(i, n)?;
+    Ok([i, n])
 }
 
 pub fn run(cmd: SampleCommand, global: &GlobalArgs) -> Result<Outcome> {
@@ -86,107 +88,41 @@ pub fn run(cmd: SampleCommand, global: &GlobalArgs) -> Result<Outcome> {
         SampleCommand::Sca(a) => a,
         SampleCommand::Workspace(a) => return super::workspace::sample(a, global),
     };
-    let mut setup = Setup::from_file(&args.setup)?;
-    if let Some(r) = args.rule {
-        setup.labels.rule = match r {
+    let job = SampleScaJob {
+        setup: args.setup,
+        output: args.output,
+        random: args.random,
+        step_deg: args.step,
+        rule: args.rule.map(|r| match r {
             RuleArg::Paper => LabelRule::Paper,
             RuleArg::Reference => LabelRule::Reference,
-        };
-    }
-    let written = if let Some(n) = args.random {
-        let mut bar = Progress::new(global.quiet || args.json, "pairs drawn");
-        let w = sample_random_to_dir(
-            &setup,
-            n,
-            args.seed,
-            &args.output,
-            args.force,
-            &mut |_, d, t| bar.update(d, t),
-        )
-        .with_context(|| format!("sampling {}", args.setup.display()))?;
-        bar.finish();
-        w
-    } else {
-        let subsample = match (args.max_per_label, args.keep_fraction) {
-            (Some(n), _) => Subsample::MaxPerLabel(n),
-            (None, Some(f)) => Subsample::KeepFraction(f),
-            (None, None) => Subsample::All,
-        };
-        let params = GridSampleParams {
-            step: args.step.map(f64::to_radians),
-            mode: if args.brute_force {
-                PairingMode::BruteForce
-            } else {
-                PairingMode::Pruned
-            },
-            rows: if args.all_rows {
-                RowSelection::All
-            } else {
-                RowSelection::Distinct
-            },
-            keep_joints: args.keep_joints,
-            shard: args.shard.as_deref().map(parse_shard).transpose()?,
-            subsample,
-            seed: args.seed,
-        };
-        sample_grid(
-            &setup,
-            &params,
-            &args.output,
-            args.force,
-            global.quiet || args.json,
-        )?
+        }),
+        shard: args.shard.as_deref().map(parse_shard).transpose()?,
+        keep_joints: args.keep_joints,
+        brute_force: args.brute_force,
+        all_rows: args.all_rows,
+        max_per_label: args.max_per_label,
+        keep_fraction: args.keep_fraction,
+        seed: args.seed,
+        force: args.force,
     };
+    let written = job.run(&mut Progress::new(global.quiet || args.json))?;
     print_written(&written, args.json, global.quiet)?;
     Ok(Outcome::Success)
 }
 
-/// Samples on the grid with a progress bar (shared with `tandem run`).
-pub fn sample_grid(
-    setup: &Setup,
-    params: &GridSampleParams,
-    output: &std::path::Path,
-    force: bool,
-    quiet: bool,
-) -> Result<Vec<WrittenDataset>> {
-    let mut bar = Progress::new(quiet, "pairs decided");
-    let w = sample_grid_to_dir(setup, params, output, force, &mut |_, d, t| {
-        bar.update(d, t)
-    })
-    .with_context(|| format!("sampling {}", setup.path.display()))?;
-    bar.finish();
-    Ok(w)
-}
-
 /// Prints one summary line per arm pair, or JSON.
 pub fn print_written(written: &[WrittenDataset], json: bool, quiet: bool) -> Result<()> {
-    for w in written {
-        let s = &w.summary;
-        let why = if s.accepted_configurations.contains(&0) {
-            "an arm's end-effector filters keep no configuration"
-        } else {
-            "no pair is collided or in the boundary band"
-        };
-        if !quiet && s.kept.iter().all(|k| *k == 0) {
-            eprintln!(
-                "warning: {}: the dataset has no rows ({why}); check the grid step and filters with `tandem setup check`",
-                w.path.display()
-            );
-        } else if !quiet && s.kept.contains(&0) {
-            eprintln!(
-                "warning: {}: one label has no rows ({} collided, {} boundary): a boundary cannot be trained or evaluated on it",
-                w.path.display(),
-                s.kept[0],
-                s.kept[1]
-            );
+    if !quiet {
+        for w in SampleScaJob::warnings(written) {
+            eprintln!("warning: {w}");
         }
     }
     if json {
-        let v: Vec<_> = written
-            .iter()
-            .map(|w| serde_json::json!({"path": w.path, "summary": w.summary, "seconds": w.summary.seconds}))
-            .collect();
-        outln!("{}", serde_json::to_string_pretty(&v)?);
+        outln!(
+            "{}",
+            serde_json::to_string_pretty(&SampleScaJob::summary_json(written))?
+        );
         return Ok(());
     }
     if quiet {

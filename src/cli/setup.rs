@@ -7,7 +7,7 @@ use clap::Subcommand;
 use tandem::kinematics::Setup;
 use tandem::sca::{grid_summary, GridSummary};
 
-use super::{table, GlobalArgs, Outcome};
+use super::{GlobalArgs, Outcome};
 
 #[derive(Debug, Subcommand)]
 pub enum SetupCommand {
@@ -54,68 +54,6 @@ pub fn print_summary(setup: &Setup, summary: &GridSummary, json: bool, quiet: bo
     if quiet {
         return Ok(());
     }
-    outln!(
-        "{}: {} ({} arms, valid)",
-        setup.name,
-        setup.description,
-        setup.arms.len()
-    );
-    let rows: Vec<Vec<String>> = summary
-        .arms
-        .iter()
-        .zip(&setup.arms)
-        .map(|(c, a)| {
-            let b = a.arm.base.translation.vector;
-            vec![
-                c.arm.clone(),
-                c.robot.clone(),
-                format!("({:.4}, {:.4}, {:.4})", b.x, b.y, b.z),
-                c.values_per_joint
-                    .iter()
-                    .map(|n| n.to_string())
-                    .collect::<Vec<_>>()
-                    .join("x"),
-                c.configurations.to_string(),
-                c.accepted.to_string(),
-            ]
-        })
-        .collect();
-    out!(
-        "\n{}",
-        table(
-            &[
-                "arm",
-                "robot",
-                "base (m)",
-                "grid",
-                "configurations",
-                "after filter"
-            ],
-            &rows
-        )
-    );
-    let rows: Vec<Vec<String>> = summary
-        .pairs
-        .iter()
-        .map(|p| {
-            vec![
-                format!("{} / {}", p.first, p.second),
-                p.brute_force_pairs.to_string(),
-            ]
-        })
-        .collect();
-    out!("\n{}", table(&["pair", "brute-force pairs"], &rows));
-    let b = setup.labels.boundary;
-    outln!(
-        "\nlabels: rule {:?}, collided below {}, boundary band [{}, {}] m",
-        setup.labels.rule,
-        setup
-            .labels
-            .collision_distance
-            .map(|d| format!("{d} m"))
-            .unwrap_or_else(|| "the closest pair's radii sum".into()),
-        b[0],
-        b[1]
-    );
+    out!("{}", tandem::report::text::setup_summary(setup, summary));
     Ok(())
 }

@@ -4,18 +4,13 @@
 //! on all the data. The CV table and the training report go into the model's metadata.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
-use anyhow::{Context, Result};
-use tandem::dataset::ScaDataset;
-use tandem::model::{Model, ModelFile, RbfBoundary};
-use tandem::svm::cv::{cross_validate, parse_grid, CvParams, Selection, TrainMethod};
-use tandem::svm::{fit_with_progress, sigma_from_gamma, CpspParams, ExactParams};
+use anyhow::Result;
+use tandem::pipeline::train::DEFAULT_SIGMA;
+use tandem::pipeline::{BoundaryMethod, CvSpec, TrainBoundaryJob, TrainBoundaryOutput};
+use tandem::svm::sigma_from_gamma;
 
-use super::{table, GlobalArgs, Outcome};
-
-/// The width of the published 540 k-point CPSP model (paper 001).
-const DEFAULT_SIGMA: f64 = 0.733;
+use super::{GlobalArgs, Outcome, Progress};
 
 #[derive(Debug, clap::Args)]
 #[command(allow_negative_numbers = true)]
@@ -96,213 +91,72 @@ pub enum MethodArg {
     Exact,
 }
 
-fn parse_bytes(text: &str) -> Result<usize> {
-    let t = text.trim();
-    let (num, mult) = match t.chars().last() {
-        Some('G') | Some('g') => (&t[..t.len() - 1], 1usize << 30),
-        Some('M') | Some('m') => (&t[..t.len() - 1], 1 << 20),
-        Some('K') | Some('k') => (&t[..t.len() - 1], 1 << 10),
-        _ => (t, 1),
-    };
-    let v: f64 = num
-        .parse()
-        .ok()
-        .filter(|v: &f64| v.is_finite() && *v > 0.0)
-        .ok_or_else(|| {
-            anyhow::anyhow!("--memory: expected a size like 8G, 512M or bytes, got `{text}`")
-        })?;
-    Ok((v * mult as f64) as usize)
-}
-
 pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
-    let t0 = Instant::now();
-    ModelFile::check_output(&args.output, args.force)?;
-    if !args.gamma_offset.is_finite() {
-        anyhow::bail!(
-            "--gamma-offset: expected a finite number, got {}",
-            args.gamma_offset
-        );
-    }
     let sigma = match (args.sigma, args.gamma) {
         (_, Some(g)) => sigma_from_gamma(g).map_err(|e| anyhow::anyhow!("--gamma: {e}"))?,
         (Some(s), None) => s,
         (None, None) => DEFAULT_SIGMA,
     };
-    let quiet = global.quiet || args.json;
-    let sets = args
-        .data
-        .iter()
-        .map(|d| ScaDataset::open(d))
-        .collect::<Result<Vec<_>, _>>()?;
-    let (x, y) = ScaDataset::load_xy_union(&sets)?;
-    let method = match args.method {
-        MethodArg::Cpsp => TrainMethod::Cpsp(
-            CpspParams::new(args.kmax, args.c, sigma)
-                .epsilon(args.epsilon)
-                .max_iterations(args.max_iter)
-                .seed(args.seed)
-                .cache_bytes(parse_bytes(&args.memory)?)
-                .bias(args.bias)
-                .line_search(!args.no_line_search),
-        ),
-        MethodArg::Exact => TrainMethod::Exact(ExactParams::new(args.c, sigma)),
+    let job = TrainBoundaryJob {
+        data: args.data,
+        output: args.output,
+        method: match args.method {
+            MethodArg::Cpsp => BoundaryMethod::Cpsp,
+            MethodArg::Exact => BoundaryMethod::Exact,
+        },
+        kmax: args.kmax,
+        c: args.c,
+        sigma,
+        gamma_offset: args.gamma_offset,
+        epsilon: args.epsilon,
+        max_iter: args.max_iter,
+        bias: args.bias,
+        line_search: !args.no_line_search,
+        memory: args.memory,
+        cv: args.cv.map(|folds| CvSpec {
+            folds,
+            c_grid: args.c_grid,
+            sigma_grid: args.sigma_grid,
+            select: args.select,
+        }),
+        seed: args.seed,
+        force: args.force,
     };
-    let cv_table = match args.cv {
-        None => None,
-        Some(folds) => {
-            let cv = CvParams {
-                folds,
-                c_grid: parse_grid(&args.c_grid).map_err(|e| anyhow::anyhow!("--c-grid: {e}"))?,
-                sigma_grid: parse_grid(&args.sigma_grid)
-                    .map_err(|e| anyhow::anyhow!("--sigma-grid: {e}"))?,
-                selection: args
-                    .select
-                    .parse::<Selection>()
-                    .map_err(|e| anyhow::anyhow!("--select: {e}"))?,
-                seed: args.seed,
-            };
-            if !quiet {
-                eprintln!(
-                    "cross-validating {} settings x {folds} folds on {} points",
-                    cv.c_grid.len() * cv.sigma_grid.len(),
-                    x.nrows()
-                );
-            }
-            Some(cross_validate(x.view(), y.view(), &method, &cv).context("cross-validation")?)
-        }
-    };
-    let method = match &cv_table {
-        Some(t) => method.with(t.rows[t.best].c, t.rows[t.best].sigma),
-        None => method,
-    };
-    if let Some(t) = &cv_table {
-        if !quiet {
-            let rows: Vec<Vec<String>> = t
-                .rows
-                .iter()
-                .enumerate()
-                .map(|(i, r)| {
-                    vec![
-                        format!("{}{:.4}", if i == t.best { "* " } else { "  " }, r.c),
-                        format!("{:.4}", r.sigma),
-                        format!("{:.4}%", 100.0 * r.fpr),
-                        format!("{:.4}%", 100.0 * r.tpr),
-                        format!("{:.4}%", 100.0 * r.acc),
-                        format!("{:.4}", r.f1),
-                        format!("{:.0}", r.mean_basis),
-                    ]
-                })
-                .collect();
-            out!(
-                "{}",
-                table(&["C", "sigma", "FPR", "TPR", "ACC", "F1", "basis"], &rows)
-            );
-            if !t.floor_met {
-                eprintln!("warning: no setting met the TPR floor; chose the highest TPR");
-            }
-        }
-    }
-
-    let bar = (!quiet).then(|| {
-        let b = indicatif::ProgressBar::new_spinner();
-        b.enable_steady_tick(std::time::Duration::from_millis(200));
-        b
-    });
-    let (model, report) = match &method {
-        TrainMethod::Cpsp(p) => {
-            let (m, r) = fit_with_progress(p, x.view(), y.view(), |info| {
-                if let Some(b) = &bar {
-                    b.set_message(format!(
-                        "iteration {} basis {} violation {:.2e} objective {:.4e} elapsed {:.1} s",
-                        info.iteration,
-                        info.basis_size,
-                        info.max_violation,
-                        info.primal_objective,
-                        info.elapsed.as_secs_f64()
-                    ));
-                }
-            })
-            .context("training")?;
-            (m, Some(r))
-        }
-        TrainMethod::Exact(p) => (p.fit(x.view(), y.view()).context("training")?, None),
-    };
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
-    let boundary = RbfBoundary::try_from(&model)
-        .and_then(|b| b.with_gamma_offset(args.gamma_offset))
-        .context("converting the model")?;
-
-    let reproducible = std::env::var_os("SOURCE_DATE_EPOCH").is_some();
-    let mut meta = super::train::meta_now();
-    meta.training_seconds = if reproducible {
-        0.0
-    } else {
-        t0.elapsed().as_secs_f64()
-    };
-    meta.dataset_hash = format!("sha256:{}", ScaDataset::union_identity_hash(&sets)?);
-    let data: Vec<String> = args.data.iter().map(|d| d.display().to_string()).collect();
-    let mut meta = meta
-        .with_param("data", data.join(", "))
-        .with_param("n_points", x.nrows())
-        .with_param("method", format!("{:?}", args.method).to_lowercase())
-        .with_param("c", method.c())
-        .with_param("sigma", method.sigma())
-        .with_param("kmax", args.kmax)
-        .with_param("epsilon", args.epsilon)
-        .with_param("bias", args.bias)
-        .with_param("gamma_offset", args.gamma_offset)
-        .with_param("line_search", !args.no_line_search)
-        .with_param("seed", args.seed)
-        .with_param("setup", &sets[0].meta.setup_name)
-        .with_param("setup_sha256", &sets[0].meta.setup.sha256);
-    if let Some(r) = &report {
-        meta = meta
-            .with_param("iterations", r.iterations)
-            .with_param("converged", r.converged)
-            .with_param("final_violation", r.final_violation)
-            .with_param("primal_objective", r.primal_objective);
-    }
-    if let Some(t) = &cv_table {
-        meta = meta.with_param("cv", serde_json::to_string(t)?);
-    }
-    ModelFile::new(meta, Model::Boundary(boundary)).save(&args.output, args.force)?;
-
-    let summary = serde_json::json!({
-        "path": args.output,
-        "n_points": x.nrows(),
-        "c": method.c(),
-        "sigma": method.sigma(),
-        "gamma_offset": args.gamma_offset,
-        "n_basis": model.n_basis(),
-        "iterations": report.as_ref().map(|r| r.iterations),
-        "converged": report.as_ref().map(|r| r.converged),
-        "final_violation": report.as_ref().map(|r| r.final_violation),
-        "seconds": t0.elapsed().as_secs_f64(),
-        "cv": cv_table,
-    });
-    if args.json {
-        outln!("{}", serde_json::to_string_pretty(&summary)?);
-    } else if !global.quiet {
-        outln!(
-            "{}: {} basis vectors, C {}, sigma {}, {} points{} in {:.1} s",
-            args.output.display(),
-            model.n_basis(),
-            method.c(),
-            method.sigma(),
-            x.nrows(),
-            report
-                .as_ref()
-                .map(|r| format!(
-                    ", {} iterations, violation {:.2e}{}",
-                    r.iterations,
-                    r.final_violation,
-                    if r.converged { "" } else { " (not converged)" }
-                ))
-                .unwrap_or_default(),
-            t0.elapsed().as_secs_f64()
-        );
-    }
+    let out = job.run(&mut Progress::new(global.quiet || args.json))?;
+    print_boundary(&out, args.json, global.quiet)?;
     Ok(Outcome::Success)
+}
+
+/// The CV table (when there was one) and one summary line, or JSON.
+pub fn print_boundary(out: &TrainBoundaryOutput, json: bool, quiet: bool) -> Result<()> {
+    if json {
+        outln!("{}", serde_json::to_string_pretty(out)?);
+        return Ok(());
+    }
+    if quiet {
+        return Ok(());
+    }
+    if let Some(t) = &out.cv {
+        out!("{}", tandem::report::text::cv_table(t));
+        if !t.floor_met {
+            eprintln!("warning: no setting met the TPR floor; chose the highest TPR");
+        }
+    }
+    outln!(
+        "{}: {} basis vectors, C {}, sigma {}, {} points{} in {:.1} s",
+        out.path.display(),
+        out.n_basis,
+        out.c,
+        out.sigma,
+        out.n_points,
+        match (out.iterations, out.final_violation, out.converged) {
+            (Some(i), Some(v), Some(c)) => format!(
+                ", {i} iterations, violation {v:.2e}{}",
+                if c { "" } else { " (not converged)" }
+            ),
+            _ => String::new(),
+        },
+        out.seconds
+    );
+    Ok(())
 }

@@ -4,14 +4,12 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Subcommand;
-use tandem::kinematics::Setup;
-use tandem::model::{ModelFile, PairBoundaryEvaluator, PairOptions};
-use tandem::report::verify::{verify_markdown, verify_plots};
-use tandem::verify::{verify_sca, DistanceBoundary, VerifyParams, VerifyRun};
+use tandem::pipeline::{VerifyJob, VerifyOutput};
+use tandem::report::text::verify_summary;
 
-use super::{check_report_outputs, table, write_texts_together, GlobalArgs, Outcome, Progress};
+use super::{GlobalArgs, Outcome, Progress};
 
 #[derive(Debug, Subcommand)]
 pub enum VerifyCommand {
@@ -86,221 +84,56 @@ pub fn run(cmd: VerifyCommand, global: &GlobalArgs) -> Result<Outcome> {
     }
 }
 
-fn load_boundaries(
-    setup: &Setup,
-    models: &[PathBuf],
-    allow_other_setup: bool,
-) -> Result<Vec<PairBoundaryEvaluator>> {
-    let setup_sha = tandem::dataset::sca::sha256_hex(setup.text.as_bytes());
-    anyhow::ensure!(
-        models.len() == setup.pairs.len(),
-        "{}: has {} arm pair(s), got {} model(s); give one boundary per pair in setup order",
-        setup.path.display(),
-        setup.pairs.len(),
-        models.len()
-    );
-    models
-        .iter()
-        .enumerate()
-        .map(|(k, path)| {
-            let file = ModelFile::load(path)?;
-            let used_with = setup.path.display().to_string();
-            super::check_model_setup(&file, path, &setup_sha, &used_with, allow_other_setup)?;
-            let boundary = super::into_boundary(file, path)?;
-            PairBoundaryEvaluator::new(setup.arm_pair(k), boundary, PairOptions::default())
-                .with_context(|| format!("{}", path.display()))
-        })
-        .collect()
-}
-
-fn params(args: &ScaArgs) -> VerifyParams {
-    VerifyParams {
+fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
+    let job = VerifyJob {
+        setup: args.setup,
+        models: args.models,
+        exact_boundary: args.exact_boundary,
         scenarios: args.scenarios,
         seed: args.seed,
+        no_gamma: args.no_gamma,
         fig14: !args.no_fig14,
-        gamma_constraint: !args.no_gamma,
         barrier: args.barrier,
         duration: args.duration,
-        ..VerifyParams::default()
-    }
-}
-
-fn print_summary(run: &VerifyRun, worst: &[usize]) -> Result<()> {
-    let s = &run.summary;
-    outln!(
-        "{} scenarios, Gamma constraint {}",
-        s.scenarios,
-        if s.gamma_constraint {
-            "on"
-        } else {
-            "OFF (--no-gamma)"
-        }
-    );
-    for e in &s.excluded {
-        outln!("not counted: {e}");
-    }
-    outln!("failures (spheres overlapped):   {}", s.failures);
-    outln!(
-        "unconstrained motion collided:   {} of {}",
-        s.unconstrained_collisions,
-        s.scenarios
-    );
-    outln!(
-        "reachable without collision:     {} (reached {}); reached in all: {}",
-        s.reachable,
-        s.reached,
-        s.reached_total
-    );
-    outln!(
-        "smallest surface distance:       {:.4} m ({}); smallest Gamma {}",
-        s.min_distance,
-        s.worst,
-        s.min_gamma.map_or("-".into(), |g| format!("{g:.3}"))
-    );
-    outln!(
-        "controller cycle:                mean {:.1} us, max {:.1} us (wall){} over {} cycles; {:.1} s in all",
-        1e6 * s.mean_cycle_seconds,
-        1e6 * s.max_cycle_seconds,
-        s.mean_cycle_cpu_seconds
-            .map_or(String::new(), |c| format!(", mean {:.1} us CPU", 1e6 * c)),
-        s.cycles,
-        s.wall_seconds
-    );
-    let rows: Vec<Vec<String>> = worst
-        .iter()
-        .map(|&k| {
-            let r = &run.results[k];
-            vec![
-                r.scenario.name.clone(),
-                if r.failed { "FAIL" } else { "ok" }.into(),
-                format!("{:.4}", r.run.min_distance),
-                format!("{:.2}", r.run.min_distance_time),
-                r.run.min_gamma.map_or("-".into(), |g| format!("{g:.3}")),
-                format!("{:.4}", r.run.max_final_error()),
-                if r.run.reached { "yes" } else { "no" }.into(),
-                if r.reachable { "yes" } else { "no" }.into(),
-            ]
-        })
-        .collect();
-    if !rows.is_empty() {
-        outln!();
-        out!(
-            "{}",
-            table(
-                &[
-                    "scenario",
-                    "verdict",
-                    "min distance (m)",
-                    "at (s)",
-                    "min Gamma",
-                    "max final error (m)",
-                    "reached",
-                    "reachable",
-                ],
-                &rows
-            )
-        );
-    }
-    Ok(())
-}
-
-/// Every file `--plots` may write (checked before the run, so that a long run does not
-/// end on an existing file).
-const PLOT_FILES: [&str; 4] = [
-    "distance.svg",
-    "gamma.svg",
-    "fig14-distance.svg",
-    "fig14-gamma.svg",
-];
-
-fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
-    let setup = Setup::from_file(&args.setup)?;
-    let params = params(&args);
-    params.check().context("verify sca")?;
-    check_report_outputs(
-        [&args.markdown, &args.json],
-        args.plots.as_deref(),
-        &PLOT_FILES,
-        args.force,
-    )?;
-    let to_stdout = args.json.as_deref() == Some(Path::new("-"));
-    let quiet = global.quiet || to_stdout;
-    let bar = Progress::new(quiet, "scenarios");
-    let progress = |d, t| bar.update(d, t);
-    let run = if args.exact_boundary {
-        let exact: Vec<DistanceBoundary> = (0..setup.pairs.len())
-            .map(|k| DistanceBoundary::with_defaults(setup.arm_pair(k)))
-            .collect();
-        verify_sca(&setup, &exact, &params, &progress)?
-    } else {
-        let boundaries = load_boundaries(&setup, &args.models, args.allow_other_setup)?;
-        verify_sca(&setup, &boundaries, &params, &progress)?
+        max_failures: args.max_failures,
+        worst: args.worst,
+        allow_other_setup: args.allow_other_setup,
+        json: args.json,
+        markdown: args.markdown,
+        plots: args.plots,
+        force: args.force,
     };
-    drop(bar);
-    if run.summary.scenarios == 0 {
-        anyhow::bail!(
-            "verify sca: no scenario left to verify ({}); give --scenarios N",
-            run.summary.excluded.join("; ")
-        );
-    }
-    let worst = run.worst(args.worst);
-    let mut images = Vec::new();
-    let mut files: Vec<(PathBuf, String)> = Vec::new();
-    if let Some(dir) = &args.plots {
-        // Linked relative to the markdown file (or the working directory without one).
-        let from = args
-            .markdown
-            .as_deref()
-            .and_then(Path::parent)
-            .unwrap_or(Path::new(""));
-        for (name, caption, svg) in verify_plots(&run, &worst)? {
-            let path = dir.join(&name);
-            images.push((caption, tandem::report::section::relative_link(from, &path)));
-            files.push((path, svg));
-        }
-    }
-    let mut json_text = None;
-    if let Some(p) = &args.json {
-        let text = serde_json::to_string_pretty(&run)? + "\n";
-        if to_stdout {
-            json_text = Some(text);
-        } else {
-            files.push((p.clone(), text));
-        }
-    }
-    if let Some(p) = &args.markdown {
-        let models: Vec<String> = if args.exact_boundary {
-            vec!["the exact sphere-distance boundary".into()]
-        } else {
-            args.models
-                .iter()
-                .map(|m| format!("`{}`", m.display()))
-                .collect()
-        };
-        let title = format!("{} on `{}`", models.join(", "), args.setup.display());
-        let md = verify_markdown(&title, &run, &worst, &images, args.max_failures);
-        files.push((p.clone(), md));
-    }
-    // Nothing claims a verdict unless every report file could be written.
-    write_texts_together(&files, args.force)?;
-    if let Some(text) = json_text {
+    let to_stdout = job.json.as_deref() == Some(Path::new("-"));
+    let quiet = global.quiet || to_stdout;
+    let out = job.run(&mut Progress::new(quiet))?;
+    if let Some(text) = &out.stdout_json {
         out!("{text}");
     }
     if !quiet {
-        print_summary(&run, &worst)?;
+        out!("{}", verify_summary(&out.run, &out.worst));
     }
-    let s = &run.summary;
+    print_gate(&out);
+    Ok(if out.gate_failed() {
+        Outcome::GateFailed
+    } else {
+        Outcome::Success
+    })
+}
+
+/// The scenarios with overlapping spheres, against what the gate allows (stderr).
+pub fn print_gate(out: &VerifyOutput) {
+    let s = &out.run.summary;
     if s.failures == 0 {
-        Ok(Outcome::Success)
-    } else if s.failures <= args.max_failures {
+        return;
+    }
+    if !out.gate_failed() {
         eprintln!(
             "spheres overlapped in {} of {} scenarios ({}); the gate allows {}",
             s.failures,
             s.scenarios,
             s.failed.join(", "),
-            args.max_failures
+            out.max_failures
         );
-        Ok(Outcome::Success)
     } else {
         eprintln!(
             "gate failed: spheres overlapped in {} of {} scenarios: {}",
@@ -308,6 +141,5 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
             s.scenarios,
             s.failed.join(", ")
         );
-        Ok(Outcome::GateFailed)
     }
 }

@@ -6,12 +6,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Subcommand;
-use tandem::dataset::workspace::{find_arm, DEFAULT_MIN_Z, DEFAULT_VALUES_PER_JOINT};
-use tandem::dataset::{sample_workspace_to_dir, WorkspaceGridParams};
-use tandem::kinematics::Setup;
-use tandem::model::{export_workspace_gmm, Model, ModelFile, ModelKind, WORKSPACE_FILES};
+use tandem::dataset::workspace::{DEFAULT_MIN_Z, DEFAULT_VALUES_PER_JOINT};
+use tandem::model::{export_workspace_gmm, WORKSPACE_FILES};
+use tandem::pipeline::SampleWorkspaceJob;
 
 use super::{GlobalArgs, Outcome, Progress};
 
@@ -55,40 +54,33 @@ pub struct SampleWorkspaceArgs {
 }
 
 pub fn sample(args: SampleWorkspaceArgs, global: &GlobalArgs) -> Result<Outcome> {
-    let setup = Setup::from_file(&args.setup)?;
-    let arm = find_arm(&setup, &args.arm)?;
-    let params = WorkspaceGridParams {
+    let job = SampleWorkspaceJob {
+        setup: args.setup,
+        arm: args.arm,
+        output: args.output,
         values_per_joint: args.values_per_joint,
         min_z: (!args.no_filter).then_some(args.min_z),
         tool_length: args.tool_length,
         keep_joints: args.keep_joints,
+        force: args.force,
     };
-    let mut bar = Progress::new(global.quiet || args.json, "configurations");
-    let w = sample_workspace_to_dir(
-        &setup,
-        arm,
-        &params,
-        &args.output,
-        args.force,
-        &mut |d, t| bar.update(d, t),
-    )
-    .with_context(|| format!("sampling the workspace of {}", args.setup.display()))?;
-    bar.finish();
-    if args.json {
-        let m = &w.meta;
-        let v = serde_json::json!({
-            "path": w.path,
-            "arm": m.arm,
-            "configurations": m.configurations,
-            "rows": m.rows,
-            "rejected": m.rejected,
-            "values_per_joint": m.grid.iter().map(Vec::len).collect::<Vec<_>>(),
-            "params": m.params,
-            "points_sha256": m.points_sha256,
-            "seconds": w.seconds,
-        });
-        outln!("{}", serde_json::to_string_pretty(&v)?);
-    } else if !global.quiet {
+    let w = job.run(&mut Progress::new(global.quiet || args.json))?;
+    print_workspace_sample(&w, args.json, global.quiet)?;
+    Ok(Outcome::Success)
+}
+
+/// One summary line of a workspace sample, or JSON.
+pub fn print_workspace_sample(
+    w: &tandem::dataset::WrittenWorkspace,
+    json: bool,
+    quiet: bool,
+) -> Result<()> {
+    if json {
+        outln!(
+            "{}",
+            serde_json::to_string_pretty(&SampleWorkspaceJob::summary_json(w))?
+        );
+    } else if !quiet {
         let m = &w.meta;
         outln!(
             "{}: {} configurations ({} values per joint), kept {} points, rejected {} in {:.2} s -> {}",
@@ -105,7 +97,7 @@ pub fn sample(args: SampleWorkspaceArgs, global: &GlobalArgs) -> Result<Outcome>
             w.path.display()
         );
     }
-    Ok(Outcome::Success)
+    Ok(())
 }
 
 #[derive(Debug, Subcommand)]
@@ -138,19 +130,10 @@ pub enum ExportFormat {
     MultiarmDs,
 }
 
-/// Loads a workspace GMM (shared with `tandem query workspace`).
-pub fn load_workspace(path: &std::path::Path) -> Result<tandem::model::WorkspaceModel> {
-    let file = ModelFile::load_kind(path, ModelKind::WorkspaceGmm)?;
-    match file.model {
-        Model::WorkspaceGmm(ws) => Ok(ws),
-        _ => anyhow::bail!("{}: not a workspace GMM", path.display()),
-    }
-}
-
 pub fn run(cmd: WorkspaceCommand, global: &GlobalArgs) -> Result<Outcome> {
     let WorkspaceCommand::Export(args) = cmd;
     let ExportFormat::MultiarmDs = args.format;
-    let ws = load_workspace(&args.model)?;
+    let ws = tandem::pipeline::query::load_workspace(&args.model)?;
     export_workspace_gmm(&args.output, &ws, args.force)?;
     let files: Vec<PathBuf> = WORKSPACE_FILES
         .iter()

@@ -13,6 +13,7 @@
 pub mod lpv;
 pub mod plots;
 pub mod section;
+pub mod text;
 pub mod verify;
 pub mod workspace;
 

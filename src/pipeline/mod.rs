@@ -1,0 +1,223 @@
+//! The pipeline as typed jobs: everything `tandem` does to files, as values a program
+//! can build, check, serialise, run and print.
+//!
+//! Each job (sample, split, subsample, train boundary / workspace, fit DS, evaluate,
+//! verify, export) is a serde struct with `check()` (its parameters on their own),
+//! `run(&self, progress)` (the work, through the stages' public APIs; it returns what
+//! it made and never prints) and a `Display` that prints the equivalent `tandem ...`
+//! command, so every stage of a run is a command a user can rerun by hand. The command
+//! line (`src/cli/`) parses flags into these jobs and prints their outputs.
+//!
+//! [`plan`] turns a setup and the run's options into the list of stages of `tandem
+//! run`; [`run`] executes it, skipping stages whose [`stamp`] is current, and
+//! assembles the run's report.
+
+pub mod command;
+pub mod dataset;
+pub mod error;
+pub mod eval;
+pub mod export;
+pub mod fit;
+pub mod meta;
+pub mod plan;
+pub mod progress;
+pub mod query;
+pub mod run;
+pub mod sample;
+pub mod stamp;
+pub mod train;
+pub mod verify;
+
+use std::fmt;
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+pub use command::CommandLine;
+pub(crate) use error::invalid;
+pub use error::{Context, PipelineError};
+pub use progress::{Progress, Silent};
+
+pub use dataset::{SplitJob, SplitOutput, SubsampleJob};
+pub use eval::{EvaluateJob, EvaluateOutput, Evaluation};
+pub use export::{ExportFormat, ExportJob};
+pub use fit::{DsConstraint, FitDsJob, FitDsOutput};
+pub use plan::{RunOptions, RunPlan};
+pub use run::{RunOutcome, StageRecord};
+pub use sample::{SampleScaJob, SampleWorkspaceJob};
+pub use train::{
+    BoundaryMethod, CvSpec, TrainBoundaryJob, TrainBoundaryOutput, TrainWorkspaceJob,
+    TrainWorkspaceOutput, WorkspaceFitOutcome,
+};
+pub use verify::{VerifyJob, VerifyOutput};
+
+/// Any job: one stage of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "job", rename_all = "kebab-case")]
+pub enum Job {
+    SampleSca(SampleScaJob),
+    SampleWorkspace(SampleWorkspaceJob),
+    Split(SplitJob),
+    Subsample(SubsampleJob),
+    TrainBoundary(TrainBoundaryJob),
+    TrainWorkspace(TrainWorkspaceJob),
+    FitDs(FitDsJob),
+    Evaluate(EvaluateJob),
+    Verify(VerifyJob),
+    Export(ExportJob),
+}
+
+/// What any job made.
+#[derive(Debug, Clone)]
+pub enum JobOutput {
+    SampleSca(Vec<crate::dataset::WrittenDataset>),
+    SampleWorkspace(crate::dataset::WrittenWorkspace),
+    Split(SplitOutput),
+    Subsample(PathBuf),
+    TrainBoundary(TrainBoundaryOutput),
+    TrainWorkspace(TrainWorkspaceOutput),
+    FitDs(FitDsOutput),
+    Evaluate(EvaluateOutput),
+    Verify(VerifyOutput),
+    Export(crate::model::ModelKind),
+}
+
+impl JobOutput {
+    /// A quality gate failed: an evaluation's, the closed loop's, or a DS fit that
+    /// found no stability certificate (and saved nothing).
+    pub fn gate_failed(&self) -> bool {
+        match self {
+            JobOutput::Evaluate(e) => !e.verdict.passed,
+            JobOutput::Verify(v) => v.gate_failed(),
+            JobOutput::FitDs(f) => !f.saved,
+            _ => false,
+        }
+    }
+}
+
+impl Job {
+    pub fn check(&self) -> Result<(), PipelineError> {
+        match self {
+            Job::SampleSca(j) => j.check(),
+            Job::SampleWorkspace(j) => j.check(),
+            Job::Split(j) => j.check(),
+            Job::Subsample(j) => j.check(),
+            Job::TrainBoundary(j) => j.check(),
+            Job::TrainWorkspace(j) => j.check(),
+            Job::FitDs(j) => j.check(),
+            Job::Evaluate(j) => j.check(),
+            Job::Verify(j) => j.check(),
+            Job::Export(j) => j.check(),
+        }
+    }
+
+    pub fn run(&self, progress: &mut dyn Progress) -> Result<JobOutput, PipelineError> {
+        Ok(match self {
+            Job::SampleSca(j) => JobOutput::SampleSca(j.run(progress)?),
+            Job::SampleWorkspace(j) => JobOutput::SampleWorkspace(j.run(progress)?),
+            Job::Split(j) => JobOutput::Split(j.run(progress)?),
+            Job::Subsample(j) => JobOutput::Subsample(j.run(progress)?),
+            Job::TrainBoundary(j) => JobOutput::TrainBoundary(j.run(progress)?),
+            Job::TrainWorkspace(j) => JobOutput::TrainWorkspace(j.run(progress)?),
+            Job::FitDs(j) => JobOutput::FitDs(j.run(progress)?),
+            Job::Evaluate(j) => JobOutput::Evaluate(j.run(progress)?),
+            Job::Verify(j) => JobOutput::Verify(j.run(progress)?),
+            Job::Export(j) => JobOutput::Export(j.run(progress)?),
+        })
+    }
+
+    /// The equivalent command line.
+    pub fn command(&self) -> CommandLine {
+        match self {
+            Job::SampleSca(j) => j.command(),
+            Job::SampleWorkspace(j) => j.command(),
+            Job::Split(j) => j.command(),
+            Job::Subsample(j) => j.command(),
+            Job::TrainBoundary(j) => j.command(),
+            Job::TrainWorkspace(j) => j.command(),
+            Job::FitDs(j) => j.command(),
+            Job::Evaluate(j) => j.command(),
+            Job::Verify(j) => j.command(),
+            Job::Export(j) => j.command(),
+        }
+    }
+
+    /// The files and directories the job reads (a stamp digests their contents).
+    pub fn inputs(&self) -> Vec<PathBuf> {
+        match self {
+            Job::SampleSca(j) => vec![j.setup.clone()],
+            Job::SampleWorkspace(j) => vec![j.setup.clone()],
+            Job::Split(j) => vec![j.dataset.clone()],
+            Job::Subsample(j) => vec![j.dataset.clone()],
+            Job::TrainBoundary(j) => j.data.clone(),
+            Job::TrainWorkspace(j) => {
+                let mut v = vec![j.data.clone()];
+                v.extend(j.init_centres.clone());
+                v.extend(j.reuse_fit.clone());
+                v
+            }
+            Job::FitDs(j) => {
+                let mut v = vec![j.demos.clone()];
+                v.extend(j.p_file.clone());
+                v
+            }
+            Job::Evaluate(j) => vec![j.model.clone(), j.data.clone()],
+            Job::Verify(j) => {
+                let mut v = vec![j.setup.clone()];
+                v.extend(j.models.iter().cloned());
+                v
+            }
+            Job::Export(j) => vec![j.model.clone()],
+        }
+    }
+
+    /// The files and directories the job writes (a stage is current only when they
+    /// all exist).
+    pub fn outputs(&self) -> Vec<PathBuf> {
+        let section = |md: &Option<PathBuf>, js: &Option<PathBuf>, plots: &Option<PathBuf>| {
+            [md, js, plots]
+                .into_iter()
+                .flatten()
+                .filter(|p| p.as_path() != std::path::Path::new("-"))
+                .cloned()
+                .collect()
+        };
+        match self {
+            Job::SampleSca(j) => vec![j.output.clone()],
+            Job::SampleWorkspace(j) => vec![j.output.clone()],
+            Job::Split(j) => SplitJob::halves(&j.prefix).to_vec(),
+            Job::Subsample(j) => vec![j.output.clone()],
+            Job::TrainBoundary(j) => vec![j.output.clone()],
+            Job::TrainWorkspace(j) => vec![j.output.clone()],
+            Job::FitDs(j) => vec![j.output.clone()],
+            Job::Evaluate(j) => section(&j.markdown, &j.json, &j.plots),
+            Job::Verify(j) => section(&j.markdown, &j.json, &j.plots),
+            Job::Export(j) => vec![j.output.clone()],
+        }
+    }
+}
+
+impl fmt::Display for Job {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        self.command().fmt(f)
+    }
+}
+
+/// Writes several text files so that none appears unless all were written: each goes
+/// to a temporary file first (refusing existing outputs without `force`), and only when
+/// every one is complete are they renamed into place.
+pub fn write_texts_together(files: &[(PathBuf, String)], force: bool) -> Result<(), PipelineError> {
+    use std::io::Write as _;
+    let mut pending = Vec::with_capacity(files.len());
+    for (path, text) in files {
+        let (out, mut f) = crate::dataset::AtomicFile::create(path, force)?;
+        f.write_all(text.as_bytes())
+            .and_then(|()| f.sync_all())
+            .map_err(PipelineError::io(path.clone()))?;
+        pending.push(out);
+    }
+    for out in pending {
+        out.commit()?;
+    }
+    Ok(())
+}

@@ -1,0 +1,156 @@
+//! The pipeline's jobs are the commands they print: every stage of a `tandem run`, run
+//! again by hand from the command the run recorded, writes byte-identical datasets,
+//! models, exports and plots (with `SOURCE_DATE_EPOCH` set, so models record no clock).
+//! Report sections and stamps hold measured timings and are left out.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn files(root: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.insert(
+                    p.strip_prefix(root).unwrap().to_path_buf(),
+                    std::fs::read(&p).unwrap(),
+                );
+            }
+        }
+    }
+    out
+}
+
+/// Report sections, the report and the stamps record how long things took.
+fn timed(p: &Path) -> bool {
+    let s = p.to_string_lossy();
+    s.starts_with(".stamps/")
+        || s == "report.md"
+        || (s.starts_with("report/") && (s.ends_with(".json") || s.ends_with(".md")))
+}
+
+#[test]
+fn every_stage_of_a_run_is_the_command_it_prints() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    let tandem = |args: &[String]| {
+        Command::new(env!("CARGO_BIN_EXE_tandem"))
+            .args(args)
+            .env("SOURCE_DATE_EPOCH", "0")
+            // Outside the checkout: the embedded setup and demonstrations are written
+            // into the run.
+            .current_dir(dir.path())
+            .output()
+            .unwrap()
+    };
+    let budget = [
+        "--step",
+        "40",
+        "--max-per-label",
+        "300",
+        "--kmax",
+        "20",
+        "--random-pairs",
+        "300000",
+        "--random-train-points",
+        "300",
+        "--test-points",
+        "200",
+        "--scenarios",
+        "1",
+        "--max-failures",
+        "2",
+        "--workspace-values",
+        "3",
+        "--gmm-k",
+        "1..2",
+        "--max-fpr",
+        "0.9",
+        "--min-tpr",
+        "0.1",
+        "--min-reachable-above",
+        "0.5",
+    ];
+    let mut args: Vec<String> = ["run", "--json", "--threads", "2"]
+        .map(String::from)
+        .to_vec();
+    args.extend(budget.iter().map(|s| s.to_string()));
+    args.extend(["--out".to_string(), run_dir.display().to_string()]);
+    let out = tandem(&args);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+    assert_eq!(out.status.code(), Some(0), "{v}");
+    let pipeline = files(&run_dir);
+
+    // The same directory again, holding only the run's inputs (the setup and
+    // demonstrations it wrote), filled stage by stage from the recorded commands.
+    let aside = dir.path().join("pipeline-run");
+    std::fs::rename(&run_dir, &aside).unwrap();
+    for input in ["kinematics", "datasets/demos"] {
+        let to = run_dir.join(input);
+        std::fs::create_dir_all(&to).unwrap();
+        for e in std::fs::read_dir(aside.join(input)).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                let sub = to.join(p.file_name().unwrap());
+                std::fs::create_dir_all(&sub).unwrap();
+                for f in std::fs::read_dir(&p).unwrap() {
+                    let f = f.unwrap().path();
+                    std::fs::copy(&f, sub.join(f.file_name().unwrap())).unwrap();
+                }
+            } else {
+                std::fs::copy(&p, to.join(p.file_name().unwrap())).unwrap();
+            }
+        }
+    }
+    for d in ["datasets", "models", "export", "report"] {
+        std::fs::create_dir_all(run_dir.join(d)).unwrap();
+    }
+    let stages = v["stages"].as_array().unwrap();
+    let mut by_hand = 0;
+    for s in stages {
+        let command = s["command"].as_str().unwrap();
+        if command.is_empty() {
+            continue; // a subsample the plan did not need
+        }
+        let words: Vec<String> = command.split(' ').map(String::from).collect();
+        assert_eq!(words[0], "tandem", "{command}");
+        let out = tandem(&words[1..]);
+        // A failing gate is exit 1 (the run records it); anything else is a bad command.
+        assert!(
+            matches!(out.status.code(), Some(0 | 1)),
+            "{command}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        by_hand += 1;
+    }
+    assert!(by_hand >= 20, "{v}");
+    let manual = files(&run_dir);
+    let kept = |m: &BTreeMap<PathBuf, Vec<u8>>| -> Vec<PathBuf> {
+        m.keys().filter(|p| !timed(p)).cloned().collect()
+    };
+    assert_eq!(kept(&pipeline), kept(&manual), "the same files");
+    let mut compared = 0;
+    for p in kept(&pipeline) {
+        assert!(pipeline[&p] == manual[&p], "{} differs", p.display());
+        compared += 1;
+    }
+    // Datasets, models, exports and plots were all among them.
+    for f in [
+        "datasets/sca-40deg-test-200/features.npy",
+        "datasets/sca-random-train-300/features.npy",
+        "models/boundary.tndm",
+        "models/ds.tndm",
+        "export/boundary-svmgrad.txt",
+        "export/workspace-right/Sigma.txt",
+        "report/verify/fig14-gamma.svg",
+    ] {
+        assert!(pipeline.contains_key(Path::new(f)), "{f} missing");
+    }
+    assert!(compared > 60, "{compared} files compared");
+}
