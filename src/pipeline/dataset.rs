@@ -1,7 +1,6 @@
 //! Dataset jobs: the stratified train/test split and the stratified subsample of an SCA
 //! dataset (rows with equal features always stay together).
 
-use std::fmt;
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
@@ -73,12 +72,6 @@ impl SplitJob {
     }
 }
 
-impl fmt::Display for SplitJob {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.command().fmt(f)
-    }
-}
-
 /// `tandem dataset subsample`: a stratified subsample of `n` rows.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SubsampleJob {
@@ -114,11 +107,5 @@ impl SubsampleJob {
             .opt("--seed", self.seed)
             .opt_path("-o", &self.output)
             .flag("--force", self.force)
-    }
-}
-
-impl fmt::Display for SubsampleJob {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.command().fmt(f)
     }
 }

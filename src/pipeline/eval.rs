@@ -5,7 +5,6 @@
 //! Also the checks every consumer of a boundary makes before using it: that it was
 //! trained on the setup it is used with, and that a dataset has both labels.
 
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -441,12 +440,6 @@ impl EvaluateJob {
             .opt_path_some("--json", self.json.as_deref())
             .opt_path_some("--plots", self.plots.as_deref())
             .flag("--force", self.force)
-    }
-}
-
-impl fmt::Display for EvaluateJob {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.command().fmt(f)
     }
 }
 

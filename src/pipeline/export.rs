@@ -1,7 +1,6 @@
 //! The export job: a native model written in a consumer's format (the authors' C++
 //! runtimes' SVMGrad text and readMatrix files, lpvDS YAML, or JSON of any kind).
 
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 use ndarray::Array2;
@@ -117,12 +116,6 @@ impl ExportJob {
             .opt("--format", self.format.name())
             .opt_path("-o", &self.output)
             .flag("--force", self.force)
-    }
-}
-
-impl fmt::Display for ExportJob {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.command().fmt(f)
     }
 }
 

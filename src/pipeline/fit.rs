@@ -1,7 +1,6 @@
 //! The demonstration DS job: a certified-stable LPV dynamical system (first order, or
 //! the second-order SESODS form) fitted to a directory of demonstration CSV files.
 
-use std::fmt;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -239,12 +238,6 @@ impl FitDsJob {
             .flag("--allow-unstable", self.allow_unstable)
             .opt_path("-o", &self.output)
             .flag("--force", self.force)
-    }
-}
-
-impl fmt::Display for FitDsJob {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.command().fmt(f)
     }
 }
 

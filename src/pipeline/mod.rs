@@ -197,12 +197,6 @@ impl Job {
     }
 }
 
-impl fmt::Display for Job {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.command().fmt(f)
-    }
-}
-
 /// Writes several text files so that none appears unless all were written: each goes
 /// to a temporary file first (refusing existing outputs without `force`), and only when
 /// every one is complete are they renamed into place.
@@ -221,3 +215,28 @@ pub fn write_texts_together(files: &[(PathBuf, String)], force: bool) -> Result<
     }
     Ok(())
 }
+
+/// `Display` of jobs: the equivalent command line.
+macro_rules! display_as_command {
+    ($($job:ty),* $(,)?) => {$(
+        impl fmt::Display for $job {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                self.command().fmt(f)
+            }
+        }
+    )*};
+}
+
+display_as_command!(
+    Job,
+    SampleScaJob,
+    SampleWorkspaceJob,
+    SplitJob,
+    SubsampleJob,
+    TrainBoundaryJob,
+    TrainWorkspaceJob,
+    FitDsJob,
+    EvaluateJob,
+    VerifyJob,
+    ExportJob,
+);

@@ -1,7 +1,6 @@
 //! Sampling jobs: the labelled SCA dataset of a setup's arm pairs (on the grid or at
 //! random off-grid configurations) and one arm's workspace dataset.
 
-use std::fmt;
 use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
@@ -196,12 +195,6 @@ impl SampleScaJob {
     }
 }
 
-impl fmt::Display for SampleScaJob {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.command().fmt(f)
-    }
-}
-
 /// `tandem sample workspace`: one arm's end-effector positions in its base frame over a
 /// joint grid.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -297,11 +290,5 @@ impl SampleWorkspaceJob {
             .flag("--keep-joints", self.keep_joints)
             .opt_path("-o", &self.output)
             .flag("--force", self.force)
-    }
-}
-
-impl fmt::Display for SampleWorkspaceJob {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.command().fmt(f)
     }
 }

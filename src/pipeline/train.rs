@@ -6,7 +6,6 @@
 //! parameter that decides the fit and what the fit chose, so that a model says how to
 //! make it again.
 
-use std::fmt;
 use std::ops::RangeInclusive;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -287,12 +286,6 @@ impl TrainBoundaryJob {
         cmd.opt("--seed", self.seed)
             .opt_path("-o", &self.output)
             .flag("--force", self.force)
-    }
-}
-
-impl fmt::Display for TrainBoundaryJob {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.command().fmt(f)
     }
 }
 
@@ -725,12 +718,6 @@ impl TrainWorkspaceJob {
             .opt_path("-o", &self.output)
             .flag("--force", self.force)
             .opt_path_some("--reuse-fit", self.reuse_fit.as_deref())
-    }
-}
-
-impl fmt::Display for TrainWorkspaceJob {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.command().fmt(f)
     }
 }
 

@@ -2,7 +2,6 @@
 //! setup on the Fig. 14 case and random colliding scenarios under learned boundaries
 //! (or the exact sphere distances), with its report files.
 
-use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -231,12 +230,6 @@ impl VerifyJob {
             .opt_path_some("--json", self.json.as_deref())
             .opt_path_some("--plots", self.plots.as_deref())
             .flag("--force", self.force)
-    }
-}
-
-impl fmt::Display for VerifyJob {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.command().fmt(f)
     }
 }
 
