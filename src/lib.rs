@@ -4,10 +4,12 @@
 //! [`sca`] (grids, labels, pairing) -> [`dataset`] (files, splits) -> learners
 //! ([`svm`], [`gmm`], [`lpvds`]) -> [`model`] (files, exports, runtime evaluation) ->
 //! [`verify`] (closed-loop check of a boundary under the paper's QP controller) ->
-//! [`report`] (metrics, gates, plots).
+//! [`report`] (metrics, gates, plots) -> [`pipeline`] (every stage as a typed job, and
+//! `tandem run`). [`learn`] is the interface the learners share.
 pub mod dataset;
 pub mod gmm;
 pub mod kinematics;
+pub mod learn;
 pub mod lpvds;
 pub mod model;
 pub mod pipeline;

@@ -9,6 +9,7 @@ use tandem::gmm::{
     select_components, threshold_quantile, Criterion, FitReport, GaussianMixture, GmmError,
     GmmParams, CHUNK_SIZE,
 };
+use tandem::learn::Params;
 
 /// Ground truth: three well-separated 3-D Gaussians (mean separation 3, standard
 /// deviations 0.25..0.5) with different full covariances `L L^T`.

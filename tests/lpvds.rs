@@ -9,6 +9,7 @@ use ndarray::{arr1, arr2, Array1, Array2, Array3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tandem::gmm::GaussianMixture;
+use tandem::learn::Params;
 use tandem::lpvds::sdp::{Affine, ConicProgram};
 use tandem::lpvds::synthetic::{self, Recorded};
 use tandem::lpvds::{

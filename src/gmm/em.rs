@@ -117,7 +117,7 @@ impl GmmParams {
     /// Note: the inherent method shadows `linfa::traits::Fit::fit` in method-call syntax;
     /// call the trait as `Fit::fit(&params, &dataset)`.
     pub fn fit(&self, data: ArrayView2<f64>) -> Result<FitReport, GmmError> {
-        self.check()?;
+        self.validate()?;
         validate_data(&data, self.n_components)?;
         self.check_initial_centres(data.ncols())?;
         let centre = column_means(&data);
@@ -152,7 +152,7 @@ impl GmmParams {
         data: ArrayView2<f64>,
         restart: usize,
     ) -> Result<FitReport, GmmError> {
-        self.check()?;
+        self.validate()?;
         validate_data(&data, self.n_components)?;
         self.check_initial_centres(data.ncols())?;
         let centre = column_means(&data);
@@ -647,4 +647,26 @@ fn hard_assignment_stats(
             stats.accumulate(c, 1.0, &shifted);
         }
     })
+}
+
+impl crate::learn::Fit<ArrayView2<'_, f64>> for crate::learn::Checked<GmmParams> {
+    type Model = FitReport;
+    type Error = GmmError;
+
+    /// EM from the seeded starts; progress says which restart runs.
+    fn fit(
+        &self,
+        data: &ArrayView2<'_, f64>,
+        progress: &mut dyn crate::learn::Progress,
+    ) -> Result<FitReport, GmmError> {
+        progress.message(&format!(
+            "EM, K = {}, {} restart(s) on {} points",
+            self.n_components,
+            self.effective_restarts(),
+            data.nrows()
+        ));
+        let fit = GmmParams::fit(self, data.view());
+        progress.finish();
+        fit
+    }
 }

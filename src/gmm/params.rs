@@ -136,7 +136,7 @@ impl GmmParams {
 
     /// Validates the parameters: `n_components >= 1`, `reg` finite and `>= 0`, `tol`
     /// finite and `> 0`, `max_iter >= 1`, `n_restarts >= 1`.
-    pub fn check(&self) -> Result<(), GmmError> {
+    pub(crate) fn validate(&self) -> Result<(), GmmError> {
         let invalid = |name, expected, got: String| GmmError::InvalidParameter {
             name,
             expected,
@@ -170,5 +170,14 @@ impl GmmParams {
             }
         }
         Ok(())
+    }
+}
+
+impl crate::learn::Params for GmmParams {
+    type Error = GmmError;
+
+    fn check(&self) -> Result<crate::learn::Checked<Self>, GmmError> {
+        self.validate()?;
+        Ok(crate::learn::Checked::vouched(self.clone()))
     }
 }

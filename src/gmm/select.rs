@@ -85,7 +85,7 @@ pub fn select_components(
     if start == 0 || k_range.is_empty() {
         return Err(GmmError::InvalidRange { start, end });
     }
-    base.clone().n_components(start).check()?;
+    base.clone().n_components(start).validate()?;
     validate_data(&data, end)?;
     let n = data.nrows();
     let mut rows = Vec::with_capacity(end - start + 1);

@@ -33,6 +33,40 @@ use crate::gmm::{select_components, Criterion, GaussianMixture, GmmParams, Selec
 /// cannot dictate P.
 pub const PQLF_NU: f64 = 0.1;
 
+impl std::fmt::Display for Stage {
+    /// What the fit is doing, for a spinner.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Stage::Loading => f.write_str("loading demonstrations"),
+            Stage::Smoothing => f.write_str("smoothing (Savitzky-Golay)"),
+            Stage::Gmm => f.write_str("fitting the scheduling GMM"),
+            Stage::PEstimation => f.write_str("estimating P"),
+            Stage::Sdp => f.write_str("solving the stability SDP"),
+            Stage::Alternation {
+                iteration,
+                objective,
+            } => write!(f, "alternation {iteration} (objective {objective:.4e})"),
+            Stage::Certificate => f.write_str("computing the certificate"),
+            Stage::Reproduction => f.write_str("reproducing the demonstrations"),
+        }
+    }
+}
+
+impl crate::learn::Fit<[Demonstration]> for crate::learn::Checked<LpvDsParams> {
+    type Model = LpvDsFit;
+    type Error = LpvDsError;
+
+    fn fit(
+        &self,
+        demos: &[Demonstration],
+        progress: &mut dyn crate::learn::Progress,
+    ) -> Result<LpvDsFit, LpvDsError> {
+        let fitted = fit(demos, self, |s| progress.message(&s.to_string()));
+        progress.finish();
+        fitted
+    }
+}
+
 /// Pipeline stage, reported to the progress callback as it starts.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Stage {
@@ -94,7 +128,7 @@ pub fn fit_directory(
     params: &LpvDsParams,
     mut progress: impl FnMut(Stage),
 ) -> Result<LpvDsFit, LpvDsError> {
-    params.check()?;
+    params.validate()?;
     progress(Stage::Loading);
     let demos = load_demonstrations(dir)?;
     fit(&demos, params, progress)
@@ -106,7 +140,7 @@ pub fn fit(
     params: &LpvDsParams,
     mut progress: impl FnMut(Stage),
 ) -> Result<LpvDsFit, LpvDsError> {
-    params.check()?;
+    params.validate()?;
     if demos.is_empty() {
         return Err(LpvDsError::NoDemonstrations);
     }
@@ -121,7 +155,7 @@ pub fn fit_prepared(
     params: &LpvDsParams,
     mut progress: impl FnMut(Stage),
 ) -> Result<LpvDsFit, LpvDsError> {
-    params.check()?;
+    params.validate()?;
     if prepared.demos.is_empty() {
         return Err(LpvDsError::NoDemonstrations);
     }

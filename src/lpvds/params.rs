@@ -245,7 +245,7 @@ impl LpvDsParams {
 
     /// Validates every field and their combinations (dimension-dependent checks, such as
     /// the size of a given P, happen in the fit).
-    pub fn check(&self) -> Result<(), LpvDsError> {
+    pub(crate) fn validate(&self) -> Result<(), LpvDsError> {
         let invalid = |name, expected, got: String| LpvDsError::InvalidParameter {
             name,
             expected,
@@ -366,5 +366,14 @@ impl LpvDsParams {
             ));
         }
         Ok(())
+    }
+}
+
+impl crate::learn::Params for LpvDsParams {
+    type Error = LpvDsError;
+
+    fn check(&self) -> Result<crate::learn::Checked<Self>, LpvDsError> {
+        self.validate()?;
+        Ok(crate::learn::Checked::vouched(self.clone()))
     }
 }

@@ -208,7 +208,7 @@ pub fn fit_workspace_model(
             got: quantile.to_string(),
         });
     }
-    base.clone().n_components(start).check()?;
+    base.clone().n_components(start).validate()?;
     if points.nrows() < end {
         return Err(GmmError::TooFewPoints {
             n_points: points.nrows(),

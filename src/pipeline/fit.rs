@@ -8,8 +8,9 @@ use serde::{Deserialize, Serialize};
 
 use super::meta::model_meta;
 use super::{invalid, CommandLine, Context, PipelineError, Progress};
+use crate::learn::{Checked, Fit, Params};
 use crate::lpvds::{
-    fit, load_demonstrations, ComponentCount, Constraint, LpvDsFit, LpvDsParams, Order, Stage,
+    load_demonstrations, ComponentCount, Constraint, LpvDsFit, LpvDsParams, Order, Stage,
 };
 use crate::model::{read_matrix, LpvDsModel, Model, ModelFile};
 
@@ -137,8 +138,8 @@ impl FitDsJob {
         }
     }
 
-    /// The learner's parameters (reads the `p_file`).
-    pub fn params(&self) -> Result<LpvDsParams, PipelineError> {
+    /// The learner's parameters, checked (reads the `p_file`).
+    pub fn params(&self) -> Result<Checked<LpvDsParams>, PipelineError> {
         if !(1..=2).contains(&self.order) {
             invalid!("--order: expected 1 or 2, got {}", self.order);
         }
@@ -168,8 +169,7 @@ impl FitDsJob {
         if let Some(e) = self.eps {
             params = params.eps(e);
         }
-        params.check().context("fit lpvds: invalid parameters")?;
-        Ok(params)
+        params.check().context("fit lpvds: invalid parameters")
     }
 
     pub fn check(&self) -> Result<(), PipelineError> {
@@ -179,7 +179,7 @@ impl FitDsJob {
     pub fn run(&self, progress: &mut dyn Progress) -> Result<FitDsOutput, PipelineError> {
         let params = self.params()?;
         let start = Instant::now();
-        progress.message(&stage_name(Stage::Loading));
+        progress.message(&Stage::Loading.to_string());
         ModelFile::check_output(&self.output, self.force)?;
         let demos = load_demonstrations(&self.demos)
             .with_context(|| format!("reading demonstrations {}", self.demos.display()));
@@ -190,9 +190,9 @@ impl FitDsJob {
                 return Err(e);
             }
         };
-        let result = fit(&demos, &params, |s| progress.message(&stage_name(s)));
-        progress.finish();
-        let fitted = result.with_context(|| format!("fitting {}", self.demos.display()))?;
+        let fitted = params
+            .fit(&demos[..], progress)
+            .with_context(|| format!("fitting {}", self.demos.display()))?;
         let seconds = start.elapsed().as_secs_f64();
 
         let model =
@@ -238,22 +238,5 @@ impl FitDsJob {
             .flag("--allow-unstable", self.allow_unstable)
             .opt_path("-o", &self.output)
             .flag("--force", self.force)
-    }
-}
-
-/// What the fit is doing, for a spinner.
-fn stage_name(s: Stage) -> String {
-    match s {
-        Stage::Loading => "loading demonstrations".into(),
-        Stage::Smoothing => "smoothing (Savitzky-Golay)".into(),
-        Stage::Gmm => "fitting the scheduling GMM".into(),
-        Stage::PEstimation => "estimating P".into(),
-        Stage::Sdp => "solving the stability SDP".into(),
-        Stage::Alternation {
-            iteration,
-            objective,
-        } => format!("alternation {iteration} (objective {objective:.4e})"),
-        Stage::Certificate => "computing the certificate".into(),
-        Stage::Reproduction => "reproducing the demonstrations".into(),
     }
 }

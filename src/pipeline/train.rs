@@ -17,12 +17,13 @@ use super::{invalid, CommandLine, Context, PipelineError, Progress};
 use crate::dataset::{load_points, LoadedPoints, ScaDataset};
 use crate::gmm::select::{SelectionRow, Threshold};
 use crate::gmm::{Criterion, GmmParams};
+use crate::learn::{Fit, Params};
 use crate::model::{
     fit_workspace_model, Model, ModelFile, ModelKind, ModelMeta, RbfBoundary,
     DEFAULT_THRESHOLD_QUANTILE,
 };
-use crate::svm::cv::{cross_validate, parse_grid, CvParams, CvTable, Selection, TrainMethod};
-use crate::svm::{fit_with_progress, CpspParams, ExactParams};
+use crate::svm::cv::{cross_validate, parse_grid, CvParams, CvTable, Selection};
+use crate::svm::{CpspParams, ExactParams, Labelled, RbfSvmParams};
 
 /// The width of the published 540 k-point CPSP model (paper 001).
 pub const DEFAULT_SIGMA: f64 = 0.733;
@@ -141,19 +142,14 @@ impl TrainBoundaryJob {
         Ok(())
     }
 
-    fn method(&self) -> Result<TrainMethod, PipelineError> {
-        Ok(match self.method {
-            BoundaryMethod::Cpsp => TrainMethod::Cpsp(
-                CpspParams::new(self.kmax, self.c, self.sigma)
-                    .epsilon(self.epsilon)
-                    .max_iterations(self.max_iter)
-                    .seed(self.seed)
-                    .cache_bytes(parse_bytes(&self.memory)?)
-                    .bias(self.bias)
-                    .line_search(self.line_search),
-            ),
-            BoundaryMethod::Exact => TrainMethod::Exact(ExactParams::new(self.c, self.sigma)),
-        })
+    fn cpsp(&self) -> Result<CpspParams, PipelineError> {
+        Ok(CpspParams::new(self.kmax, self.c, self.sigma)
+            .epsilon(self.epsilon)
+            .max_iterations(self.max_iter)
+            .seed(self.seed)
+            .cache_bytes(parse_bytes(&self.memory)?)
+            .bias(self.bias)
+            .line_search(self.line_search))
     }
 
     pub fn run(&self, progress: &mut dyn Progress) -> Result<TrainBoundaryOutput, PipelineError> {
@@ -166,7 +162,9 @@ impl TrainBoundaryJob {
             .map(|d| ScaDataset::open(d))
             .collect::<Result<Vec<_>, _>>()?;
         let (x, y) = ScaDataset::load_xy_union(&sets)?;
-        let method = self.method()?;
+        let data = Labelled::new(x.view(), y.view());
+        let cpsp = self.cpsp()?;
+        let exact = ExactParams::new(self.c, self.sigma);
         let cv = match &self.cv {
             None => None,
             Some(spec) => {
@@ -177,31 +175,35 @@ impl TrainBoundaryJob {
                     cv.folds,
                     x.nrows()
                 ));
-                Some(cross_validate(x.view(), y.view(), &method, &cv).context("cross-validation")?)
+                let table = match self.method {
+                    BoundaryMethod::Cpsp => cross_validate(x.view(), y.view(), &cpsp, &cv),
+                    BoundaryMethod::Exact => cross_validate(x.view(), y.view(), &exact, &cv),
+                };
+                Some(table.context("cross-validation")?)
             }
         };
-        let method = match &cv {
-            Some(t) => method.with(t.rows[t.best].c, t.rows[t.best].sigma),
-            None => method,
+        let (c, sigma) = match &cv {
+            Some(t) => (t.rows[t.best].c, t.rows[t.best].sigma),
+            None => (self.c, self.sigma),
         };
-        let (model, report) = match &method {
-            TrainMethod::Cpsp(p) => {
-                let (m, r) = fit_with_progress(p, x.view(), y.view(), |info| {
-                    progress.message(&format!(
-                        "iteration {} basis {} violation {:.2e} objective {:.4e} elapsed {:.1} s",
-                        info.iteration,
-                        info.basis_size,
-                        info.max_violation,
-                        info.primal_objective,
-                        info.elapsed.as_secs_f64()
-                    ));
-                })
-                .context("training")?;
-                (m, Some(r))
+        let (model, report) = match self.method {
+            BoundaryMethod::Cpsp => {
+                let fit = cpsp
+                    .with_c_sigma(c, sigma)
+                    .check()
+                    .and_then(|p| p.fit(&data, progress))
+                    .context("training")?;
+                (fit.model, Some(fit.report))
             }
-            TrainMethod::Exact(p) => (p.fit(x.view(), y.view()).context("training")?, None),
+            BoundaryMethod::Exact => {
+                let model = exact
+                    .with_c_sigma(c, sigma)
+                    .check()
+                    .and_then(|p| p.fit(&data, progress))
+                    .context("training")?;
+                (model, None)
+            }
         };
-        progress.finish();
         let boundary = RbfBoundary::try_from(&model)
             .and_then(|b| b.with_gamma_offset(self.gamma_offset))
             .context("converting the model")?;
@@ -213,8 +215,8 @@ impl TrainBoundaryJob {
             .with_param("data", data.join(", "))
             .with_param("n_points", x.nrows())
             .with_param("method", self.method.name())
-            .with_param("c", method.c())
-            .with_param("sigma", method.sigma())
+            .with_param("c", c)
+            .with_param("sigma", sigma)
             .with_param("kmax", self.kmax)
             .with_param("epsilon", self.epsilon)
             .with_param("bias", self.bias)
@@ -237,8 +239,8 @@ impl TrainBoundaryJob {
         Ok(TrainBoundaryOutput {
             path: self.output.clone(),
             n_points: x.nrows(),
-            c: method.c(),
-            sigma: method.sigma(),
+            c,
+            sigma,
             gamma_offset: self.gamma_offset,
             n_basis: model.n_basis(),
             iterations: report.as_ref().map(|r| r.iterations),

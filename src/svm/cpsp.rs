@@ -133,7 +133,7 @@ pub fn fit_with_progress(
     mut progress: impl FnMut(&IterationInfo),
 ) -> Result<(SparseRbfModel, CpspReport), SvmError> {
     let start = Instant::now();
-    params.check()?;
+    params.validate()?;
     validate_training_set(x, y)?;
     let (n, d) = x.dim();
     if params.k_max > n {

@@ -9,54 +9,8 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::metrics::Confusion;
-use super::{CpspParams, ExactParams, SparseRbfModel, SvmError};
-
-/// Which solver trains the boundary; its C and sigma are replaced per grid point.
-#[derive(Debug, Clone)]
-pub enum TrainMethod {
-    Cpsp(CpspParams),
-    Exact(ExactParams),
-}
-
-impl TrainMethod {
-    /// The same solver with another C and sigma.
-    pub fn with(&self, c: f64, sigma: f64) -> TrainMethod {
-        match self {
-            TrainMethod::Cpsp(p) => TrainMethod::Cpsp(CpspParams {
-                c,
-                sigma,
-                ..p.clone()
-            }),
-            TrainMethod::Exact(p) => TrainMethod::Exact(ExactParams {
-                c,
-                sigma,
-                ..p.clone()
-            }),
-        }
-    }
-
-    pub fn c(&self) -> f64 {
-        match self {
-            TrainMethod::Cpsp(p) => p.c,
-            TrainMethod::Exact(p) => p.c,
-        }
-    }
-
-    pub fn sigma(&self) -> f64 {
-        match self {
-            TrainMethod::Cpsp(p) => p.sigma,
-            TrainMethod::Exact(p) => p.sigma,
-        }
-    }
-
-    /// Trains on `x`, `y` (labels -1 / +1).
-    pub fn fit(&self, x: ArrayView2<f64>, y: ArrayView1<f64>) -> Result<SparseRbfModel, SvmError> {
-        match self {
-            TrainMethod::Cpsp(p) => super::fit(p, x, y).map(|(m, _)| m),
-            TrainMethod::Exact(p) => p.fit(x, y),
-        }
-    }
-}
+use super::{Labelled, RbfSvmParams, SvmError};
+use crate::learn::Silent;
 
 /// How the winning setting is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -165,11 +119,12 @@ pub fn stratified_folds(y: ArrayView1<f64>, folds: usize, seed: u64) -> Vec<usiz
     out
 }
 
-/// Runs k-fold CV of every (C, sigma) pair, in parallel over settings and folds.
-pub fn cross_validate(
+/// Runs k-fold CV of every (C, sigma) pair of `learner` (CPSP or the exact SVM), in
+/// parallel over settings and folds.
+pub fn cross_validate<P: RbfSvmParams>(
     x: ArrayView2<f64>,
     y: ArrayView1<f64>,
-    method: &TrainMethod,
+    learner: &P,
     cv: &CvParams,
 ) -> Result<CvTable, SvmError> {
     super::validate_training_set(x, y)?;
@@ -191,7 +146,10 @@ pub fn cross_validate(
             let xt = x.select(Axis(0), &train);
             let yt = y.select(Axis(0), &train);
             let (c, sigma) = settings[s];
-            let model = method.with(c, sigma).fit(xt.view(), yt.view())?;
+            let fold = Labelled::new(xt.view(), yt.view());
+            let model = learner
+                .with_c_sigma(c, sigma)
+                .fit_model(&fold, &mut Silent)?;
             let xv = x.select(Axis(0), &test);
             let g = model.decision_batch(xv.view())?;
             let mut conf = Confusion::default();

@@ -37,7 +37,7 @@ impl ExactParams {
         }
     }
 
-    pub fn check(&self) -> Result<(), SvmError> {
+    pub(crate) fn validate(&self) -> Result<(), SvmError> {
         if !(self.c.is_finite() && self.c > 0.0) {
             return Err(SvmError::NonPositiveC(self.c));
         }
@@ -53,7 +53,7 @@ impl ExactParams {
     /// Trains with SMO (unregularised bias, like libsvm) and returns the support vectors with
     /// weights y_i alpha_i and bias b = -rho, so Gamma(x) = sum_s w_s K(x, x_s) + b.
     pub fn fit(&self, x: ArrayView2<f64>, y: ArrayView1<f64>) -> Result<SparseRbfModel, SvmError> {
-        self.check()?;
+        self.validate()?;
         validate_training_set(x, y)?;
         let n = x.nrows();
         if n > self.max_points {
@@ -85,5 +85,14 @@ impl ExactParams {
         let basis: Array2<f64> = x.select(Axis(0), &support);
         let weights: Array1<f64> = support.iter().map(|&i| svm.alpha[i]).collect();
         SparseRbfModel::new(self.sigma, -svm.rho, basis, weights)
+    }
+}
+
+impl crate::learn::Params for ExactParams {
+    type Error = SvmError;
+
+    fn check(&self) -> Result<crate::learn::Checked<Self>, SvmError> {
+        self.validate()?;
+        Ok(crate::learn::Checked::vouched(self.clone()))
     }
 }

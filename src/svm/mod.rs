@@ -15,6 +15,7 @@ pub mod cv;
 pub mod error;
 pub mod exact;
 mod kernel;
+pub mod learner;
 pub mod metrics;
 pub mod model;
 pub mod params;
@@ -25,6 +26,7 @@ pub mod synthetic;
 pub use cpsp::{fit, fit_with_progress, CpspReport, IterationInfo};
 pub use error::SvmError;
 pub use exact::ExactParams;
+pub use learner::{CpspFit, Labelled, RbfSvmParams};
 pub use model::SparseRbfModel;
 pub use params::{sigma_from_gamma, BasisMethod, CpspParams};
 

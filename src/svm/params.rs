@@ -179,7 +179,7 @@ impl CpspParams {
     }
 
     /// Checks the data-independent parameters; `fit` additionally checks them against the data.
-    pub fn check(&self) -> Result<(), SvmError> {
+    pub(crate) fn validate(&self) -> Result<(), SvmError> {
         if self.k_max == 0 {
             return Err(SvmError::ZeroBasisBudget);
         }
@@ -203,5 +203,14 @@ impl CpspParams {
             });
         }
         Ok(())
+    }
+}
+
+impl crate::learn::Params for CpspParams {
+    type Error = SvmError;
+
+    fn check(&self) -> Result<crate::learn::Checked<Self>, SvmError> {
+        self.validate()?;
+        Ok(crate::learn::Checked::vouched(self.clone()))
     }
 }
