@@ -113,7 +113,7 @@ dt: 0.01
         priors: &[0.25, 0.75],
         mu: mu.view(),
         sigma: sigma.view(),
-        a: lpv.a(),
+        a: tandem::model::lpvds_a_view(&lpv),
         attractor: &[0.0, 0.1],
         x0_all: x0.view(),
         dt: 0.01,

@@ -126,12 +126,12 @@ fn lpvds_yaml(path: &Path, m: &LpvDsModel, meta: &ModelMeta) -> Result<String> {
 
 /// The model's parameters as JSON.
 fn model_json(model: &Model) -> serde_json::Value {
-    let gmm_json = |g: &tandem::gmm::GaussianMixture| {
+    let gmm_json = |g: &tandem::gmm::Gmm| {
         serde_json::json!({
             "dim": g.dim(),
             "weights": g.weights(),
-            "means": g.means().outer_iter().map(|r| r.to_vec()).collect::<Vec<_>>(),
-            "covariances": g.covariances().outer_iter()
+            "means": tandem::gmm::means_view(g).outer_iter().map(|r| r.to_vec()).collect::<Vec<_>>(),
+            "covariances": tandem::gmm::covariances_view(g).outer_iter()
                 .map(|c| c.outer_iter().map(|r| r.to_vec()).collect::<Vec<_>>())
                 .collect::<Vec<_>>(),
         })

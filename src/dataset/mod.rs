@@ -9,8 +9,8 @@ pub mod stream;
 pub mod workspace;
 
 pub use output::{
-    check_destination, write_dir_atomic, write_file_atomic, write_file_atomic_as, AtomicDir,
-    AtomicFile, OutputError, Owned,
+    check_destination, create_dataset_dir, write_dir_atomic, write_file_atomic,
+    write_file_atomic_as, AtomicDir, AtomicFile, OutputError, Owned, DATASET,
 };
 pub use sca::{
     export, grid_dataset_is_current, merge, sample_grid_to_dir, sample_random_to_dir, split,

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::npy::{Dtype, NpyError, NpyReader, NpyWriter};
-use super::output::{AtomicDir, AtomicFile, OutputError};
+use super::output::{AtomicFile, OutputError};
 use crate::kinematics::{JointKind, LabelRule, Setup};
 use crate::sca::{
     feature_bits, pair_hash, splitmix, BoundaryLabel, GridSampleParams, PairRows, PairSink,
@@ -880,7 +880,7 @@ fn write_rows(
     dest: &Path,
     force: bool,
 ) -> Result<PathBuf, DatasetError> {
-    let out = AtomicDir::create(dest, force)?;
+    let out = super::output::create_dataset_dir(dest, force)?;
     let mut sums = Checksums::new();
     for name in sources[0].arrays() {
         let mut writer: Option<NpyWriter> = None;
@@ -1033,7 +1033,7 @@ pub fn split(
     };
     let (train_path, test_path) = (name("-train"), name("-test"));
     for p in [&train_path, &test_path] {
-        super::output::check_destination(p, force, super::output::Owned::Dataset)?;
+        super::output::check_destination(p, force, super::output::DATASET)?;
     }
     let op = |part: &str| Derivation {
         operation: format!("split:{part}"),
@@ -1327,7 +1327,7 @@ pub fn sample_grid_to_dir(
     params
         .check()
         .map_err(|e| DatasetError::Usage(e.to_string()))?;
-    let out = AtomicDir::create(dest, force)?;
+    let out = super::output::create_dataset_dir(dest, force)?;
     let mut written = Vec::new();
     for pair in 0..setup.pairs.len() {
         let prep = PreparedPair::new(setup, pair, params.step, params.keep_joints, params.rows)
@@ -1371,7 +1371,7 @@ pub fn sample_random_to_dir(
             "--random: expected at least 1 pair".into(),
         ));
     }
-    let out = AtomicDir::create(dest, force)?;
+    let out = super::output::create_dataset_dir(dest, force)?;
     let mut written = Vec::new();
     for pair in 0..setup.pairs.len() {
         let sampling = Sampling::Random {

@@ -25,7 +25,6 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::npy::{Dtype, NpyReader, NpyWriter};
-use super::output::AtomicDir;
 use super::sca::{sha256_hex, DatasetError, SourceFile};
 use crate::kinematics::{Arm, Setup, SetupArm};
 use crate::sca::{ArmGrid, JointGrid};
@@ -300,9 +299,9 @@ pub fn sample_workspace_to_dir(
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<WrittenWorkspace, DatasetError> {
     let t0 = Instant::now();
-    super::output::check_destination(dest, force, super::output::Owned::Dataset)?;
+    super::output::check_destination(dest, force, super::output::DATASET)?;
     let ws = sample_workspace(setup, arm, params, progress)?;
-    let out = AtomicDir::create(dest, force)?;
+    let out = super::output::create_dataset_dir(dest, force)?;
     let dir = out.path().to_path_buf();
     f64_rows(&dir.join(POINTS), &ws.points)?;
     if let Some(j) = &ws.joints {

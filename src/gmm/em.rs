@@ -27,10 +27,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::error::GmmError;
-use super::linalg::log_sum_exp;
 use super::model::{check_finite, copy_row, GaussianMixture};
 use super::params::GmmParams;
 use super::CHUNK_SIZE;
+use tandem_runtime::gmm::linalg::log_sum_exp;
 
 /// A component whose responsibility mass `N_k` falls below this (in points) is treated
 /// as empty: its mean and covariance are kept from the previous iteration (so no 0/0

@@ -52,3 +52,17 @@ pub enum GmmError {
     #[error("linfa: {0}")]
     Linfa(#[from] linfa::Error),
 }
+
+/// The runtime mixture's errors are a subset of these, with the same messages.
+impl From<tandem_runtime::GmmError> for GmmError {
+    fn from(e: tandem_runtime::GmmError) -> Self {
+        use tandem_runtime::GmmError as R;
+        match e {
+            R::InvalidModel(m) => GmmError::InvalidModel(m),
+            R::DimensionMismatch { expected, got } => GmmError::DimensionMismatch { expected, got },
+            R::NonFiniteData { row, column, value } => {
+                GmmError::NonFiniteData { row, column, value }
+            }
+        }
+    }
+}

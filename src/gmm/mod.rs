@@ -14,6 +14,11 @@
 //!   `score_samples`, `bic`, `aic`, and `linfa` prediction of the most likely component.
 //! - [`select_components`]: fits K over a range and picks the BIC/AIC minimiser.
 //! - [`threshold_quantile`]: the workspace threshold delta.
+//! - [`fit_workspace_model`]: fits, selects and thresholds a workspace model.
+//!
+//! The density itself (and its Cholesky and log-sum-exp kernels) is the runtime crate's
+//! [`tandem_runtime::Gmm`], which [`GaussianMixture`] wraps: a controller evaluates
+//! exactly what was fitted here.
 //!
 //! Written here rather than taken from linfa-clustering, whose GMM continues restarts
 //! from the previous state, lacks log-sum-exp, BIC and per-sample scores.
@@ -24,18 +29,20 @@
 
 pub mod em;
 pub mod error;
-mod linalg;
 pub mod model;
 pub mod params;
 pub mod select;
+pub mod workspace;
 
 pub use em::{FitReport, EMPTY_COMPONENT_MASS};
 pub use error::GmmError;
-pub use model::{GaussianMixture, POSTERIOR_UNDERFLOW_PDF};
+pub use model::{covariances_view, means_view, GaussianMixture, POSTERIOR_UNDERFLOW_PDF};
 pub use params::GmmParams;
 pub use select::{
     select_components, threshold_quantile, Criterion, Selection, SelectionRow, Threshold,
 };
+pub use tandem_runtime::gmm::Gmm;
+pub use workspace::{fit_workspace_model, WorkspaceFit, DEFAULT_THRESHOLD_QUANTILE};
 
 /// Rows per parallel work item. Fixed (not derived from the thread count) so that
 /// floating-point sums are associated the same way on any machine.

@@ -1,46 +1,34 @@
-//! The fitted mixture: parameters, cached factorisations, and density evaluation.
+//! The fitted mixture as the toolchain uses it: a [`tandem_runtime::Gmm`] (parameters,
+//! cached factorisations, the per-point density every evaluation goes through) with the
+//! ndarray views, batch scores over data sets, information criteria and linfa
+//! prediction that fitting and reporting need.
 
 use linfa::traits::PredictInplace;
 use ndarray::{Array1, ArrayBase, ArrayView1, ArrayView2, ArrayView3, Data, Ix2};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use tandem_runtime::gmm::Gmm;
 
 use super::error::GmmError;
-use super::linalg::{cholesky_lower, invert_lower, log_sum_exp};
 use super::CHUNK_SIZE;
 
-/// Below this linear mixture density, [`GaussianMixture::posteriors`] returns the uniform
-/// `1/K` instead of the (numerically well-defined but meaningless) nearest-component
-/// posterior. This is the controller's runtime rule: far outside the learned workspace no
-/// local dynamical system should dominate the LPV blend.
-pub const POSTERIOR_UNDERFLOW_PDF: f64 = 1e-100;
-
-const LN_2PI: f64 = 1.837_877_066_409_345_5;
+pub use tandem_runtime::gmm::POSTERIOR_UNDERFLOW_PDF;
 
 /// A Gaussian mixture with full covariances in `dim` dimensions.
 ///
-/// Holds the weights, means and covariances, plus caches derived from them on
-/// construction (log weights, the inverse Cholesky factor `L^{-1}` of every covariance,
-/// and every component's log normaliser `-d/2 ln 2pi - ln det L`). Only the weights,
-/// means and covariances are serialised; deserialisation re-validates them and rebuilds
-/// the caches, so a hand-edited file that is not a valid mixture fails to load.
+/// A [`Gmm`] of the runtime crate (weights, means, covariances and the caches derived
+/// from them on construction: log weights, the inverse Cholesky factor `L^{-1}` of every
+/// covariance, every component's log normaliser), so a density evaluated here and one
+/// evaluated by a controller are the same computation. Only the weights, means and
+/// covariances are serialised; deserialisation re-validates them and rebuilds the caches,
+/// so a hand-edited file that is not a valid mixture fails to load.
 ///
 /// All evaluation is in the log domain with log-sum-exp, so points far from every
 /// component get a finite (very negative) log-density rather than `-inf`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "GaussianMixtureRepr", into = "GaussianMixtureRepr")]
 pub struct GaussianMixture {
-    dim: usize,
-    weights: Vec<f64>,
-    /// `K x d`, row-major.
-    means: Vec<f64>,
-    /// `K x d x d`, row-major, symmetric.
-    covariances: Vec<f64>,
-    log_weights: Vec<f64>,
-    /// `K x d x d`: `L_k^{-1}` where `Sigma_k = L_k L_k^T`; lower triangular.
-    inv_chol: Vec<f64>,
-    /// `-d/2 ln(2 pi) - sum_i ln L_k[i][i]`.
-    log_norm: Vec<f64>,
+    inner: Gmm,
 }
 
 /// Serialised form of [`GaussianMixture`]: nested rows so the JSON reads as matrices.
@@ -54,13 +42,13 @@ struct GaussianMixtureRepr {
 
 impl From<GaussianMixture> for GaussianMixtureRepr {
     fn from(m: GaussianMixture) -> Self {
-        let d = m.dim;
+        let d = m.dim();
         GaussianMixtureRepr {
             dim: d,
-            weights: m.weights.clone(),
-            means: m.means.chunks(d).map(<[f64]>::to_vec).collect(),
+            weights: m.weights().to_vec(),
+            means: m.means_flat().chunks(d).map(<[f64]>::to_vec).collect(),
             covariances: m
-                .covariances
+                .covariances_flat()
                 .chunks(d * d)
                 .map(|c| c.chunks(d).map(<[f64]>::to_vec).collect())
                 .collect(),
@@ -98,6 +86,28 @@ impl TryFrom<GaussianMixtureRepr> for GaussianMixture {
     }
 }
 
+impl From<Gmm> for GaussianMixture {
+    fn from(inner: Gmm) -> Self {
+        GaussianMixture { inner }
+    }
+}
+
+/// What the runtime's model types hold (`WorkspaceModel::new`, `LpvDsModel::new` take
+/// anything that converts into a [`Gmm`]).
+impl From<GaussianMixture> for Gmm {
+    fn from(m: GaussianMixture) -> Self {
+        m.inner
+    }
+}
+
+impl From<&Gmm> for GaussianMixture {
+    fn from(inner: &Gmm) -> Self {
+        GaussianMixture {
+            inner: inner.clone(),
+        }
+    }
+}
+
 impl GaussianMixture {
     /// Builds a mixture from explicit parameters: `weights` (K, non-negative, summing to
     /// 1 within 1e-6; they are renormalised exactly), `means` (K x d) and `covariances`
@@ -124,263 +134,129 @@ impl GaussianMixture {
         )
     }
 
-    /// Validates flat parameters and builds the caches. Weights are renormalised by
-    /// their sum so that they sum to one up to rounding.
+    /// Validates flat parameters and builds the caches ([`Gmm::from_flat`]).
     pub(crate) fn from_flat(
         dim: usize,
         weights: Vec<f64>,
         means: Vec<f64>,
         covariances: Vec<f64>,
     ) -> Result<Self, GmmError> {
-        let k = weights.len();
-        if k == 0 || dim == 0 {
-            return Err(GmmError::InvalidModel(format!(
-                "expected at least one component and one dimension, got {k} components of dimension {dim}"
-            )));
-        }
-        if means.len() != k * dim || covariances.len() != k * dim * dim {
-            return Err(GmmError::InvalidModel(format!(
-                "parameter lengths do not match {k} components of dimension {dim}"
-            )));
-        }
-        if weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
-            return Err(GmmError::InvalidModel(
-                "weights must be finite and >= 0".into(),
-            ));
-        }
-        let total: f64 = weights.iter().sum();
-        if (total - 1.0).abs() > 1e-6 {
-            return Err(GmmError::InvalidModel(format!(
-                "weights must sum to 1, got {total}"
-            )));
-        }
-        if means.iter().chain(&covariances).any(|v| !v.is_finite()) {
-            return Err(GmmError::InvalidModel(
-                "means and covariances must be finite".into(),
-            ));
-        }
-        for (c, cov) in covariances.chunks(dim * dim).enumerate() {
-            for i in 0..dim {
-                for j in 0..i {
-                    let (a, b) = (cov[i * dim + j], cov[j * dim + i]);
-                    if (a - b).abs() > 1e-9 * (a.abs() + b.abs()).max(f64::MIN_POSITIVE) {
-                        return Err(GmmError::InvalidModel(format!(
-                            "component {c}: covariance is not symmetric"
-                        )));
-                    }
-                }
-            }
-        }
-        let weights: Vec<f64> = weights.iter().map(|w| w / total).collect();
-        Self::with_caches(dim, weights, means, covariances).map_err(|component| {
-            GmmError::InvalidModel(format!(
-                "component {component}: covariance is not positive definite"
-            ))
-        })
+        Ok(Gmm::from_flat(dim, weights, means, covariances)?.into())
     }
 
-    /// Builds the caches from already validated parameters. On a covariance that is not
-    /// positive definite returns the offending component index.
+    /// Builds the caches from already validated parameters ([`Gmm::with_caches`]). On a
+    /// covariance that is not positive definite returns the offending component index.
     pub(crate) fn with_caches(
         dim: usize,
         weights: Vec<f64>,
         means: Vec<f64>,
         covariances: Vec<f64>,
     ) -> Result<Self, usize> {
-        let k = weights.len();
-        let dd = dim * dim;
-        let mut inv_chol = vec![0.0; k * dd];
-        let mut log_norm = vec![0.0; k];
-        let mut l = vec![0.0; dd];
-        for c in 0..k {
-            if !cholesky_lower(&covariances[c * dd..(c + 1) * dd], dim, &mut l) {
-                return Err(c);
-            }
-            invert_lower(&l, dim, &mut inv_chol[c * dd..(c + 1) * dd]);
-            let half_log_det: f64 = (0..dim).map(|i| l[i * dim + i].ln()).sum();
-            log_norm[c] = -0.5 * dim as f64 * LN_2PI - half_log_det;
-        }
-        let log_weights = weights.iter().map(|w| w.ln()).collect();
-        Ok(GaussianMixture {
-            dim,
-            weights,
-            means,
-            covariances,
-            log_weights,
-            inv_chol,
-            log_norm,
-        })
+        Gmm::with_caches(dim, weights, means, covariances).map(Into::into)
+    }
+
+    /// The runtime mixture this one evaluates through.
+    pub fn as_runtime(&self) -> &Gmm {
+        &self.inner
     }
 
     /// Dimension d of the space the mixture lives in.
     pub fn dim(&self) -> usize {
-        self.dim
+        self.inner.dim()
     }
 
     /// Number of components K.
     pub fn n_components(&self) -> usize {
-        self.weights.len()
+        self.inner.n_components()
     }
 
     /// Mixture weights (K, summing to one).
     pub fn weights(&self) -> &[f64] {
-        &self.weights
+        self.inner.weights()
     }
 
     /// Mean of component `k` (length d); `None` if `k >= K`.
     pub fn mean(&self, k: usize) -> Option<&[f64]> {
-        self.means.get(k * self.dim..(k + 1) * self.dim)
+        self.inner.mean(k)
     }
 
     /// Covariance of component `k` (d x d); `None` if `k >= K`.
     pub fn covariance(&self, k: usize) -> Option<ArrayView2<'_, f64>> {
-        let dd = self.dim * self.dim;
-        let flat = self.covariances.get(k * dd..(k + 1) * dd)?;
-        ArrayView2::from_shape((self.dim, self.dim), flat).ok()
+        ArrayView2::from_shape((self.dim(), self.dim()), self.inner.covariance(k)?).ok()
     }
 
     /// All means as a K x d matrix.
     pub fn means(&self) -> ArrayView2<'_, f64> {
-        ArrayView2::from_shape((self.n_components(), self.dim), &self.means)
-            .expect("means hold K * d values by construction")
+        means_view(&self.inner)
     }
 
     /// All covariances as a K x d x d array.
     pub fn covariances(&self) -> ArrayView3<'_, f64> {
-        ArrayView3::from_shape((self.n_components(), self.dim, self.dim), &self.covariances)
-            .expect("covariances hold K * d * d values by construction")
+        covariances_view(&self.inner)
     }
 
     pub(crate) fn means_flat(&self) -> &[f64] {
-        &self.means
+        self.inner.means_flat()
     }
 
     pub(crate) fn covariances_flat(&self) -> &[f64] {
-        &self.covariances
+        self.inner.covariances_flat()
     }
 
     /// Number of free parameters: `K - 1` weights, `K d` means, `K d (d + 1) / 2`
     /// covariance entries.
     pub fn n_parameters(&self) -> usize {
-        let (k, d) = (self.n_components(), self.dim);
+        let (k, d) = (self.n_components(), self.dim());
         k - 1 + k * d + k * d * (d + 1) / 2
-    }
-
-    /// `log N(x; mu_k, Sigma_k)` for a point of the right dimension (unchecked).
-    #[inline]
-    fn component_log_density(&self, k: usize, x: &[f64]) -> f64 {
-        let d = self.dim;
-        let mean = &self.means[k * d..(k + 1) * d];
-        let inv_l = &self.inv_chol[k * d * d..(k + 1) * d * d];
-        let mut mahalanobis_sq = 0.0;
-        for (i, row) in inv_l.chunks_exact(d).enumerate() {
-            let z: f64 = row[..=i]
-                .iter()
-                .zip(x)
-                .zip(mean)
-                .map(|((m, xi), mu)| m * (xi - mu))
-                .sum();
-            mahalanobis_sq += z * z;
-        }
-        self.log_norm[k] - 0.5 * mahalanobis_sq
     }
 
     /// `ln w_k + log N(x; mu_k, Sigma_k)` for every k into `out` (unchecked).
     #[inline]
     pub(crate) fn weighted_log_terms(&self, x: &[f64], out: &mut [f64]) {
-        for (k, t) in out.iter_mut().enumerate() {
-            *t = self.log_weights[k] + self.component_log_density(k, x);
-        }
+        self.inner.weighted_log_terms(x, out)
     }
 
-    /// Mixture log-density of a point of the right dimension (unchecked). The single
-    /// definition every public evaluation goes through, so `log_pdf`, `score_samples`
-    /// and the EM log-likelihood agree to the bit.
+    /// Mixture log-density of a point of the right dimension (unchecked): the runtime's
+    /// single definition, so `log_pdf`, `score_samples` and the EM log-likelihood agree
+    /// to the bit.
     #[inline]
     pub(crate) fn log_pdf_unchecked(&self, x: &[f64]) -> f64 {
-        log_sum_exp(
-            (0..self.n_components())
-                .map(|k| self.log_weights[k] + self.component_log_density(k, x)),
-        )
-    }
-
-    fn check_point(&self, x: &[f64]) -> Result<(), GmmError> {
-        if x.len() != self.dim {
-            return Err(GmmError::DimensionMismatch {
-                expected: self.dim,
-                got: x.len(),
-            });
-        }
-        if let Some((column, &value)) = x.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(GmmError::NonFiniteData {
-                row: 0,
-                column,
-                value,
-            });
-        }
-        Ok(())
+        self.inner.log_pdf_unchecked(x)
     }
 
     /// Log of the mixture density at `x`. Allocation-free.
     pub fn log_pdf(&self, x: &[f64]) -> Result<f64, GmmError> {
-        self.check_point(x)?;
-        Ok(self.log_pdf_unchecked(x))
+        Ok(self.inner.log_pdf(x)?)
     }
 
     /// Mixture density at `x` (`exp` of [`log_pdf`](Self::log_pdf); underflows to 0 far
     /// from the data, where the log form stays informative). Allocation-free.
     pub fn pdf(&self, x: &[f64]) -> Result<f64, GmmError> {
-        self.log_pdf(x).map(f64::exp)
+        Ok(self.inner.pdf(x)?)
     }
 
-    /// Posterior probabilities `theta_k(x) = w_k N_k(x) / sum_j w_j N_j(x)` into `out`
-    /// (length K), computed in the log domain. When the mixture density at `x` is below
-    /// [`POSTERIOR_UNDERFLOW_PDF`] (including every term being `-inf`), `out` is set to
-    /// the uniform `1/K`: the runtime rule for LPV scheduling far from the data.
-    /// Returns the log-density at `x`. Allocation-free.
+    /// Posterior probabilities `theta_k(x)` into `out` (length K), uniform `1/K` below
+    /// [`POSTERIOR_UNDERFLOW_PDF`] ([`Gmm::posteriors`]). Returns the log-density at `x`.
+    /// Allocation-free.
     pub fn posteriors(&self, x: &[f64], out: &mut [f64]) -> Result<f64, GmmError> {
-        self.check_point(x)?;
-        if out.len() != self.n_components() {
-            return Err(GmmError::DimensionMismatch {
-                expected: self.n_components(),
-                got: out.len(),
-            });
-        }
-        self.weighted_log_terms(x, out);
-        let log_pdf = log_sum_exp(out.iter().copied());
-        if log_pdf == f64::NEG_INFINITY || log_pdf < POSTERIOR_UNDERFLOW_PDF.ln() {
-            out.fill(1.0 / self.n_components() as f64);
-        } else {
-            for t in out.iter_mut() {
-                *t = (*t - log_pdf).exp();
-            }
-        }
-        Ok(log_pdf)
+        Ok(self.inner.posteriors(x, out)?)
     }
 
     /// Index of the component with the largest weighted density at `x` (ties: the lowest
     /// index).
     pub fn most_likely_component(&self, x: &[f64]) -> Result<usize, GmmError> {
-        self.check_point(x)?;
-        Ok(self.argmax_unchecked(x))
+        Ok(self.inner.most_likely_component(x)?)
     }
 
     fn argmax_unchecked(&self, x: &[f64]) -> usize {
-        let mut best = (0, f64::NEG_INFINITY);
-        for k in 0..self.n_components() {
-            let t = self.log_weights[k] + self.component_log_density(k, x);
-            if t > best.1 {
-                best = (k, t);
-            }
-        }
-        best.0
+        self.inner.most_likely_component_unchecked(x)
     }
 
     /// Checks that `data` has this model's dimension and only finite values.
     pub(crate) fn check_data(&self, data: &ArrayView2<f64>) -> Result<(), GmmError> {
-        if data.ncols() != self.dim {
+        if data.ncols() != self.dim() {
             return Err(GmmError::DimensionMismatch {
-                expected: self.dim,
+                expected: self.dim(),
                 got: data.ncols(),
             });
         }
@@ -398,7 +274,7 @@ impl GaussianMixture {
                 .enumerate()
                 .for_each(|(c, out_chunk)| {
                     let start = c * CHUNK_SIZE;
-                    let mut x = vec![0.0; self.dim];
+                    let mut x = vec![0.0; self.dim()];
                     for (i, o) in out_chunk.iter_mut().enumerate() {
                         copy_row(&data, start + i, &mut x);
                         *o = self.log_pdf_unchecked(&x);
@@ -415,7 +291,7 @@ impl GaussianMixture {
         let chunk_sums: Vec<f64> = (0..n_chunks)
             .into_par_iter()
             .map(|c| {
-                let mut x = vec![0.0; self.dim];
+                let mut x = vec![0.0; self.dim()];
                 let mut sum = 0.0;
                 for row in c * CHUNK_SIZE..((c + 1) * CHUNK_SIZE).min(data.nrows()) {
                     copy_row(data, row, &mut x);
@@ -473,7 +349,7 @@ impl GaussianMixture {
             out.par_chunks_mut(CHUNK_SIZE)
                 .enumerate()
                 .for_each(|(c, out_chunk)| {
-                    let mut x = vec![0.0; self.dim];
+                    let mut x = vec![0.0; self.dim()];
                     for (i, o) in out_chunk.iter_mut().enumerate() {
                         copy_row(data, c * CHUNK_SIZE + i, &mut x);
                         *o = self.argmax_unchecked(&x);
@@ -523,4 +399,16 @@ pub(crate) fn check_finite(data: &ArrayView2<f64>) -> Result<(), GmmError> {
         }
     }
     Ok(())
+}
+
+/// The means of a runtime mixture as a K x d matrix.
+pub fn means_view(g: &Gmm) -> ArrayView2<'_, f64> {
+    ArrayView2::from_shape((g.n_components(), g.dim()), g.means_flat())
+        .expect("means hold K * d values by construction")
+}
+
+/// The covariances of a runtime mixture as a K x d x d array.
+pub fn covariances_view(g: &Gmm) -> ArrayView3<'_, f64> {
+    ArrayView3::from_shape((g.n_components(), g.dim(), g.dim()), g.covariances_flat())
+        .expect("covariances hold K * d * d values by construction")
 }

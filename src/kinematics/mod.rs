@@ -2,15 +2,14 @@
 //! chains (DH tables and URDF), collision points and their analytic position Jacobians,
 //! and the feature vector of an arm pair.
 //!
+//! All of it lives in the runtime crate (`tandem_runtime::kinematics`, with its `setup`
+//! feature for the description files), so that a controller builds its arm pair with the
+//! code and from the files the boundary was trained on; this module re-exports it under
+//! the toolchain's paths.
+//!
 //! Everything here is in SI units (m, rad); description files carry explicit units and
 //! are converted on load.
-pub mod arm;
-pub mod chain;
-pub mod error;
-pub mod robot;
-pub mod setup;
-pub mod units;
-pub mod urdf;
+pub use tandem_runtime::kinematics::{arm, chain, error, robot, setup, units, urdf};
 
 pub use arm::{Arm, ArmPair, ArmState, PointJacobians};
 pub use chain::{Anchor, Chain, ChainJoint, JointKind, JointLimits, PointPlacement};

@@ -7,10 +7,13 @@
 //! model (like ds-opt and the readMatrix consumer) on the absolute state, so the GMM
 //! means' position part is shifted by the attractor. P, eps and the order are kept; the
 //! certificate is recomputed by [`LpvDsModel::with_lyapunov`].
+//!
+//! Also the ndarray view of a runtime model's matrices ([`lpvds_a_view`]; the GMM's are
+//! `gmm::means_view` and `gmm::covariances_view`): the runtime crate has no ndarray.
 
-use ndarray::{Array2, Array3};
+use ndarray::{Array2, Array3, ArrayView3};
 
-use crate::gmm::GaussianMixture;
+use crate::gmm::{covariances_view, means_view, GaussianMixture};
 use crate::lpvds;
 use crate::svm;
 
@@ -85,7 +88,7 @@ impl TryFrom<&LpvDsModel> for lpvds::LpvDs {
             .lyapunov()
             .ok_or_else(|| ValidationError::new("p", "the model carries no Lyapunov matrix"))?;
         let g = m.gmm();
-        let mut means = g.means().to_owned();
+        let mut means = means_view(g).to_owned();
         for mut row in means.outer_iter_mut() {
             for (v, t) in row.iter_mut().zip(m.attractor()) {
                 *v -= t;
@@ -94,7 +97,7 @@ impl TryFrom<&LpvDsModel> for lpvds::LpvDs {
         let gmm = GaussianMixture::new(
             ndarray::ArrayView1::from(g.weights()),
             means.view(),
-            g.covariances(),
+            covariances_view(g),
         )
         .map_err(|e| ValidationError::new("gmm", e.to_string()))?;
         let order = if m.order() == 2 {
@@ -113,6 +116,13 @@ impl TryFrom<&LpvDsModel> for lpvds::LpvDs {
         )
         .map_err(|e| ValidationError::new("lpvds", e.to_string()))
     }
+}
+
+/// The matrices `A_k` of a runtime LPV-DS as a `K x N x N` array.
+pub fn lpvds_a_view(m: &LpvDsModel) -> ArrayView3<'_, f64> {
+    let n = m.state_dim();
+    ArrayView3::from_shape((m.n_components(), n, n), m.a_flat())
+        .expect("shape validated on construction")
 }
 
 #[cfg(test)]

@@ -170,8 +170,8 @@ pub fn workspace_gmm_files(
     let g = model.gmm();
     let (k, d) = (g.n_components(), g.dim());
     let prior = Array2::from_shape_fn((1, k), |(_, c)| g.weights()[c]);
-    let mu = g.means().t().to_owned();
-    let cov: Vec<f64> = g.covariances().iter().copied().collect();
+    let mu = crate::gmm::means_view(g).t().to_owned();
+    let cov: Vec<f64> = g.covariances_flat().to_vec();
     let sigma = stacked(k, d, &cov);
     let threshold = Array2::from_elem((1, 1), model.threshold());
     Ok(vec![
@@ -221,8 +221,8 @@ pub fn lpvds_matrix_files(
     let (k, n) = (g.n_components(), g.dim());
     let a = stacked(k, n, model.a_flat());
     let prior = Array2::from_shape_fn((1, k), |(_, c)| g.weights()[c]);
-    let mu = g.means().t().to_owned();
-    let cov: Vec<f64> = g.covariances().iter().copied().collect();
+    let mu = crate::gmm::means_view(g).t().to_owned();
+    let cov: Vec<f64> = g.covariances_flat().to_vec();
     let sigma = stacked(k, n, &cov);
     let att = Array2::from_shape_fn((1, n), |(_, c)| model.attractor()[c]);
     Ok(vec![

@@ -1,34 +1,32 @@
-//! Model files and the runtime library: everything that hands a learned model to a
-//! controller exactly.
+//! Model files, exports and runtime evaluation: everything that hands a learned model to
+//! a controller exactly.
 //!
-//! - Native files ([`ModelFile`], [`ModelKind`], [`ModelMeta`]): header, postcard payload,
-//!   CRC-32 trailer; loading checks every byte (layout in `docs/FORMATS.md`).
-//! - Runtime types: [`RbfBoundary`] (`Gamma` and `dGamma/dx`, allocation-free, on an f64
-//!   or f32 path), [`PairBoundaryEvaluator`] (`Gamma` and `dGamma/dq` of an arm pair),
-//!   [`WorkspaceModel`] and [`joint_feasibility`], [`LpvDsModel`].
+//! - Native files ([`ModelFile`], [`ModelKind`], [`ModelMeta`]) and the runtime types
+//!   ([`RbfBoundary`], [`PairBoundaryEvaluator`], [`WorkspaceModel`] and
+//!   [`joint_feasibility`], [`LpvDsModel`]) are the runtime crate's
+//!   (`tandem_runtime::model`, which a controller links without the toolchain), re-exported
+//!   here under the toolchain's paths.
 //! - Exports to the authors' C++ runtimes (REFERENCE.md §4), with strict readers:
 //!   SVMGrad model and test data ([`svmgrad`]), `readMatrix` files ([`matrix`]), lpvDS
-//!   YAML ([`yaml`]).
+//!   YAML ([`yaml`]). These stay here: their API is in `ndarray` arrays.
 //!
-//! The learning modules' models (`svm`, `lpvds`) convert into these plain types through
-//! the `TryFrom` impls of [`convert`]; nothing else here depends on them.
-//! The GMM (`gmm`) is shared: [`fit_workspace_model`] fits a workspace model from points.
+//! The learning modules' models (`svm`, `lpvds`) convert into the plain types through
+//! the `TryFrom` impls of [`convert`]. [`fit_workspace_model`] is the learner
+//! `gmm::fit_workspace_model`, re-exported at its former path.
 
-pub mod boundary;
 pub mod convert;
-pub mod error;
-pub mod file;
-pub mod lpv;
 pub mod matrix;
 pub mod svmgrad;
 pub mod text;
-pub mod workspace;
 pub mod yaml;
+
+pub use tandem_runtime::model::{boundary, error, file, lpv, workspace};
 
 pub use boundary::{
     check_pair_gradients, check_pair_joints, BasisPrecision, PairBoundaryEvaluator, PairOptions,
     RbfBoundary, F32_EXP_ULPS, F32_MAX_DIM, LANES,
 };
+pub use convert::lpvds_a_view;
 pub use error::{ModelError, ValidationError};
 pub use file::{
     Model, ModelFile, ModelInfo, ModelKind, ModelMeta, FORMAT_VERSION, HEADER_LEN, MAGIC,
@@ -46,8 +44,7 @@ pub use svmgrad::{
     write_svmgrad_test_data, SvmGradTestData, TestDataComparison,
 };
 pub use text::{format_number, write_number};
-pub use workspace::{
-    fit_workspace_model, joint_feasibility, JointFeasibility, WorkspaceFit, WorkspaceModel,
-    DEFAULT_THRESHOLD_QUANTILE,
-};
+pub use workspace::{joint_feasibility, JointFeasibility, WorkspaceModel};
 pub use yaml::{format_lpvds_yaml, java_double, lpvds_model_yaml, write_lpvds_yaml, LpvDsYaml};
+
+pub use crate::gmm::{fit_workspace_model, WorkspaceFit, DEFAULT_THRESHOLD_QUANTILE};

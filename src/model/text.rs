@@ -6,9 +6,9 @@ use std::fmt::Write as _;
 use std::fs;
 use std::path::Path;
 
-use crate::dataset::output::{self, Owned};
+use crate::dataset::output;
 
-use super::error::{ModelError, ValidationError};
+use super::error::ModelError;
 
 /// Appends `x` in the text exports' number format: the shortest decimal string that
 /// parses back to exactly `x` (so `strtod` / C++ `>>` recover every bit), written
@@ -30,17 +30,6 @@ pub fn format_number(x: f64) -> String {
     let mut s = String::new();
     write_number(&mut s, x);
     s
-}
-
-/// Fails on the first NaN or infinity of `values`, naming `field` and the index.
-pub(crate) fn check_finite(field: &str, values: &[f64]) -> Result<(), ValidationError> {
-    match values.iter().position(|v| !v.is_finite()) {
-        Some(i) => Err(ValidationError::new(
-            format!("{field}[{i}]"),
-            format!("expected a finite number, got {}", values[i]),
-        )),
-        None => Ok(()),
-    }
 }
 
 /// Whitespace-separated tokens with their 1-based line numbers, as C++ `>>` sees them
@@ -94,16 +83,6 @@ pub(crate) fn parse_finite(token: &str) -> Result<f64, String> {
 /// existing `path` unless `force`, and refusing anything but a regular file even then.
 pub(crate) fn write_file_atomic(path: &Path, bytes: &[u8], force: bool) -> Result<(), ModelError> {
     Ok(output::write_file_atomic(path, bytes, force)?)
-}
-
-/// [`write_file_atomic`] for a destination that may only replace an `owned` file.
-pub(crate) fn write_owned_file_atomic(
-    path: &Path,
-    bytes: &[u8],
-    force: bool,
-    owned: Owned<'static>,
-) -> Result<(), ModelError> {
-    Ok(output::write_file_atomic_as(path, bytes, force, owned)?)
 }
 
 /// Writes a directory of `(file name, contents)` atomically (a temporary directory

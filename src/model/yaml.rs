@@ -242,8 +242,11 @@ pub fn lpvds_model_yaml(
             "lpvDS YAML describes first-order models; a second-order model has no such export",
         ));
     }
-    let mu = model.gmm().means().t().to_owned();
-    let (sigma, a) = (model.gmm().covariances(), model.a());
+    let mu = crate::gmm::means_view(model.gmm()).t().to_owned();
+    let (sigma, a) = (
+        crate::gmm::covariances_view(model.gmm()),
+        super::convert::lpvds_a_view(model),
+    );
     format_lpvds_yaml(&LpvDsYaml {
         name,
         priors: model.gmm().weights(),

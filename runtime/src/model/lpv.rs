@@ -7,21 +7,16 @@
 //! recomputed here from A and P, never taken from a file.
 
 use nalgebra::DMatrix;
-use ndarray::ArrayView3;
 
-use crate::gmm::GaussianMixture;
+use crate::gmm::Gmm;
 
-use super::error::ValidationError;
-use super::text::check_finite;
+use super::error::{check_finite, ValidationError};
 
 /// An LPV-DS: the scheduling GMM, one `N x N` matrix per component, the attractor.
 ///
 /// ```
-/// use ndarray::{arr1, arr2, arr3};
-/// use tandem::gmm::GaussianMixture;
-/// use tandem::model::LpvDsModel;
-/// let gmm = GaussianMixture::new(arr1(&[1.0]).view(), arr2(&[[0.0, 0.0]]).view(),
-///     arr3(&[[[1.0, 0.0], [0.0, 1.0]]]).view()).unwrap();
+/// use tandem_runtime::{Gmm, LpvDsModel};
+/// let gmm = Gmm::from_flat(2, vec![1.0], vec![0.0, 0.0], vec![1.0, 0.0, 0.0, 1.0]).unwrap();
 /// let ds = LpvDsModel::new(gmm, vec![-1.0, 0.0, 0.0, -2.0], vec![1.0, 1.0]).unwrap();
 /// let (mut theta, mut v) = ([0.0; 1], [0.0; 2]);
 /// ds.velocity(&[0.0, 0.0], &mut theta, &mut v).unwrap();
@@ -31,7 +26,7 @@ use super::text::check_finite;
 pub struct LpvDsModel {
     /// 1 or 2.
     order: usize,
-    gmm: GaussianMixture,
+    gmm: Gmm,
     /// `K x N x N`, row-major (N = order * attractor length).
     a: Vec<f64>,
     attractor: Vec<f64>,
@@ -66,7 +61,7 @@ impl LpvDsModel {
     /// `a` holds `K` matrices `N x N` (row-major, `K` = the GMM's components, `N` its
     /// dimension); `attractor` has `N` values.
     pub fn new(
-        gmm: GaussianMixture,
+        gmm: impl Into<Gmm>,
         a: Vec<f64>,
         attractor: Vec<f64>,
     ) -> Result<Self, ValidationError> {
@@ -75,13 +70,15 @@ impl LpvDsModel {
 
     /// A first- (`order` 1) or second-order (`order` 2) model. For order 2 the GMM is over
     /// `[x; x_dot]` (dimension N = 2d), `attractor` has d values and every `A_k` (N x N)
-    /// must have `[0, I]` as its top d rows.
+    /// must have `[0, I]` as its top d rows. `gmm` is a [`Gmm`] or anything that converts
+    /// into one (the toolchain's `GaussianMixture`).
     pub fn with_order(
         order: usize,
-        gmm: GaussianMixture,
+        gmm: impl Into<Gmm>,
         a: Vec<f64>,
         attractor: Vec<f64>,
     ) -> Result<Self, ValidationError> {
+        let gmm = gmm.into();
         if order != 1 && order != 2 {
             return Err(ValidationError::new(
                 "order",
@@ -213,7 +210,7 @@ impl LpvDsModel {
         self.certificate().is_some_and(|c| c < 0.0)
     }
 
-    pub fn gmm(&self) -> &GaussianMixture {
+    pub fn gmm(&self) -> &Gmm {
         &self.gmm
     }
 
@@ -224,13 +221,6 @@ impl LpvDsModel {
 
     pub fn n_components(&self) -> usize {
         self.gmm.n_components()
-    }
-
-    /// The matrices, `K x N x N`.
-    pub fn a(&self) -> ArrayView3<'_, f64> {
-        let n = self.state_dim();
-        ArrayView3::from_shape((self.n_components(), n, n), &self.a)
-            .expect("shape validated on construction")
     }
 
     /// `K x N x N`, row-major.

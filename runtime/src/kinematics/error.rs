@@ -36,11 +36,8 @@ pub enum KinematicsError {
 }
 
 impl KinematicsError {
-    pub(crate) fn invalid(
-        path: &Path,
-        field: impl Into<String>,
-        message: impl Into<String>,
-    ) -> Self {
+    /// A well-formed file's field that is not acceptable.
+    pub fn invalid(path: &Path, field: impl Into<String>, message: impl Into<String>) -> Self {
         KinematicsError::Invalid {
             path: path.to_path_buf(),
             field: field.into(),
@@ -48,7 +45,8 @@ impl KinematicsError {
         }
     }
 
-    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+    /// A file that cannot be read.
+    pub fn io(path: &Path, source: std::io::Error) -> Self {
         KinematicsError::Io {
             path: path.to_path_buf(),
             source,
@@ -56,6 +54,7 @@ impl KinematicsError {
     }
 
     /// Converts a TOML error into one line: file, line number, message.
+    #[cfg(feature = "setup")]
     pub(crate) fn toml(path: &Path, text: &str, err: toml::de::Error) -> Self {
         let line = err
             .span()

@@ -42,8 +42,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::kinematics::{ArmPair, ArmState};
 
+use super::error::check_finite;
 use super::error::ValidationError;
-use super::text::check_finite;
 
 /// Basis vectors per block of the evaluation layout.
 pub const LANES: usize = 8;
@@ -199,7 +199,7 @@ impl F32Basis {
 /// basis and the `k` weights `y_s alpha_s`).
 ///
 /// ```
-/// use tandem::model::RbfBoundary;
+/// use tandem_runtime::model::RbfBoundary;
 /// // One basis vector at the origin of a 2-D space, weight 2, sigma 1, bias -1.
 /// let g = RbfBoundary::new(2, 1.0, -1.0, vec![0.0, 0.0], vec![2.0]).unwrap();
 /// let mut grad = [0.0; 2];
@@ -1000,9 +1000,12 @@ pub struct PairOptions {
 /// map `f(q_i, q_j)` and its vector-Jacobian product. Holds the kinematic states and
 /// buffers, so evaluation allocates nothing.
 ///
-/// ```
-/// use tandem::kinematics::Setup;
-/// use tandem::model::{PairBoundaryEvaluator, PairOptions, RbfBoundary};
+/// With the `setup` feature (the pair from the embedded default setup):
+///
+#[cfg_attr(feature = "setup", doc = "```")]
+#[cfg_attr(not(feature = "setup"), doc = "```ignore")]
+/// use tandem_runtime::kinematics::Setup;
+/// use tandem_runtime::model::{PairBoundaryEvaluator, PairOptions, RbfBoundary};
 /// let setup = Setup::embedded_default().unwrap();
 /// let pair = setup.arm_pair(0);
 /// let d = pair.feature_dim();

@@ -1,4 +1,5 @@
-//! The few dense-matrix kernels EM needs, on flat row-major `d x d` slices.
+//! The few dense-matrix kernels a mixture needs (and the toolchain's EM with it), on
+//! flat row-major `d x d` slices.
 //!
 //! Written out rather than taken from nalgebra so that they run without allocation on
 //! the per-point path, and so that their floating-point operation order (and hence the
@@ -11,7 +12,7 @@
 /// corresponding diagonal entry of `a`, i.e. within rounding of a singular matrix. This
 /// relative test makes rank-deficient covariances (collinear data with `reg = 0`) fail
 /// loudly instead of yielding a factor with a pivot of 1e-17 and an absurd density.
-pub(crate) fn cholesky_lower(a: &[f64], d: usize, l: &mut [f64]) -> bool {
+pub fn cholesky_lower(a: &[f64], d: usize, l: &mut [f64]) -> bool {
     debug_assert_eq!(a.len(), d * d);
     debug_assert_eq!(l.len(), d * d);
     l.fill(0.0);
@@ -38,7 +39,7 @@ pub(crate) fn cholesky_lower(a: &[f64], d: usize, l: &mut [f64]) -> bool {
 
 /// Inverse `M = L^{-1}` of a lower-triangular `L` with positive diagonal (row-major;
 /// `M` is lower triangular too, upper part zeroed).
-pub(crate) fn invert_lower(l: &[f64], d: usize, m: &mut [f64]) {
+pub fn invert_lower(l: &[f64], d: usize, m: &mut [f64]) {
     debug_assert_eq!(l.len(), d * d);
     debug_assert_eq!(m.len(), d * d);
     m.fill(0.0);
@@ -58,7 +59,7 @@ pub(crate) fn invert_lower(l: &[f64], d: usize, m: &mut [f64]) {
 /// answer: the running maximum is factored out as it is found. `-inf` terms contribute
 /// nothing; all terms `-inf` (or none) give `-inf`.
 #[inline]
-pub(crate) fn log_sum_exp(terms: impl IntoIterator<Item = f64>) -> f64 {
+pub fn log_sum_exp(terms: impl IntoIterator<Item = f64>) -> f64 {
     let mut max = f64::NEG_INFINITY;
     let mut scaled_sum = 0.0;
     for t in terms {

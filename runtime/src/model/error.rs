@@ -49,7 +49,7 @@ pub enum ModelError {
     /// The output path is taken (by an earlier output without `--force`, or by
     /// something tandem did not write) or cannot be written.
     #[error(transparent)]
-    Output(#[from] crate::dataset::OutputError),
+    Output(#[from] crate::output::OutputError),
     /// The first four bytes are not `TNDM`.
     #[error("{}: not a tandem model file (starts with {found:02x?}, expected \"TNDM\")", path.display())]
     BadMagic { path: PathBuf, found: Vec<u8> },
@@ -122,11 +122,8 @@ pub enum ModelError {
 }
 
 impl ModelError {
-    pub(crate) fn io(
-        path: impl Into<PathBuf>,
-        action: &'static str,
-        error: std::io::Error,
-    ) -> Self {
+    /// A refused read, write or rename of `path`.
+    pub fn io(path: impl Into<PathBuf>, action: &'static str, error: std::io::Error) -> Self {
         ModelError::Io {
             path: path.into(),
             action,
@@ -134,15 +131,23 @@ impl ModelError {
         }
     }
 
-    pub(crate) fn syntax(
-        path: impl Into<PathBuf>,
-        line: usize,
-        message: impl Into<String>,
-    ) -> Self {
+    /// A text file's line that does not follow its format.
+    pub fn syntax(path: impl Into<PathBuf>, line: usize, message: impl Into<String>) -> Self {
         ModelError::Syntax {
             path: path.into(),
             line,
             message: message.into(),
         }
+    }
+}
+
+/// Fails on the first NaN or infinity of `values`, naming `field` and the index.
+pub fn check_finite(field: &str, values: &[f64]) -> Result<(), ValidationError> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(ValidationError::new(
+            format!("{field}[{i}]"),
+            format!("expected a finite number, got {}", values[i]),
+        )),
+        None => Ok(()),
     }
 }

@@ -1,7 +1,9 @@
 //! Multi-arm setup descriptions (TOML): which robots stand where, which pairs are checked
 //! for self-collision, each arm's joint-grid description, its end-effector half-space
 //! filters, and the label thresholds. This module only reads and validates the
-//! description; the `sca` stage gives the grids and labels their meaning.
+//! description; the toolchain's `sca` stage gives the grids and labels their meaning.
+//! Only with the `setup` feature. The embedded default setup is the repository's
+//! `kinematics/dual-iiwa.toml` (and its robot files) at build time.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -18,10 +20,13 @@ use super::units::Units;
 
 /// The default setup shipped with tandem (two iiwa 7 facing each other, REFERENCE.md §8).
 pub const DEFAULT_SETUP_NAME: &str = "kinematics/dual-iiwa.toml";
-const DEFAULT_SETUP_TEXT: &str = include_str!("../../kinematics/dual-iiwa.toml");
+const DEFAULT_SETUP_TEXT: &str = include_str!("../../../kinematics/dual-iiwa.toml");
 const EMBEDDED_ROBOTS: &[(&str, &str)] = &[
-    ("iiwa7.toml", include_str!("../../kinematics/iiwa7.toml")),
-    ("iiwa14.toml", include_str!("../../kinematics/iiwa14.toml")),
+    ("iiwa7.toml", include_str!("../../../kinematics/iiwa7.toml")),
+    (
+        "iiwa14.toml",
+        include_str!("../../../kinematics/iiwa14.toml"),
+    ),
 ];
 
 /// One joint's grid as described (angles in rad, lengths in m).

@@ -8,7 +8,7 @@ use nalgebra::{IsometryMatrix3, Unit, Vector3};
 
 use super::chain::{transform_xyz_rpy, Anchor, ChainJoint, JointKind, JointLimits};
 use super::error::{KinematicsError, Result};
-use super::robot::{check_limits, FrameMap};
+use super::robot_file::{check_limits, FrameMap};
 
 /// A chain read from a URDF: movable joints in order, every link on the chain as an
 /// anchor, and the transform from the last movable joint's frame to the tip link.

@@ -18,13 +18,12 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::dataset::output::{check_destination, Owned};
-use crate::gmm::GaussianMixture;
+use crate::gmm::Gmm;
+use crate::output::{check_destination, write_file_atomic_as, Owned};
 
 use super::boundary::RbfBoundary;
-use super::error::{ModelError, ValidationError};
+use super::error::{check_finite, ModelError, ValidationError};
 use super::lpv::LpvDsModel;
-use super::text::{check_finite, write_owned_file_atomic};
 use super::workspace::WorkspaceModel;
 
 /// First four bytes of every native model file.
@@ -202,7 +201,7 @@ impl Model {
 /// A model with its metadata: what a native file holds.
 ///
 /// ```
-/// use tandem::model::{Model, ModelFile, ModelKind, ModelMeta, RbfBoundary};
+/// use tandem_runtime::model::{Model, ModelFile, ModelKind, ModelMeta, RbfBoundary};
 /// let dir = tempfile::tempdir().unwrap();
 /// let path = dir.path().join("gamma.tndm");
 /// let b = RbfBoundary::new(2, 0.5, 0.0, vec![0.0, 1.0], vec![1.0]).unwrap();
@@ -268,22 +267,22 @@ struct LyapunovRepr {
 }
 
 impl GmmRepr {
-    fn from_gmm(g: &GaussianMixture) -> Self {
+    fn from_gmm(g: &Gmm) -> Self {
         GmmRepr {
             dim: g.dim() as u64,
             weights: g.weights().to_vec(),
-            means: g.means().iter().copied().collect(),
-            covariances: g.covariances().iter().copied().collect(),
+            means: g.means_flat().to_vec(),
+            covariances: g.covariances_flat().to_vec(),
         }
     }
 
-    fn into_gmm(self, field: &str) -> Result<GaussianMixture, ValidationError> {
+    fn into_gmm(self, field: &str) -> Result<Gmm, ValidationError> {
         let dim = usize::try_from(self.dim)
             .map_err(|_| ValidationError::new(format!("{field}.dim"), "too large"))?;
         check_finite(&format!("{field}.weights"), &self.weights)?;
         check_finite(&format!("{field}.means"), &self.means)?;
         check_finite(&format!("{field}.covariances"), &self.covariances)?;
-        GaussianMixture::from_flat(dim, self.weights, self.means, self.covariances)
+        Gmm::from_flat(dim, self.weights, self.means, self.covariances)
             .map_err(|e| ValidationError::new(field, e.to_string()))
     }
 }
@@ -535,6 +534,30 @@ impl ModelFile {
         Self::parse(&read_limited(path)?, path, Some(expected))
     }
 
+    /// Reads a boundary file (kind 1) and returns its boundary, as a controller wants it.
+    pub fn load_boundary(path: &Path) -> Result<RbfBoundary, ModelError> {
+        match Self::load_kind(path, ModelKind::Boundary)?.model {
+            Model::Boundary(b) => Ok(b),
+            other => Err(wrong_kind(path, &other, ModelKind::Boundary)),
+        }
+    }
+
+    /// Reads a workspace GMM file (kind 2) and returns its model.
+    pub fn load_workspace(path: &Path) -> Result<WorkspaceModel, ModelError> {
+        match Self::load_kind(path, ModelKind::WorkspaceGmm)?.model {
+            Model::WorkspaceGmm(w) => Ok(w),
+            other => Err(wrong_kind(path, &other, ModelKind::WorkspaceGmm)),
+        }
+    }
+
+    /// Reads an LPV-DS file (kind 3) and returns its model.
+    pub fn load_lpvds(path: &Path) -> Result<LpvDsModel, ModelError> {
+        match Self::load_kind(path, ModelKind::LpvDs)?.model {
+            Model::LpvDs(m) => Ok(m),
+            other => Err(wrong_kind(path, &other, ModelKind::LpvDs)),
+        }
+    }
+
     /// Refuses `path` as an output, before any work is done, when it exists and `force`
     /// is not given, or when it is anything but a native model file (which `--force`
     /// alone may replace).
@@ -546,7 +569,12 @@ impl ModelFile {
     /// refuses an existing `path` unless `force`. Metadata is validated first.
     pub fn save(&self, path: &Path, force: bool) -> Result<(), ModelError> {
         self.meta.validate().map_err(|e| e.in_file(path))?;
-        write_owned_file_atomic(path, &self.to_bytes(), force, NATIVE_FILE)
+        Ok(write_file_atomic_as(
+            path,
+            &self.to_bytes(),
+            force,
+            NATIVE_FILE,
+        )?)
     }
 
     /// The summary `tandem model info` prints.
@@ -591,6 +619,16 @@ impl ModelFile {
             details,
             meta: self.meta.clone(),
         }
+    }
+}
+
+/// `load_kind` already refused any other kind; this names it all the same rather than
+/// panicking, should the two ever disagree.
+fn wrong_kind(path: &Path, found: &Model, expected: ModelKind) -> ModelError {
+    ModelError::WrongKind {
+        path: path.into(),
+        found: found.kind(),
+        expected,
     }
 }
 
