@@ -29,3 +29,7 @@ pub use model::{
     PairBoundaryEvaluator, RbfBoundary, ValidationError, WorkspaceModel,
 };
 
+// The README's controller loop, compiled as a doctest so that it cannot rot.
+#[cfg(all(doctest, feature = "setup"))]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
