@@ -159,12 +159,12 @@ pub fn meta_json(m: &ModelMeta) -> serde_json::Value {
 
 /// The model's parameters as JSON.
 fn model_json(model: &Model) -> serde_json::Value {
-    let gmm_json = |g: &crate::gmm::GaussianMixture| {
+    let gmm_json = |g: &crate::gmm::Gmm| {
         serde_json::json!({
             "dim": g.dim(),
             "weights": g.weights(),
-            "means": g.means().outer_iter().map(|r| r.to_vec()).collect::<Vec<_>>(),
-            "covariances": g.covariances().outer_iter()
+            "means": crate::gmm::means_view(g).outer_iter().map(|r| r.to_vec()).collect::<Vec<_>>(),
+            "covariances": crate::gmm::covariances_view(g).outer_iter()
                 .map(|c| c.outer_iter().map(|r| r.to_vec()).collect::<Vec<_>>())
                 .collect::<Vec<_>>(),
         })

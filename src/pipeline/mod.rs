@@ -8,6 +8,26 @@
 //! command, so every stage of a run is a command a user can rerun by hand. The command
 //! line (`src/cli/`) parses flags into these jobs and prints their outputs.
 //!
+//! ```
+//! use tandem::pipeline::{Silent, SampleScaJob, SplitJob};
+//! # let dir = tempfile::tempdir().unwrap();
+//! # let setup = concat!(env!("CARGO_MANIFEST_DIR"), "/kinematics/dual-iiwa.toml");
+//! let mut sample = SampleScaJob::new(setup, dir.path().join("sca-40deg"));
+//! sample.step_deg = Some(40.0);
+//! sample.max_per_label = Some(500);
+//! let written = sample.run(&mut Silent).unwrap(); // one dataset per arm pair
+//! assert!(sample.to_string().contains(" --step 40 --max-per-label 500 --seed 0 -o "));
+//! let split = SplitJob {
+//!     dataset: written[0].path.clone(),
+//!     test_fraction: 0.5,
+//!     seed: 0,
+//!     prefix: dir.path().join("sca-40deg"),
+//!     force: false,
+//! };
+//! let out = split.run(&mut Silent).unwrap(); // sca-40deg-train, sca-40deg-test
+//! assert!(out.halves[1].ends_with("sca-40deg-test"));
+//! ```
+//!
 //! [`plan`] turns a setup and the run's options into the list of stages of `tandem
 //! run`; [`run`] executes it, skipping stages whose [`stamp`] is current, and
 //! assembles the run's report.
