@@ -4,7 +4,8 @@
 //! [`sca`] (grids, labels, pairing) -> [`dataset`] (files, splits) -> learners
 //! ([`svm`], [`gmm`], [`lpvds`]) -> [`model`] (files, exports, runtime evaluation) ->
 //! [`verify`] (closed-loop check of a boundary under the paper's QP controller) ->
-//! [`report`] (metrics, gates, plots).
+//! [`report`] (metrics, gates, plots). Below them all, [`util`] holds the seeded hashes
+//! and generator that several stages share.
 pub mod dataset;
 pub mod gmm;
 pub mod kinematics;
@@ -13,4 +14,5 @@ pub mod model;
 pub mod report;
 pub mod sca;
 pub mod svm;
+pub mod util;
 pub mod verify;

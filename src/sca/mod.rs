@@ -10,8 +10,11 @@ pub mod sample;
 
 pub use grid::{grid_summary, ArmGrid, GridError, GridSummary, JointGrid};
 pub use label::{BoundaryLabel, PairLabeler};
-pub use pairing::{feature_bits, ArmConfigs, PairingMode};
+pub use pairing::{ArmConfigs, PairingMode};
 pub use sample::{
-    axis_span, pair_hash, sample_random, splitmix, GridSampleParams, PairRows, PairSink,
-    PreparedPair, RowSelection, SampleError, SampleSummary, Shard, Subsample,
+    axis_span, sample_random, GridSampleParams, PairRows, PairSink, PreparedPair, RowSelection,
+    SampleError, SampleSummary, Shard, Subsample,
 };
+// The hashes live in `crate::util::hash` (the dataset files and the learners use them
+// too); these paths are kept for callers that knew them here.
+pub use crate::util::hash::{feature_bits, pair_hash, splitmix};

@@ -19,6 +19,7 @@ use rayon::prelude::*;
 
 use super::grid::ArmGrid;
 use super::label::{BoundaryLabel, PairLabeler};
+use crate::util::hash::feature_bits;
 
 /// The accepted configurations of one arm with their collision points, computed once.
 #[derive(Debug, Clone)]
@@ -166,12 +167,6 @@ impl ArmConfigs {
             .as_ref()
             .map(|j| &j[c * self.dof..(c + 1) * self.dof])
     }
-}
-
-/// The bits that identify a feature value: -0.0 and +0.0 are one value (as for numpy).
-#[inline]
-pub fn feature_bits(v: f32) -> u32 {
-    (v + 0.0).to_bits()
 }
 
 /// A kept pair: indices into the two arms' [`ArmConfigs`], and its label.

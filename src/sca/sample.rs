@@ -13,6 +13,7 @@ use super::grid::{ArmGrid, GridError};
 use super::label::{BoundaryLabel, PairLabeler};
 use super::pairing::{ArmConfigs, BlockResult, KeptPair, PairEnumerator, PairingMode};
 use crate::kinematics::{GridAxisSpec, Setup};
+use crate::util::hash::pair_hash;
 
 /// Errors of the sampling stage.
 #[derive(Debug, thiserror::Error)]
@@ -282,22 +283,6 @@ pub struct SampleSummary {
     pub drawn_passing_filters: Option<u64>,
     #[serde(skip)]
     pub seconds: f64,
-}
-
-/// The hash that decides subsampling: a SplitMix64 cascade over the seed and the two
-/// grid indices, so a pair's fate does not depend on threads, shards or order.
-#[inline]
-pub fn pair_hash(seed: u64, first: u64, second: u64) -> u64 {
-    splitmix(splitmix(splitmix(seed) ^ first) ^ second)
-}
-
-/// One SplitMix64 step (the mixer of [`pair_hash`]).
-#[inline]
-pub fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// Both arms of a pair prepared for sampling.

@@ -45,8 +45,8 @@ use rayon::prelude::*;
 use super::kernel::{backward_solve, dot, forward_solve, set_bits, Basis, Problem, CHUNK_COLS};
 use super::params::{BasisMethod, CpspParams};
 use super::qp::solve_reporting_fallback;
-use super::rng::SplitMix64;
 use super::{validate_training_set, SparseRbfModel, SvmError};
+use crate::util::hash::SplitMix64;
 
 /// Terms per parallel task in the pre-image sums (fixed, for determinism).
 const PREIMAGE_CHUNK: usize = 1024;

@@ -10,6 +10,7 @@ use serde::Serialize;
 
 use super::metrics::Confusion;
 use super::{CpspParams, ExactParams, SparseRbfModel, SvmError};
+use crate::util::hash::fold_key;
 
 /// Which solver trains the boundary; its C and sigma are replaced per grid point.
 #[derive(Debug, Clone)]
@@ -155,7 +156,7 @@ pub fn stratified_folds(y: ArrayView1<f64>, folds: usize, seed: u64) -> Vec<usiz
             .iter()
             .enumerate()
             .filter(|(_, v)| **v == class)
-            .map(|(i, _)| (crate::sca::pair_hash(seed, u64::MAX - 1, i as u64), i))
+            .map(|(i, _)| (fold_key(seed, i as u64), i))
             .collect();
         idx.sort_unstable();
         for (rank, (_, i)) in idx.into_iter().enumerate() {

@@ -19,7 +19,6 @@ pub mod metrics;
 pub mod model;
 pub mod params;
 pub mod qp;
-mod rng;
 pub mod synthetic;
 
 pub use cpsp::{fit, fit_with_progress, CpspReport, IterationInfo};

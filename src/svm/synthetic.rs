@@ -4,7 +4,7 @@
 
 use ndarray::{Array1, Array2};
 
-use super::rng::SplitMix64;
+use crate::util::hash::SplitMix64;
 
 /// `n` points in `d` dimensions (seeded), +1 above the surface `x0 = sin(1.5 s)` with
 /// `s` the scaled sum of the other coordinates, -1 below.
