@@ -366,14 +366,21 @@ impl NpyReader {
         Ok(())
     }
 
+    /// Reads the next `n` rows and appends their values to `out` as f64, row after row:
+    /// the one place rows are decoded for callers that compute on them.
+    pub fn next_rows_f64(&mut self, n: usize, out: &mut Vec<f64>) -> Result<(), NpyError> {
+        let mut buf = vec![0u8; self.row_len()];
+        for _ in 0..n {
+            self.next_raw(&mut buf)?;
+            decode_f64(self.dtype, &buf, out);
+        }
+        Ok(())
+    }
+
     /// Reads every remaining element as f64 (for small arrays such as labels).
     pub fn read_all_f64(&mut self) -> Result<Vec<f64>, NpyError> {
-        let mut buf = vec![0u8; self.row_len()];
         let mut out = Vec::with_capacity(self.rows as usize * self.cols.unwrap_or(1));
-        for _ in 0..self.rows {
-            self.next_raw(&mut buf)?;
-            decode_f64(self.dtype, &buf, &mut out);
-        }
+        self.next_rows_f64(self.rows as usize, &mut out)?;
         Ok(out)
     }
 }

@@ -30,7 +30,6 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::dataset::npy::decode_f64;
 use crate::dataset::{DatasetError, ScaDataset};
 use crate::model::RbfBoundary;
 pub use crate::svm::metrics::Confusion;
@@ -197,7 +196,6 @@ pub fn evaluate_boundary(
     let mut reader = ds.features_reader()?;
     let start = Instant::now();
     const BLOCK: usize = 1 << 16;
-    let mut raw = vec![0u8; reader.row_len()];
     let mut x = Vec::with_capacity(BLOCK * dim);
     let mut gamma = [Vec::new(), Vec::new()];
     let mut confusion = Confusion::default();
@@ -205,10 +203,9 @@ pub fn evaluate_boundary(
     while done < labels.len() {
         let n = BLOCK.min(labels.len() - done);
         x.clear();
-        for _ in 0..n {
-            reader.next_raw(&mut raw).map_err(DatasetError::from)?;
-            decode_f64(reader.dtype, &raw, &mut x);
-        }
+        reader
+            .next_rows_f64(n, &mut x)
+            .map_err(DatasetError::from)?;
         let values: Vec<f64> = x
             .par_chunks(dim)
             .map(|row| boundary.gamma(row).unwrap_or(f64::NAN))
