@@ -4,6 +4,10 @@
 //! their reproductions (with streamlines for a 2-D first-order model); time traces
 //! (distance and Gamma over a closed-loop run, Fig. 14 b/c).
 
+use std::ops::Range;
+
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::lpv::LpvEvaluation;
@@ -34,6 +38,69 @@ fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
         .map_err(err)
 }
 
+/// A chart on f64 axes, the only kind drawn here.
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws `draw` on a white SVG canvas of `size` pixels and returns the document.
+fn svg(
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), PlotError>,
+) -> Result<String, PlotError> {
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, size).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        draw(&root)?;
+        root.present().map_err(err)?;
+    }
+    Ok(out)
+}
+
+/// A chart on `area` with the frame every plot uses (12 px margin, 36 px for the x
+/// labels, 56 px for the y labels) and, when given, a caption.
+fn axes<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: Option<&str>,
+    x: Range<f64>,
+    y: Range<f64>,
+) -> Result<Chart<'a, DB>, PlotError> {
+    let mut builder = ChartBuilder::on(area);
+    if let Some(title) = caption {
+        builder.caption(title, ("sans-serif", 18));
+    }
+    builder
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(56)
+        .build_cartesian_2d(x, y)
+        .map_err(err)
+}
+
+/// The mesh with both axes described.
+fn mesh<DB: DrawingBackend>(
+    chart: &mut Chart<'_, DB>,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<(), PlotError> {
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .draw()
+        .map_err(err)
+}
+
+/// The legend mark of a bar series: a filled 12 x 10 box.
+fn box_mark(color: RGBColor) -> impl Fn((i32, i32)) -> Rectangle<(i32, i32)> {
+    move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
+}
+
+/// The legend mark of a line series: a 14 px stroke.
+fn line_mark(style: impl Into<ShapeStyle>) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    let style = style.into();
+    move |(x, y)| PathElement::new([(x, y), (x + 14, y)], style)
+}
+
 const SIZE: (u32, u32) = (720, 440);
 const COLLIDED: RGBColor = RGBColor(200, 40, 40);
 const FREE: RGBColor = RGBColor(30, 100, 200);
@@ -56,42 +123,44 @@ fn span(e: &BoundaryEvaluation) -> (f64, f64) {
     }
 }
 
-/// Histogram of Gamma for collided and boundary pairs (fraction of each class per bin).
-pub fn gamma_histogram(e: &BoundaryEvaluation, title: &str) -> Result<String, PlotError> {
-    let (lo, hi) = span(e);
-    const BINS: usize = 60;
+/// Bins of the histograms.
+const BINS: usize = 60;
+
+/// The fraction of `values` in each of [`BINS`] bins of `width` from `lo`; values below
+/// the range go in the first bin, above it in the last.
+fn fractions<T: Copy + Into<f64>>(values: &[T], lo: f64, width: f64) -> Vec<f64> {
+    let mut h = vec![0.0; BINS];
+    for v in values {
+        let b = ((((*v).into() - lo) / width).max(0.0) as usize).min(BINS - 1);
+        h[b] += 1.0 / values.len().max(1) as f64;
+    }
+    h
+}
+
+/// Two groups' histograms over `lo..hi` (fraction of each group per bin, translucent
+/// bars, one legend entry each); `marker(chart, top)` draws a vertical line over them
+/// before the legend goes at `legend`.
+fn group_histograms<T: Copy + Into<f64>>(
+    title: &str,
+    (lo, hi): (f64, f64),
+    groups: [(&[T], RGBColor, &str); 2],
+    (x_desc, y_desc): (&str, &str),
+    legend: SeriesLabelPosition,
+    marker: impl FnOnce(&mut Chart<'_, SVGBackend<'_>>, f64) -> Result<(), PlotError>,
+) -> Result<String, PlotError> {
     let width = (hi - lo) / BINS as f64;
-    let hist = |v: &[f32]| {
-        let mut h = vec![0.0; BINS];
-        for g in v {
-            let b = (((*g as f64 - lo) / width) as usize).min(BINS - 1);
-            h[b] += 1.0 / v.len().max(1) as f64;
-        }
-        h
-    };
-    let (hn, hp) = (hist(&e.gamma[0]), hist(&e.gamma[1]));
-    let top = hn.iter().chain(&hp).cloned().fold(0.0, f64::max).max(1e-9) * 1.1;
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(lo..hi, 0.0..top)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("Gamma(x)")
-            .y_desc("fraction of class")
-            .draw()
-            .map_err(err)?;
-        for (h, color, name) in [
-            (&hn, COLLIDED, "collided (-1)"),
-            (&hp, FREE, "boundary (+1)"),
-        ] {
+    let bins = groups.map(|(v, _, _)| fractions(v, lo, width));
+    let top = bins[0]
+        .iter()
+        .chain(&bins[1])
+        .cloned()
+        .fold(0.0, f64::max)
+        .max(1e-9)
+        * 1.1;
+    svg(SIZE, |root| {
+        let mut chart = axes(root, Some(title), lo..hi, 0.0..top)?;
+        mesh(&mut chart, x_desc, y_desc)?;
+        for (h, (_, color, name)) in bins.iter().zip(groups) {
             chart
                 .draw_series(h.iter().enumerate().map(|(i, v)| {
                     let x0 = lo + i as f64 * width;
@@ -99,17 +168,31 @@ pub fn gamma_histogram(e: &BoundaryEvaluation, title: &str) -> Result<String, Pl
                 }))
                 .map_err(err)?
                 .label(name)
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
-                });
+                .legend(box_mark(color));
         }
-        chart
-            .draw_series(LineSeries::new([(0.0, 0.0), (0.0, top)], BLACK))
-            .map_err(err)?;
-        draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
-        root.present().map_err(err)?;
-    }
-    Ok(out)
+        marker(&mut chart, top)?;
+        draw_legend(&mut chart, legend)
+    })
+}
+
+/// Histogram of Gamma for collided and boundary pairs (fraction of each class per bin).
+pub fn gamma_histogram(e: &BoundaryEvaluation, title: &str) -> Result<String, PlotError> {
+    group_histograms(
+        title,
+        span(e),
+        [
+            (&e.gamma[0], COLLIDED, "collided (-1)"),
+            (&e.gamma[1], FREE, "boundary (+1)"),
+        ],
+        ("Gamma(x)", "fraction of class"),
+        SeriesLabelPosition::MiddleRight,
+        |chart, top| {
+            chart
+                .draw_series(LineSeries::new([(0.0, 0.0), (0.0, top)], BLACK))
+                .map_err(err)?;
+            Ok(())
+        },
+    )
 }
 
 /// FPR and TPR when pairs are called free above a shifted threshold.
@@ -123,43 +206,25 @@ pub fn threshold_sweep(e: &BoundaryEvaluation, title: &str) -> Result<String, Pl
             (t, fpr, tpr)
         })
         .collect();
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(lo..hi, 0.0..1.0)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("decision threshold on Gamma")
-            .y_desc("rate")
-            .draw()
-            .map_err(err)?;
-        chart
-            .draw_series(LineSeries::new(
-                points.iter().map(|p| (p.0, p.1)),
-                COLLIDED.stroke_width(2),
-            ))
-            .map_err(err)?
-            .label("FPR (collided called free)")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 14, y)], COLLIDED));
-        chart
-            .draw_series(LineSeries::new(
-                points.iter().map(|p| (p.0, p.2)),
-                FREE.stroke_width(2),
-            ))
-            .map_err(err)?
-            .label("TPR")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 14, y)], FREE));
-        draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)?;
-        root.present().map_err(err)?;
-    }
-    Ok(out)
+    svg(SIZE, |root| {
+        let mut chart = axes(root, Some(title), lo..hi, 0.0..1.0)?;
+        mesh(&mut chart, "decision threshold on Gamma", "rate")?;
+        for (rate, color, name) in [
+            (
+                points.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>(),
+                COLLIDED,
+                "FPR (collided called free)",
+            ),
+            (points.iter().map(|p| (p.0, p.2)).collect(), FREE, "TPR"),
+        ] {
+            chart
+                .draw_series(LineSeries::new(rate, color.stroke_width(2)))
+                .map_err(err)?
+                .label(name)
+                .legend(line_mark(color));
+        }
+        draw_legend(&mut chart, SeriesLabelPosition::MiddleRight)
+    })
 }
 
 /// Grouped bars of ACC, F1, 1 - FPR and TPR per model, and N_sv per model, as in the
@@ -184,18 +249,9 @@ pub fn compare(models: &[(String, &BoundaryEvaluation)], title: &str) -> Result<
     // Zoom on the top of the scale, where these models differ.
     let lo = ((floor - 0.02).max(0.0) * 50.0).floor() / 50.0;
     let nsv_max = models.iter().map(|(_, e)| e.n_sv).max().unwrap_or(1).max(1) as f64 * 1.15;
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, (900, 440)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+    svg((900, 440), |root| {
         let (left, right) = root.split_horizontally(620);
-        let mut chart = ChartBuilder::on(&left)
-            .caption(title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..metrics.len() as f64, lo..1.0)
-            .map_err(err)?;
+        let mut chart = axes(&left, Some(title), 0.0..metrics.len() as f64, lo..1.0)?;
         chart
             .configure_mesh()
             .disable_x_mesh()
@@ -222,18 +278,10 @@ pub fn compare(models: &[(String, &BoundaryEvaluation)], title: &str) -> Result<
                 }))
                 .map_err(err)?
                 .label(name.as_str())
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
-                });
+                .legend(box_mark(color));
         }
         draw_legend(&mut chart, SeriesLabelPosition::LowerLeft)?;
-        let mut nsv = ChartBuilder::on(&right)
-            .caption("N_sv", ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..m as f64, 0.0..nsv_max)
-            .map_err(err)?;
+        let mut nsv = axes(&right, Some("N_sv"), 0.0..m as f64, 0.0..nsv_max)?;
         nsv.configure_mesh()
             .disable_x_mesh()
             .x_labels(0)
@@ -246,9 +294,8 @@ pub fn compare(models: &[(String, &BoundaryEvaluation)], title: &str) -> Result<
             )
         }))
         .map_err(err)?;
-        root.present().map_err(err)?;
-    }
-    Ok(out)
+        Ok(())
+    })
 }
 
 /// Histogram of the log pdf of the held-out reachable points and of the unreachable
@@ -276,62 +323,30 @@ pub fn log_pdf_histogram(e: &WorkspaceEvaluation, title: &str) -> Result<String,
     } else {
         (lo - 1.0, hi + 1.0)
     };
-    const BINS: usize = 60;
-    let width = (hi - lo) / BINS as f64;
-    let hist = |v: &[f64]| {
-        let mut h = vec![0.0; BINS];
-        for x in v {
-            let b = (((x - lo) / width).max(0.0) as usize).min(BINS - 1);
-            h[b] += 1.0 / v.len().max(1) as f64;
-        }
-        h
-    };
-    let (hr, hp) = (hist(&e.log_pdf[0]), hist(&e.log_pdf[1]));
-    let top = hr.iter().chain(&hp).cloned().fold(0.0, f64::max).max(1e-9) * 1.1;
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(lo..hi, 0.0..top)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc(format!("log pdf (below {lo:.1}: first bin)"))
-            .y_desc("fraction of group")
-            .draw()
-            .map_err(err)?;
-        for (h, color, name) in [
-            (&hr, FREE, "held-out reachable"),
-            (&hp, COLLIDED, "unreachable probes"),
-        ] {
+    group_histograms(
+        title,
+        (lo, hi),
+        [
+            (&e.log_pdf[0], FREE, "held-out reachable"),
+            (&e.log_pdf[1], COLLIDED, "unreachable probes"),
+        ],
+        (
+            &format!("log pdf (below {lo:.1}: first bin)"),
+            "fraction of group",
+        ),
+        SeriesLabelPosition::UpperLeft,
+        |chart, top| {
             chart
-                .draw_series(h.iter().enumerate().map(|(i, v)| {
-                    let x0 = lo + i as f64 * width;
-                    Rectangle::new([(x0, 0.0), (x0 + width, *v)], color.mix(0.45).filled())
-                }))
+                .draw_series(LineSeries::new(
+                    [(thr, 0.0), (thr, top)],
+                    BLACK.stroke_width(2),
+                ))
                 .map_err(err)?
-                .label(name)
-                .legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
-                });
-        }
-        chart
-            .draw_series(LineSeries::new(
-                [(thr, 0.0), (thr, top)],
-                BLACK.stroke_width(2),
-            ))
-            .map_err(err)?
-            .label("threshold log(delta)")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 14, y)], BLACK));
-        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
-        root.present().map_err(err)?;
-    }
-    Ok(out)
+                .label("threshold log(delta)")
+                .legend(line_mark(BLACK));
+            Ok(())
+        },
+    )
 }
 
 const DEMO: RGBColor = RGBColor(30, 100, 200);
@@ -430,10 +445,7 @@ pub fn lpv_reproductions(
         _ => vec![(0, 1), (0, 2), (1, 2)],
     };
     let width = if panels.len() > 1 { 1200 } else { 720 };
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, (width, 520)).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
+    svg((width, 520), |root| {
         let root = root.titled(title, ("sans-serif", 18)).map_err(err)?;
         if panels.is_empty() {
             time_panel(&root, e)?;
@@ -441,18 +453,8 @@ pub fn lpv_reproductions(
             let areas = root.split_evenly((1, panels.len()));
             for (area, &(i, j)) in areas.iter().zip(&panels) {
                 let (bx, by) = panel_box(e, i, j);
-                let mut chart = ChartBuilder::on(area)
-                    .margin(12)
-                    .x_label_area_size(36)
-                    .y_label_area_size(56)
-                    .build_cartesian_2d(bx.0..bx.1, by.0..by.1)
-                    .map_err(err)?;
-                chart
-                    .configure_mesh()
-                    .x_desc(format!("x{}", i + 1))
-                    .y_desc(format!("x{}", j + 1))
-                    .draw()
-                    .map_err(err)?;
+                let mut chart = axes(area, None, bx.0..bx.1, by.0..by.1)?;
+                mesh(&mut chart, &format!("x{}", i + 1), &format!("x{}", j + 1))?;
                 if let Some(m) = model.filter(|m| m.order() == 1 && e.dim == 2) {
                     for line in streamlines(m, bx, by) {
                         let head = *line.last().expect("two points");
@@ -472,9 +474,8 @@ pub fn lpv_reproductions(
                         ))
                         .map_err(err)?;
                     if k == 0 {
-                        demo.label("demonstration").legend(|(x, y)| {
-                            PathElement::new([(x, y), (x + 14, y)], DEMO.stroke_width(2))
-                        });
+                        demo.label("demonstration")
+                            .legend(line_mark(DEMO.stroke_width(2)));
                     }
                     let rep = chart
                         .draw_series(LineSeries::new(
@@ -483,9 +484,8 @@ pub fn lpv_reproductions(
                         ))
                         .map_err(err)?;
                     if k == 0 {
-                        rep.label("reproduction").legend(|(x, y)| {
-                            PathElement::new([(x, y), (x + 14, y)], REPRO.stroke_width(1))
-                        });
+                        rep.label("reproduction")
+                            .legend(line_mark(REPRO.stroke_width(1)));
                     }
                 }
                 chart
@@ -500,9 +500,8 @@ pub fn lpv_reproductions(
                 draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
             }
         }
-        root.present().map_err(err)?;
-    }
-    Ok(out)
+        Ok(())
+    })
 }
 
 fn time_panel<DB: DrawingBackend>(
@@ -540,18 +539,8 @@ fn time_panel<DB: DrawingBackend>(
         }
     }
     let pad = (hi - lo).max(1e-9) * 0.1;
-    let mut chart = ChartBuilder::on(area)
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(56)
-        .build_cartesian_2d(0.0..t1 * 1.5, lo - pad..hi + pad)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("t (s)")
-        .y_desc("x1")
-        .draw()
-        .map_err(err)?;
+    let mut chart = axes(area, None, 0.0..t1 * 1.5, lo - pad..hi + pad)?;
+    mesh(&mut chart, "t (s)", "x1")?;
     for (demo, rep) in series {
         chart
             .draw_series(LineSeries::new(demo, DEMO.stroke_width(2)))
@@ -621,23 +610,9 @@ pub fn traces(
     } else {
         (-1.0, 1.0)
     };
-    let mut out = String::new();
-    {
-        let root = SVGBackend::with_string(&mut out, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..t_hi, lo..hi)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("time (s)")
-            .y_desc(y_desc)
-            .draw()
-            .map_err(err)?;
+    svg(SIZE, |root| {
+        let mut chart = axes(root, Some(title), 0.0..t_hi, lo..hi)?;
+        mesh(&mut chart, "time (s)", y_desc)?;
         let greys = [BLACK, RGBColor(110, 110, 110), RGBColor(170, 170, 170)];
         for (k, &(value, label)) in references.iter().enumerate() {
             if !value.is_finite() {
@@ -653,7 +628,7 @@ pub fn traces(
                 ))
                 .map_err(err)?
                 .label(label)
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 14, y)], grey));
+                .legend(line_mark(grey));
         }
         for (k, s) in series.iter().enumerate() {
             let color = palette[k % palette.len()];
@@ -667,10 +642,8 @@ pub fn traces(
                 .draw_series(LineSeries::new(points, color.stroke_width(2)))
                 .map_err(err)?
                 .label(s.label)
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 14, y)], color));
+                .legend(line_mark(color));
         }
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-        root.present().map_err(err)?;
-    }
-    Ok(out)
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
+    })
 }
