@@ -104,6 +104,13 @@ fn line_mark(style: impl Into<ShapeStyle>) -> impl Fn((i32, i32)) -> PathElement
 const SIZE: (u32, u32) = (720, 440);
 const COLLIDED: RGBColor = RGBColor(200, 40, 40);
 const FREE: RGBColor = RGBColor(30, 100, 200);
+// The further colours of the palettes of `compare` and `traces`.
+const GREEN: RGBColor = RGBColor(40, 150, 70);
+const ORANGE: RGBColor = RGBColor(220, 140, 20);
+const PURPLE: RGBColor = RGBColor(120, 60, 170);
+const GREY: RGBColor = RGBColor(90, 90, 90);
+const TEAL: RGBColor = RGBColor(20, 160, 160);
+const PINK: RGBColor = RGBColor(180, 80, 140);
 
 fn span(e: &BoundaryEvaluation) -> (f64, f64) {
     let lo = e
@@ -231,14 +238,7 @@ pub fn threshold_sweep(e: &BoundaryEvaluation, title: &str) -> Result<String, Pl
 /// paper's Fig. 9.
 pub fn compare(models: &[(String, &BoundaryEvaluation)], title: &str) -> Result<String, PlotError> {
     let metrics = ["ACC", "F1", "1-FPR", "TPR"];
-    let palette = [
-        RGBColor(30, 100, 200),
-        RGBColor(200, 40, 40),
-        RGBColor(40, 150, 70),
-        RGBColor(220, 140, 20),
-        RGBColor(120, 60, 170),
-        RGBColor(90, 90, 90),
-    ];
+    let palette = [FREE, COLLIDED, GREEN, ORANGE, PURPLE, GREY];
     let m = models.len().max(1);
     let values = |e: &BoundaryEvaluation| [e.acc, e.f1, 1.0 - e.fpr, e.tpr];
     let floor = models
@@ -579,16 +579,7 @@ pub fn traces(
     series: &[TraceSeries],
     references: &[(f64, &str)],
 ) -> Result<String, PlotError> {
-    let palette = [
-        RGBColor(200, 40, 40),
-        RGBColor(30, 100, 200),
-        RGBColor(40, 150, 70),
-        RGBColor(220, 140, 20),
-        RGBColor(120, 60, 170),
-        RGBColor(90, 90, 90),
-        RGBColor(20, 160, 160),
-        RGBColor(180, 80, 140),
-    ];
+    let palette = [COLLIDED, FREE, GREEN, ORANGE, PURPLE, GREY, TEAL, PINK];
     let finite = |v: &f64| v.is_finite();
     let t_hi = series
         .iter()
