@@ -253,29 +253,12 @@ pub type GateVerdict = Verdict;
 
 impl Gates {
     pub fn check(&self, e: &BoundaryEvaluation) -> GateVerdict {
-        let mut failures = Vec::new();
-        if let Some(max) = self.max_fpr {
-            // NaN (no collided pairs to judge by) fails the gate too.
-            if e.fpr.is_nan() || e.fpr > max {
-                failures.push(format!(
-                    "FPR {:.4}% is above the maximum {:.4}% (by {:.4} points)",
-                    100.0 * e.fpr,
-                    100.0 * max,
-                    100.0 * (e.fpr - max)
-                ));
-            }
-        }
-        if let Some(min) = self.min_tpr {
-            if e.tpr.is_nan() || e.tpr < min {
-                failures.push(format!(
-                    "TPR {:.4}% is below the minimum {:.4}% (by {:.4} points)",
-                    100.0 * e.tpr,
-                    100.0 * min,
-                    100.0 * (min - e.tpr)
-                ));
-            }
-        }
-        Verdict::from_failures(failures)
+        // NaN (no collided or no free pairs to judge by) fails a gate too.
+        let failures = [
+            Verdict::rate_above("FPR", e.fpr, self.max_fpr),
+            Verdict::rate_below("TPR", e.tpr, self.min_tpr),
+        ];
+        Verdict::from_failures(failures.into_iter().flatten().collect())
     }
 }
 

@@ -52,6 +52,34 @@ impl Verdict {
         }
     }
 
+    /// The failure of a rate gate when `rate` (a fraction) is NaN or below `min`, in
+    /// percent with its margin; the one wording of every minimum-rate gate.
+    pub(crate) fn rate_below(what: &str, rate: f64, min: Option<f64>) -> Option<String> {
+        let min = min?;
+        (rate.is_nan() || rate < min).then(|| {
+            format!(
+                "{what} {:.4}% is below the minimum {:.4}% (by {:.4} points)",
+                100.0 * rate,
+                100.0 * min,
+                100.0 * (min - rate)
+            )
+        })
+    }
+
+    /// The failure of a rate gate when `rate` is NaN (nothing to judge by) or above
+    /// `max`, worded like [`Verdict::rate_below`].
+    pub(crate) fn rate_above(what: &str, rate: f64, max: Option<f64>) -> Option<String> {
+        let max = max?;
+        (rate.is_nan() || rate > max).then(|| {
+            format!(
+                "{what} {:.4}% is above the maximum {:.4}% (by {:.4} points)",
+                100.0 * rate,
+                100.0 * max,
+                100.0 * (rate - max)
+            )
+        })
+    }
+
     /// The bold one-line verdict of a section (without a newline).
     pub fn line(&self) -> String {
         if self.passed {

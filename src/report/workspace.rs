@@ -427,30 +427,19 @@ impl Default for WorkspaceGates {
 
 impl WorkspaceGates {
     pub fn check(&self, e: &WorkspaceEvaluation) -> Verdict {
-        let mut failures = Vec::new();
-        let mut gate = |min: Option<f64>, share: &Share, what: &str| {
-            if let Some(min) = min {
-                if share.fraction.is_nan() || share.fraction < min {
-                    failures.push(format!(
-                        "{what} {:.4}% is below the minimum {:.4}% (by {:.4} points)",
-                        100.0 * share.fraction,
-                        100.0 * min,
-                        100.0 * (min - share.fraction)
-                    ));
-                }
-            }
-        };
-        gate(
-            self.min_reachable_above,
-            &e.reachable_above,
-            "reachable points above the threshold",
-        );
-        gate(
-            self.min_unreachable_below,
-            &e.unreachable_below,
-            "unreachable probes below the threshold",
-        );
-        Verdict::from_failures(failures)
+        let failures = [
+            Verdict::rate_below(
+                "reachable points above the threshold",
+                e.reachable_above.fraction,
+                self.min_reachable_above,
+            ),
+            Verdict::rate_below(
+                "unreachable probes below the threshold",
+                e.unreachable_below.fraction,
+                self.min_unreachable_below,
+            ),
+        ];
+        Verdict::from_failures(failures.into_iter().flatten().collect())
     }
 }
 
