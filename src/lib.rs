@@ -5,7 +5,8 @@
 //! ([`svm`], [`gmm`], [`lpvds`]) -> [`model`] (files, exports, runtime evaluation) ->
 //! [`verify`] (closed-loop check of a boundary under the paper's QP controller) ->
 //! [`report`] (metrics, gates, plots) -> [`pipeline`] (every stage as a typed job, and
-//! `tandem run`). [`learn`] is the interface the learners share.
+//! `tandem run`). [`learn`] is the interface the learners share; below them all,
+//! [`util`] holds the seeded hashes and generator that several stages share.
 pub mod dataset;
 pub mod gmm;
 pub mod kinematics;
@@ -16,4 +17,5 @@ pub mod pipeline;
 pub mod report;
 pub mod sca;
 pub mod svm;
+pub mod util;
 pub mod verify;

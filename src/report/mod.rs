@@ -31,7 +31,6 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::dataset::npy::decode_f64;
 use crate::dataset::{DatasetError, ScaDataset};
 use crate::model::RbfBoundary;
 pub use crate::svm::metrics::Confusion;
@@ -198,7 +197,6 @@ pub fn evaluate_boundary(
     let mut reader = ds.features_reader()?;
     let start = Instant::now();
     const BLOCK: usize = 1 << 16;
-    let mut raw = vec![0u8; reader.row_len()];
     let mut x = Vec::with_capacity(BLOCK * dim);
     let mut gamma = [Vec::new(), Vec::new()];
     let mut confusion = Confusion::default();
@@ -206,10 +204,9 @@ pub fn evaluate_boundary(
     while done < labels.len() {
         let n = BLOCK.min(labels.len() - done);
         x.clear();
-        for _ in 0..n {
-            reader.next_raw(&mut raw).map_err(DatasetError::from)?;
-            decode_f64(reader.dtype, &raw, &mut x);
-        }
+        reader
+            .next_rows_f64(n, &mut x)
+            .map_err(DatasetError::from)?;
         let values: Vec<f64> = x
             .par_chunks(dim)
             .map(|row| boundary.gamma(row).unwrap_or(f64::NAN))
@@ -257,29 +254,12 @@ pub type GateVerdict = Verdict;
 
 impl Gates {
     pub fn check(&self, e: &BoundaryEvaluation) -> GateVerdict {
-        let mut failures = Vec::new();
-        if let Some(max) = self.max_fpr {
-            // NaN (no collided pairs to judge by) fails the gate too.
-            if e.fpr.is_nan() || e.fpr > max {
-                failures.push(format!(
-                    "FPR {:.4}% is above the maximum {:.4}% (by {:.4} points)",
-                    100.0 * e.fpr,
-                    100.0 * max,
-                    100.0 * (e.fpr - max)
-                ));
-            }
-        }
-        if let Some(min) = self.min_tpr {
-            if e.tpr.is_nan() || e.tpr < min {
-                failures.push(format!(
-                    "TPR {:.4}% is below the minimum {:.4}% (by {:.4} points)",
-                    100.0 * e.tpr,
-                    100.0 * min,
-                    100.0 * (min - e.tpr)
-                ));
-            }
-        }
-        Verdict::from_failures(failures)
+        // NaN (no collided or no free pairs to judge by) fails a gate too.
+        let failures = [
+            Verdict::rate_above("FPR", e.fpr, self.max_fpr),
+            Verdict::rate_below("TPR", e.tpr, self.min_tpr),
+        ];
+        Verdict::from_failures(failures.into_iter().flatten().collect())
     }
 }
 

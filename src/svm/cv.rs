@@ -11,6 +11,7 @@ use serde::Serialize;
 use super::metrics::Confusion;
 use super::{Labelled, RbfSvmParams, SvmError};
 use crate::learn::Silent;
+use crate::util::hash::fold_key;
 
 /// How the winning setting is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -109,7 +110,7 @@ pub fn stratified_folds(y: ArrayView1<f64>, folds: usize, seed: u64) -> Vec<usiz
             .iter()
             .enumerate()
             .filter(|(_, v)| **v == class)
-            .map(|(i, _)| (crate::sca::pair_hash(seed, u64::MAX - 1, i as u64), i))
+            .map(|(i, _)| (fold_key(seed, i as u64), i))
             .collect();
         idx.sort_unstable();
         for (rank, (_, i)) in idx.into_iter().enumerate() {
