@@ -78,54 +78,41 @@ pub trait RbfSvmParams: Params<Error = SvmError> + Sync {
     ) -> Result<SparseRbfModel, SvmError>;
 }
 
-impl RbfSvmParams for CpspParams {
-    fn with_c_sigma(&self, c: f64, sigma: f64) -> Self {
-        CpspParams {
-            c,
-            sigma,
-            ..self.clone()
-        }
-    }
-
-    fn c(&self) -> f64 {
-        self.c
-    }
-
-    fn sigma(&self) -> f64 {
-        self.sigma
-    }
-
-    fn fit_model(
-        &self,
-        data: &Labelled<'_>,
-        progress: &mut dyn Progress,
-    ) -> Result<SparseRbfModel, SvmError> {
-        Ok(self.check()?.fit(data, progress)?.model)
+impl From<CpspFit> for SparseRbfModel {
+    fn from(fit: CpspFit) -> Self {
+        fit.model
     }
 }
 
-impl RbfSvmParams for ExactParams {
-    fn with_c_sigma(&self, c: f64, sigma: f64) -> Self {
-        ExactParams {
-            c,
-            sigma,
-            ..self.clone()
+/// Both learners hold C and sigma as fields and fit a model (or a fit holding one).
+macro_rules! rbf_svm_params {
+    ($($learner:ty),*) => {$(
+        impl RbfSvmParams for $learner {
+            fn with_c_sigma(&self, c: f64, sigma: f64) -> Self {
+                Self {
+                    c,
+                    sigma,
+                    ..self.clone()
+                }
+            }
+
+            fn c(&self) -> f64 {
+                self.c
+            }
+
+            fn sigma(&self) -> f64 {
+                self.sigma
+            }
+
+            fn fit_model(
+                &self,
+                data: &Labelled<'_>,
+                progress: &mut dyn Progress,
+            ) -> Result<SparseRbfModel, SvmError> {
+                Ok(self.check()?.fit(data, progress)?.into())
+            }
         }
-    }
-
-    fn c(&self) -> f64 {
-        self.c
-    }
-
-    fn sigma(&self) -> f64 {
-        self.sigma
-    }
-
-    fn fit_model(
-        &self,
-        data: &Labelled<'_>,
-        progress: &mut dyn Progress,
-    ) -> Result<SparseRbfModel, SvmError> {
-        self.check()?.fit(data, progress)
-    }
+    )*};
 }
+
+rbf_svm_params!(CpspParams, ExactParams);
