@@ -1,7 +1,8 @@
 //! The pipeline's jobs are the commands they print: every stage of a `tandem run`, run
 //! again by hand from the command the run recorded, writes byte-identical datasets,
 //! models, exports and plots (with `SOURCE_DATE_EPOCH` set, so models record no clock).
-//! Report sections and stamps hold measured timings and are left out.
+//! Report sections and stamps hold measured timings and are left out. On the default
+//! cell (one pair) and on three arms (three pairs).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -34,8 +35,10 @@ fn timed(p: &Path) -> bool {
         || (s.starts_with("report/") && (s.ends_with(".json") || s.ends_with(".md")))
 }
 
-#[test]
-fn every_stage_of_a_run_is_the_command_it_prints() {
+/// Runs `tandem run` on tiny budgets (with `extra` options), then every recorded stage
+/// command by hand into the same directory, and compares the files. Gives the run's
+/// JSON summary.
+fn run_and_rerun_by_hand(extra: &[&str]) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let run_dir = dir.path().join("run");
     let tandem = |args: &[String]| {
@@ -80,9 +83,10 @@ fn every_stage_of_a_run_is_the_command_it_prints() {
         .map(String::from)
         .to_vec();
     args.extend(budget.iter().map(|s| s.to_string()));
+    args.extend(extra.iter().map(|s| s.to_string()));
     args.extend(["--out".to_string(), run_dir.display().to_string()]);
     let out = tandem(&args);
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+    let mut v: serde_json::Value = serde_json::from_slice(&out.stdout)
         .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
     assert_eq!(out.status.code(), Some(0), "{v}");
     let pipeline = files(&run_dir);
@@ -92,6 +96,9 @@ fn every_stage_of_a_run_is_the_command_it_prints() {
     let aside = dir.path().join("pipeline-run");
     std::fs::rename(&run_dir, &aside).unwrap();
     for input in ["kinematics", "datasets/demos"] {
+        if !aside.join(input).is_dir() {
+            continue; // a setup given by path is not copied into the run
+        }
         let to = run_dir.join(input);
         std::fs::create_dir_all(&to).unwrap();
         for e in std::fs::read_dir(aside.join(input)).unwrap() {
@@ -140,6 +147,22 @@ fn every_stage_of_a_run_is_the_command_it_prints() {
         assert!(pipeline[&p] == manual[&p], "{} differs", p.display());
         compared += 1;
     }
+    assert!(compared > 60, "{compared} files compared");
+    v["files"] = pipeline
+        .keys()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .into();
+    v
+}
+
+fn has(v: &serde_json::Value, file: &str) -> bool {
+    v["files"].as_array().unwrap().iter().any(|f| f == file)
+}
+
+#[test]
+fn every_stage_of_a_run_is_the_command_it_prints() {
+    let v = run_and_rerun_by_hand(&[]);
     // Datasets, models, exports and plots were all among them.
     for f in [
         "datasets/sca-40deg-test-200/features.npy",
@@ -150,7 +173,54 @@ fn every_stage_of_a_run_is_the_command_it_prints() {
         "export/workspace-right/Sigma.txt",
         "report/verify/fig14-gamma.svg",
     ] {
-        assert!(pipeline.contains_key(Path::new(f)), "{f} missing");
+        assert!(has(&v, f), "{f} missing");
     }
-    assert!(compared > 60, "{compared} files compared");
+}
+
+/// Three arms: a dataset, boundary, evaluation and export per pair, one GMM per arm,
+/// one closed loop moving all three arms under the three boundaries.
+#[test]
+fn a_run_on_three_arms_trains_every_pair() {
+    let setup = concat!(env!("CARGO_MANIFEST_DIR"), "/kinematics/tri-iiwa.toml");
+    let v = run_and_rerun_by_hand(&["--setup", setup]);
+    let pairs = ["left-right", "left-third", "right-third"];
+    let names: Vec<&str> = v["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    for p in pairs {
+        for stage in [
+            "sca-split",
+            "boundary",
+            "boundary-eval",
+            "boundary-offgrid-eval",
+            "boundary-export",
+        ] {
+            assert!(
+                names.contains(&format!("{stage}-{p}").as_str()),
+                "{stage}-{p}: {names:?}"
+            );
+        }
+        for f in [
+            format!("datasets/sca-40deg/{p}/features.npy"),
+            format!("datasets/sca-40deg-{p}-train/features.npy"),
+            format!("datasets/sca-random-{p}-test/labels.npy"),
+            format!("models/boundary-{p}.tndm"),
+            format!("export/boundary-{p}-svmgrad.txt"),
+        ] {
+            assert!(has(&v, &f), "{f} missing");
+        }
+    }
+    assert_eq!(names.iter().filter(|n| **n == "verify").count(), 1);
+    let verify = names.iter().position(|n| *n == "verify").unwrap();
+    let command = v["stages"][verify]["command"].as_str().unwrap();
+    assert_eq!(command.matches(".tndm").count(), 3, "{command}");
+    for arm in ["left", "right", "third"] {
+        assert!(has(&v, &format!("models/workspace-{arm}.tndm")), "{arm}");
+    }
+    // No Fig. 14 case on three arms; the plan says so.
+    assert_eq!(v["plan"]["fig14"], false, "{v}");
+    assert_eq!(v["outputs"]["pairs"].as_array().unwrap().len(), 3);
 }

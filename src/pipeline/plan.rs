@@ -149,31 +149,42 @@ impl RunPlan {
         seed.wrapping_mul(1000).wrapping_add(k)
     }
 
-    /// Every stage the plan may run, in order, for arms named `arms` (a subsample stage
-    /// that turns out not to be needed is still listed: the run records it as such).
-    pub fn stage_names(&self, arms: &[String]) -> Vec<String> {
-        let mut names: Vec<String> = vec!["sca-dataset".into(), "sca-split".into()];
+    /// Every stage the plan may run, in order, for arms named `arms` and arm pairs whose
+    /// stage names end in `pairs` (`""` for a setup of one pair, `-first-second`
+    /// otherwise). A subsample stage that turns out not to be needed is still listed:
+    /// the run records it as such.
+    pub fn stage_names(&self, arms: &[String], pairs: &[String]) -> Vec<String> {
+        let per_pair = |names: &mut Vec<String>, stages: &[&str]| {
+            for p in pairs {
+                names.extend(stages.iter().map(|s| format!("{s}{p}")));
+            }
+        };
+        let mut names: Vec<String> = vec!["sca-dataset".into()];
+        let mut grid = vec!["sca-split"];
         if self.train_points.is_some() {
-            names.push("sca-train".into());
+            grid.push("sca-train");
         }
         if self.test_points.is_some() {
-            names.push("sca-test".into());
+            grid.push("sca-test");
         }
+        per_pair(&mut names, &grid);
         if self.random_pairs > 0 {
-            names.extend(["sca-random".into(), "sca-random-split".into()]);
+            names.push("sca-random".into());
+            let mut random = vec!["sca-random-split"];
             if self.random_train_points.is_some() {
-                names.push("sca-random-train".into());
+                random.push("sca-random-train");
             }
+            per_pair(&mut names, &random);
         }
-        names.push("boundary".into());
-        names.push("boundary-eval".into());
+        let mut boundary = vec!["boundary", "boundary-eval"];
         if self.random_pairs > 0 {
-            names.push("boundary-offgrid-eval".into());
+            boundary.push("boundary-offgrid-eval");
         }
+        per_pair(&mut names, &boundary);
         if self.scenarios > 0 {
             names.push("verify".into());
         }
-        names.push("boundary-export".into());
+        per_pair(&mut names, &["boundary-export"]);
         for a in arms {
             for s in ["dataset", "heldout", "gmm", "eval", "export"] {
                 names.push(format!("workspace-{a}-{s}"));
@@ -190,13 +201,23 @@ impl RunPlan {
         names
     }
 
-    /// The report sections the run's evaluations write, in the report's order.
-    pub fn section_names(&self, arms: &[String]) -> Vec<String> {
-        std::iter::once("boundary".to_string())
-            .chain((self.random_pairs > 0).then(|| "boundary-offgrid".to_string()))
-            .chain((self.scenarios > 0).then(|| "verify".to_string()))
-            .chain(arms.iter().map(|a| format!("workspace-{a}")))
-            .chain(self.ds.then(|| "ds".to_string()))
-            .collect()
+    /// The report sections the run's evaluations write, in the report's order (`pairs`
+    /// as for [`RunPlan::stage_names`]).
+    pub fn section_names(&self, arms: &[String], pairs: &[String]) -> Vec<String> {
+        let mut names = Vec::new();
+        for p in pairs {
+            names.push(format!("boundary{p}"));
+            if self.random_pairs > 0 {
+                names.push(format!("boundary-offgrid{p}"));
+            }
+        }
+        if self.scenarios > 0 {
+            names.push("verify".into());
+        }
+        names.extend(arms.iter().map(|a| format!("workspace-{a}")));
+        if self.ds {
+            names.push("ds".into());
+        }
+        names
     }
 }

@@ -97,16 +97,80 @@ pub struct RunOutcome {
 /// The files a run made that a user picks up.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunOutputs {
-    pub sca_dataset: PathBuf,
-    pub train: Vec<PathBuf>,
-    pub test: PathBuf,
-    pub offgrid_test: Option<PathBuf>,
-    pub boundary: PathBuf,
+    /// Each arm pair's datasets, boundary and export, in the setup's pair order.
+    pub pairs: Vec<PairOutputs>,
     pub workspace_models: Vec<PathBuf>,
     pub ds_model: Option<PathBuf>,
     pub export: PathBuf,
     /// The run's report (`report.md`).
     pub report: PathBuf,
+}
+
+/// One arm pair's files.
+#[derive(Debug, Clone, Serialize)]
+pub struct PairOutputs {
+    /// `first-second`, by the arms' names.
+    pub pair: String,
+    pub sca_dataset: PathBuf,
+    /// The boundary's training sets: the grid's training half, then the off-grid one.
+    pub train: Vec<PathBuf>,
+    pub test: PathBuf,
+    pub offgrid_test: Option<PathBuf>,
+    pub boundary: PathBuf,
+    /// The SVMGrad export of the boundary.
+    pub svmgrad: PathBuf,
+}
+
+/// How a pair's stages, files and report sections are named: as they always were for a
+/// setup of one pair, with `-first-second` appended when there are several.
+#[derive(Debug, Clone)]
+struct PairNames {
+    name: String,
+    /// `""` for a single pair, `-first-second` otherwise.
+    suffix: String,
+}
+
+impl PairNames {
+    fn new(setup: &Setup, k: usize) -> Self {
+        let name = crate::dataset::sca::pair_dir_name(setup, k);
+        let suffix = if setup.pairs.len() == 1 {
+            String::new()
+        } else {
+            format!("-{name}")
+        };
+        PairNames { name, suffix }
+    }
+
+    fn stage(&self, base: &str) -> String {
+        format!("{base}{}", self.suffix)
+    }
+
+    /// The pair's dataset under a sampling stage's output `root` (the root itself for
+    /// a single pair), and the prefix of its split halves (beside the root, so that the
+    /// sampling stage's output holds only what it wrote).
+    fn dataset_and_prefix(&self, root: &Path) -> (PathBuf, PathBuf) {
+        if self.suffix.is_empty() {
+            (root.to_path_buf(), root.to_path_buf())
+        } else {
+            (
+                root.join(&self.name),
+                PathBuf::from(format!("{}{}", root.display(), self.suffix)),
+            )
+        }
+    }
+}
+
+/// Every pair's suffix of stage and section names, in pair order.
+fn pair_suffixes(setup: &Setup) -> Vec<String> {
+    (0..setup.pairs.len())
+        .map(|k| PairNames::new(setup, k).suffix)
+        .collect()
+}
+
+/// The Fig. 14 case is defined for two 7-joint arms (the paper's cell); other setups
+/// verify on the random scenarios alone.
+fn fig14_applies(setup: &Setup) -> bool {
+    setup.arms.len() == 2 && setup.arms.iter().all(|a| a.arm.dof() == 7)
 }
 
 /// Runs stages, skipping those whose stamp is current.
@@ -255,6 +319,9 @@ pub fn run(
             source: Box::new(e.into()),
         })?;
     observer.setup(&setup, &grid)?;
+    // The plan records what runs: no Fig. 14 case where it is not defined.
+    let mut plan = plan;
+    plan.fig14 &= fig14_applies(&setup);
     let demos = if plan.ds {
         Some(resolve_demos(options.demos.as_deref(), &out)?)
     } else {
@@ -265,7 +332,7 @@ pub fn run(
     let mut r = Runner {
         stamps,
         force: options.force,
-        names: plan.stage_names(&arms),
+        names: plan.stage_names(&arms, &pair_suffixes(&setup)),
         records: Vec::new(),
         observer,
     };
@@ -278,7 +345,11 @@ pub fn run(
         std::fs::create_dir_all(d).map_err(PipelineError::io(d))?;
     }
 
-    // Self-collision boundary.
+    // Self-collision boundaries, one per arm pair: one sampling stage writes every
+    // pair's dataset (a directory per pair when there are several).
+    let pairs: Vec<PairNames> = (0..setup.pairs.len())
+        .map(|k| PairNames::new(&setup, k))
+        .collect();
     let sca = data.join(format!("sca-{}deg", plan.step));
     let mut sample = SampleScaJob::new(&setup_path, &sca);
     sample.step_deg = Some(plan.step);
@@ -286,80 +357,110 @@ pub fn run(
     sample.seed = seed(1);
     sample.force = true;
     r.stage("sca-dataset", Job::SampleSca(sample))?;
-    let [train_half, test_half] = SplitJob::halves(&sca);
-    let split = SplitJob {
-        dataset: sca.clone(),
-        test_fraction: plan.test_fraction,
-        seed: seed(2),
-        prefix: sca.clone(),
-        force: true,
-    };
-    r.stage("sca-split", Job::Split(split))?;
-    let train = r.subsample("sca-train", &train_half, plan.train_points, seed(3))?;
-    let test = r.subsample("sca-test", &test_half, plan.test_points, seed(4))?;
+    let mut grid_halves = Vec::new();
+    for p in &pairs {
+        let (dataset, prefix) = p.dataset_and_prefix(&sca);
+        let [train_half, test_half] = SplitJob::halves(&prefix);
+        let split = SplitJob {
+            dataset,
+            test_fraction: plan.test_fraction,
+            seed: seed(2),
+            prefix,
+            force: true,
+        };
+        r.stage(&p.stage("sca-split"), Job::Split(split))?;
+        let train = r.subsample(
+            &p.stage("sca-train"),
+            &train_half,
+            plan.train_points,
+            seed(3),
+        )?;
+        let test = r.subsample(&p.stage("sca-test"), &test_half, plan.test_points, seed(4))?;
+        grid_halves.push([train, test]);
+    }
     // Off-grid pairs: random configurations within the grid's joint spans.
-    let random = if plan.random_pairs > 0 {
+    let mut random_halves: Vec<Option<[PathBuf; 2]>> = vec![None; pairs.len()];
+    if plan.random_pairs > 0 {
         let rnd = data.join("sca-random");
         let mut sample = SampleScaJob::new(&setup_path, &rnd);
         sample.random = Some(plan.random_pairs);
         sample.seed = seed(9);
         sample.force = true;
         r.stage("sca-random", Job::SampleSca(sample))?;
-        let [rnd_train, rnd_test] = SplitJob::halves(&rnd);
-        let split = SplitJob {
-            dataset: rnd.clone(),
-            test_fraction: plan.test_fraction,
-            seed: seed(10),
-            prefix: rnd.clone(),
-            force: true,
-        };
-        r.stage("sca-random-split", Job::Split(split))?;
-        let rnd_train = r.subsample(
-            "sca-random-train",
-            &rnd_train,
-            plan.random_train_points,
-            seed(11),
-        )?;
-        Some([rnd_train, rnd_test])
-    } else {
-        None
-    };
-    let boundary = models.join("boundary.tndm");
-    let mut training = vec![train.clone()];
-    training.extend(random.as_ref().map(|[t, _]| t.clone()));
-    let mut train_job = TrainBoundaryJob::new(training.clone(), &boundary);
-    train_job.kmax = plan.kmax;
-    train_job.gamma_offset = plan.gamma_offset;
-    train_job.seed = seed(5);
-    train_job.force = true;
-    r.stage("boundary", Job::TrainBoundary(train_job))?;
-    let boundary_eval = |data: &Path, section: &str| {
-        let mut job = EvaluateJob::new(&boundary, data).with_section(&report, section);
-        job.boundary.max_fpr = Some(plan.max_fpr);
-        job.boundary.min_tpr = Some(plan.min_tpr);
-        job.force = true;
-        Job::Evaluate(job)
-    };
-    r.stage("boundary-eval", boundary_eval(&test, "boundary"))?;
-    if let Some([_, rnd_test]) = &random {
-        r.stage(
-            "boundary-offgrid-eval",
-            boundary_eval(rnd_test, "boundary-offgrid"),
-        )?;
+        for (p, halves) in pairs.iter().zip(&mut random_halves) {
+            let (dataset, prefix) = p.dataset_and_prefix(&rnd);
+            let [rnd_train, rnd_test] = SplitJob::halves(&prefix);
+            let split = SplitJob {
+                dataset,
+                test_fraction: plan.test_fraction,
+                seed: seed(10),
+                prefix,
+                force: true,
+            };
+            r.stage(&p.stage("sca-random-split"), Job::Split(split))?;
+            let rnd_train = r.subsample(
+                &p.stage("sca-random-train"),
+                &rnd_train,
+                plan.random_train_points,
+                seed(11),
+            )?;
+            *halves = Some([rnd_train, rnd_test]);
+        }
     }
+    let mut pair_outputs = Vec::new();
+    for ((p, [train, test]), random) in pairs.iter().zip(&grid_halves).zip(&random_halves) {
+        let boundary = models.join(format!("boundary{}.tndm", p.suffix));
+        let mut training = vec![train.clone()];
+        training.extend(random.as_ref().map(|[t, _]| t.clone()));
+        let mut train_job = TrainBoundaryJob::new(training.clone(), &boundary);
+        train_job.kmax = plan.kmax;
+        train_job.gamma_offset = plan.gamma_offset;
+        train_job.seed = seed(5);
+        train_job.force = true;
+        r.stage(&p.stage("boundary"), Job::TrainBoundary(train_job))?;
+        let boundary_eval = |data: &Path, section: &str| {
+            let mut job = EvaluateJob::new(&boundary, data).with_section(&report, section);
+            job.boundary.max_fpr = Some(plan.max_fpr);
+            job.boundary.min_tpr = Some(plan.min_tpr);
+            job.force = true;
+            Job::Evaluate(job)
+        };
+        r.stage(
+            &p.stage("boundary-eval"),
+            boundary_eval(test, &p.stage("boundary")),
+        )?;
+        if let Some([_, rnd_test]) = random {
+            r.stage(
+                &p.stage("boundary-offgrid-eval"),
+                boundary_eval(rnd_test, &p.stage("boundary-offgrid")),
+            )?;
+        }
+        pair_outputs.push(PairOutputs {
+            pair: p.name.clone(),
+            sca_dataset: p.dataset_and_prefix(&sca).0,
+            train: training,
+            test: test.clone(),
+            offgrid_test: random.as_ref().map(|[_, t]| t.clone()),
+            boundary,
+            svmgrad: export.join(format!("boundary{}-svmgrad.txt", p.suffix)),
+        });
+    }
+    // The closed loop moves every arm at once, one Gamma row per pair.
     if plan.scenarios > 0 {
-        let mut job = VerifyJob::new(&setup_path, vec![boundary.clone()], plan.scenarios)
-            .with_section(&report, "verify");
+        let boundaries = pair_outputs.iter().map(|o| o.boundary.clone()).collect();
+        let mut job =
+            VerifyJob::new(&setup_path, boundaries, plan.scenarios).with_section(&report, "verify");
         job.seed = seed(12);
         job.max_failures = plan.max_failures;
         job.fig14 = plan.fig14;
         job.force = true;
         r.stage("verify", Job::Verify(job))?;
     }
-    let svmgrad = export.join("boundary-svmgrad.txt");
-    let mut job = ExportJob::new(&boundary, ExportFormat::Svmgrad, &svmgrad);
-    job.force = true;
-    r.stage("boundary-export", Job::Export(job))?;
+    for (p, o) in pairs.iter().zip(&pair_outputs) {
+        let mut job = ExportJob::new(&o.boundary, ExportFormat::Svmgrad, &o.svmgrad);
+        job.force = true;
+        r.stage(&p.stage("boundary-export"), Job::Export(job))?;
+    }
 
     // Reachable workspace, one GMM per arm.
     let mut workspace_models: Vec<PathBuf> = Vec::new();
@@ -430,7 +531,7 @@ pub fn run(
 
     // One report of everything the run trained.
     let records = std::mem::take(&mut r.records);
-    let sections = plan.section_names(&arms);
+    let sections = plan.section_names(&arms, &pair_suffixes(&setup));
     let report_md = out.join("report.md");
     let passed = records.iter().all(|s| !s.gate_failed);
     let text = assemble_report(&setup, &plan, &records, &sections, &report, &out, passed)?;
@@ -449,11 +550,7 @@ pub fn run(
         passed,
         failed_gates,
         outputs: RunOutputs {
-            sca_dataset: sca,
-            train: training,
-            test,
-            offgrid_test: random.map(|[_, t]| t),
-            boundary,
+            pairs: pair_outputs,
             workspace_models,
             ds_model: demos.is_some().then_some(ds),
             export,
