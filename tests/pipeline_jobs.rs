@@ -148,6 +148,9 @@ fn run_and_rerun_by_hand(extra: &[&str]) -> serde_json::Value {
         compared += 1;
     }
     assert!(compared > 60, "{compared} files compared");
+    if let Some(text) = pipeline.get(Path::new("report/verify.json")) {
+        v["verify_json"] = String::from_utf8_lossy(text).into_owned().into();
+    }
     v["files"] = pipeline
         .keys()
         .map(|p| p.display().to_string())
@@ -220,6 +223,18 @@ fn a_run_on_three_arms_trains_every_pair() {
     for arm in ["left", "right", "third"] {
         assert!(has(&v, &format!("models/workspace-{arm}.tndm")), "{arm}");
     }
+    // Each failed scenario is put down to the pair that overlapped first.
+    let verify: serde_json::Value =
+        serde_json::from_str(v["verify_json"].as_str().unwrap()).unwrap();
+    let by_pair = verify["summary"]["failures_by_pair"].as_array().unwrap();
+    let named: Vec<&str> = by_pair.iter().map(|p| p[0].as_str().unwrap()).collect();
+    assert_eq!(named, pairs);
+    let sum: u64 = by_pair.iter().map(|p| p[1].as_u64().unwrap()).sum();
+    assert_eq!(
+        sum,
+        verify["summary"]["failures"].as_u64().unwrap(),
+        "{verify}"
+    );
     // No Fig. 14 case on three arms; the plan says so.
     assert_eq!(v["plan"]["fig14"], false, "{v}");
     assert_eq!(v["outputs"]["pairs"].as_array().unwrap().len(), 3);

@@ -410,7 +410,21 @@ pub fn verify_summary(run: &VerifyRun, worst: &[usize]) -> String {
     for e in &s.excluded {
         let _ = writeln!(t, "not counted: {e}");
     }
-    let _ = writeln!(t, "failures (spheres overlapped):   {}", s.failures);
+    let by_pair: Vec<String> = s
+        .failures_by_pair
+        .iter()
+        .map(|(p, n)| format!("{p} {n}"))
+        .collect();
+    let _ = writeln!(
+        t,
+        "failures (spheres overlapped):   {}{}",
+        s.failures,
+        if by_pair.len() > 1 {
+            format!(" (first overlap by pair: {})", by_pair.join(", "))
+        } else {
+            String::new()
+        }
+    );
     let _ = writeln!(
         t,
         "unconstrained motion collided:   {} of {}",

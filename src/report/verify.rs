@@ -67,10 +67,20 @@ pub fn verify_markdown(
         out.push_str(&format!("Not counted: {e}.\n\n"));
     }
     out.push_str("| metric | value |\n|---|---|\n");
+    let by_pair = if s.failures_by_pair.len() > 1 {
+        let parts: Vec<String> = s
+            .failures_by_pair
+            .iter()
+            .map(|(p, n)| format!("{p} {n}"))
+            .collect();
+        format!(" (first overlap by pair: {})", parts.join(", "))
+    } else {
+        String::new()
+    };
     let rows = [
         (
             "failures (two spheres of different arms overlapped)",
-            format!("{} of {}", s.failures, s.scenarios),
+            format!("{} of {}{by_pair}", s.failures, s.scenarios),
         ),
         (
             "unconstrained motion collided",

@@ -152,6 +152,9 @@ pub struct VerifySummary {
     pub scenarios: usize,
     pub failures: usize,
     pub failed: Vec<String>,
+    /// Failed scenarios by the arm pair whose spheres overlapped first, in the setup's
+    /// pair order (`first-second`, count).
+    pub failures_by_pair: Vec<(String, usize)>,
     /// Scenarios whose unconstrained motion collided (all of them, by construction).
     pub unconstrained_collisions: usize,
     pub reachable: usize,
@@ -287,6 +290,19 @@ where
             .iter()
             .filter(|r| r.failed)
             .map(|r| r.scenario.name.clone())
+            .collect(),
+        failures_by_pair: setup
+            .pairs
+            .iter()
+            .enumerate()
+            .map(|(k, &(i, j))| {
+                let name = format!("{}-{}", setup.arms[i].arm.name, setup.arms[j].arm.name);
+                let count = results
+                    .iter()
+                    .filter(|r| r.failed && r.run.first_contact_pair == Some(k))
+                    .count();
+                (name, count)
+            })
             .collect(),
         unconstrained_collisions: results.iter().filter(|r| r.unconstrained.collided).count(),
         reachable: results.iter().filter(|r| r.reachable).count(),

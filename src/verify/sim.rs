@@ -95,6 +95,8 @@ pub struct RunMetrics {
     /// Some sphere pair overlapped (centre distance below the sum of radii).
     pub collided: bool,
     pub first_contact_time: Option<f64>,
+    /// The arm pair (index into the setup's pairs) whose spheres overlapped first.
+    pub first_contact_pair: Option<usize>,
     /// Distance of each end effector from its target at the end, m.
     pub final_errors: Vec<f64>,
     /// Surface distance at the end, m.
@@ -129,12 +131,21 @@ pub fn min_surface_distance<B: PairBoundary>(ctrl: &Controller<B>) -> f64 {
 /// Smallest surface distance (centre distance minus both radii) between spheres of
 /// different arms over `pairs`, at the given kinematic states (negative: overlap).
 pub fn surface_distance(arms: &[Arm], pairs: &[(usize, usize)], states: &[ArmState]) -> f64 {
-    let mut best = f64::INFINITY;
-    for &(i, j) in pairs {
+    closest_pair(arms, pairs, states).1
+}
+
+/// The index into `pairs` of the pair whose spheres come closest, and that surface
+/// distance (the first pair on ties; `(0, inf)` without pairs).
+pub fn closest_pair(arms: &[Arm], pairs: &[(usize, usize)], states: &[ArmState]) -> (usize, f64) {
+    let mut best = (0, f64::INFINITY);
+    for (k, &(i, j)) in pairs.iter().enumerate() {
         let (pi, pj) = (arms[i].robot.points(), arms[j].robot.points());
         for (ca, a) in states[i].points.iter().zip(pi) {
             for (cb, b) in states[j].points.iter().zip(pj) {
-                best = best.min((ca - cb).norm() - a.radius - b.radius);
+                let d = (ca - cb).norm() - a.radius - b.radius;
+                if d < best.1 {
+                    best = (k, d);
+                }
             }
         }
     }
@@ -164,6 +175,7 @@ pub fn simulate<B: PairBoundary>(
         min_gamma_time: None,
         collided: false,
         first_contact_time: None,
+        first_contact_pair: None,
         final_errors: Vec::new(),
         final_distance: f64::NAN,
         reached: false,
@@ -195,7 +207,7 @@ pub fn simulate<B: PairBoundary>(
             m.slack_cycles += 1;
             m.max_slack = m.max_slack.max(info.max_slack);
         }
-        let d = min_surface_distance(ctrl);
+        let (pair, d) = closest_pair(ctrl.arms(), ctrl.pairs(), ctrl.states());
         if d < m.min_distance {
             m.min_distance = d;
             m.min_distance_time = t;
@@ -203,6 +215,7 @@ pub fn simulate<B: PairBoundary>(
         if d < 0.0 && !m.collided {
             m.collided = true;
             m.first_contact_time = Some(t);
+            m.first_contact_pair = Some(pair);
         }
         let gamma = if evaluates_gamma {
             let g = ctrl.gamma().iter().fold(f64::INFINITY, |a, &b| a.min(b));
