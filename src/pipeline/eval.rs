@@ -319,13 +319,13 @@ impl EvaluateJob {
         file: ModelFile,
         progress: &mut dyn Progress,
     ) -> Result<(Evaluation, serde_json::Value, Section, Verdict), PipelineError> {
-        let ds = ScaDataset::open(&self.data)?;
-        check_boundary_data(&file, &self.model, &ds, self.boundary.allow_other_setup)?;
-        let boundary = into_boundary(file, &self.model)?;
-        progress.start("pairs");
-        let e = report::evaluate_boundary(&boundary, &ds, &mut |d, t| progress.update(d, t));
-        progress.finish();
-        let e = e?;
+        let e = evaluate_loaded_boundary(
+            file,
+            &self.model,
+            &self.data,
+            self.boundary.allow_other_setup,
+            progress,
+        )?;
         let gates = Gates {
             max_fpr: self.boundary.max_fpr,
             min_tpr: self.boundary.min_tpr,
@@ -485,7 +485,23 @@ pub fn evaluate_boundary_file(
     allow_other_setup: bool,
     progress: &mut dyn Progress,
 ) -> Result<BoundaryEvaluation, PipelineError> {
-    let file = ModelFile::load(model)?;
+    evaluate_loaded_boundary(
+        ModelFile::load(model)?,
+        model,
+        data,
+        allow_other_setup,
+        progress,
+    )
+}
+
+/// [`evaluate_boundary_file`] of a model file already read from `model`.
+fn evaluate_loaded_boundary(
+    file: ModelFile,
+    model: &Path,
+    data: &Path,
+    allow_other_setup: bool,
+    progress: &mut dyn Progress,
+) -> Result<BoundaryEvaluation, PipelineError> {
     let ds = ScaDataset::open(data)?;
     check_boundary_data(&file, model, &ds, allow_other_setup)?;
     let boundary = into_boundary(file, model)?;
