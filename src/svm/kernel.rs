@@ -140,6 +140,15 @@ impl Basis {
         let (r0, r1) = rows;
         let (s, e) = cols;
         let d = problem.d;
+        if r1 == r0 + 1 {
+            // One new basis row: plain dots (a 1-row GEMM spent most of its time packing).
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                return unsafe { self.kernel_row_avx2(problem, r0, cols) };
+            }
+            return self.kernel_row(problem, r0, cols);
+        }
         let b = ArrayView2::from_shape((r1 - r0, d), &self.centered[r0 * d..r1 * d])
             .expect("basis rows are stored contiguously as k x d");
         let xs = problem.centered.slice(s![s..e, ..]);
@@ -154,6 +163,39 @@ impl Basis {
             }
         }
         out
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn kernel_row_avx2(
+        &self,
+        problem: &Problem,
+        r: usize,
+        cols: (usize, usize),
+    ) -> Vec<f32> {
+        self.kernel_row(problem, r, cols)
+    }
+
+    /// K(b_r, X[s..e]) by the same expansion as [`Self::kernel_block`] with plain dot products.
+    #[inline(always)]
+    fn kernel_row(&self, problem: &Problem, r: usize, cols: (usize, usize)) -> Vec<f32> {
+        let (s, e) = cols;
+        let d = problem.d;
+        let b = &self.centered[r * d..(r + 1) * d];
+        let nb = self.norms[r];
+        let gamma = problem.gamma as f32;
+        let xs = problem
+            .centered
+            .as_slice()
+            .expect("centred data is stored row-major");
+        xs[s * d..e * d]
+            .chunks_exact(d)
+            .zip(&problem.norms[s..e])
+            .map(|(x, &nx)| {
+                let d2 = (nb + nx - 2.0 * dot_f32(b, x)).max(0.0);
+                (-gamma * d2).exp()
+            })
+            .collect()
     }
 
     /// One fused pass over K(B, X) for the current expansion: f_i = sum_j w_j K(b_j, x_i) + bias,
@@ -181,93 +223,28 @@ impl Basis {
     /// The tiled sweep behind [`Self::pass`], [`Self::values`] and [`Self::plane_products`].
     fn sweep(&self, problem: &Problem, expansion: Option<(&[f64], f64)>, plane: PlaneRule) -> Pass {
         let k = self.len();
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
         let parts: Vec<(Vec<f64>, Vec<f64>)> = (0..problem.chunks.len())
             .into_par_iter()
             .map(|chunk| {
                 let (s, e) = problem.chunks[chunk];
-                let m = e - s;
                 let block = (self.cached_rows < k)
                     .then(|| self.kernel_block(problem, (self.cached_rows, k), (s, e)));
-                let cached = &self.cache[chunk];
-                let row = |j: usize| -> &[f32] {
-                    if j < self.cached_rows {
-                        &cached[j * m..(j + 1) * m]
-                    } else {
-                        let r = j - self.cached_rows;
-                        &block.as_deref().unwrap_or(&[])[r * m..(r + 1) * m]
-                    }
+                let chunk = SweepChunk {
+                    cached: &self.cache[chunk],
+                    cached_rows: self.cached_rows,
+                    block: block.as_deref().unwrap_or(&[]),
+                    k,
+                    s,
+                    e,
                 };
-                let ys = &problem.y[s..e];
-                let mut f = if expansion.is_some() {
-                    vec![expansion.map_or(0.0, |(_, b)| b); m]
-                } else {
-                    Vec::new()
-                };
-                let mut products = if matches!(plane, PlaneRule::None) {
-                    Vec::new()
-                } else {
-                    vec![0.0; k]
-                };
-                let mut cy = [0.0f32; PASS_TILE];
-                for t0 in (0..m).step_by(PASS_TILE) {
-                    let t1 = (t0 + PASS_TILE).min(m);
-                    if let Some((weights, _)) = expansion {
-                        let ft = &mut f[t0..t1];
-                        // Four rows per sweep: a quarter of the accumulator loads and stores.
-                        let mut j = 0;
-                        while j + 4 <= k {
-                            let (w0, w1, w2, w3) =
-                                (weights[j], weights[j + 1], weights[j + 2], weights[j + 3]);
-                            let (r0, r1, r2, r3) = (
-                                &row(j)[t0..t1],
-                                &row(j + 1)[t0..t1],
-                                &row(j + 2)[t0..t1],
-                                &row(j + 3)[t0..t1],
-                            );
-                            for (i, a) in ft.iter_mut().enumerate() {
-                                *a += w0 * r0[i] as f64
-                                    + w1 * r1[i] as f64
-                                    + w2 * r2[i] as f64
-                                    + w3 * r3[i] as f64;
-                            }
-                            j += 4;
-                        }
-                        for (jj, &w) in weights.iter().enumerate().take(k).skip(j) {
-                            for (a, &kv) in ft.iter_mut().zip(&row(jj)[t0..t1]) {
-                                *a += w * kv as f64;
-                            }
-                        }
-                    }
-                    let any = match plane {
-                        PlaneRule::None => false,
-                        PlaneRule::OwnViolators => {
-                            let mut any = false;
-                            let ft = &f[t0..t1];
-                            for ((c, &fi), &yi) in cy.iter_mut().zip(ft).zip(&ys[t0..t1]) {
-                                let violated = yi * fi < 1.0;
-                                *c = if violated { yi as f32 } else { 0.0 };
-                                any |= violated;
-                            }
-                            any
-                        }
-                        PlaneRule::Given(bits) => {
-                            cy.iter_mut().for_each(|c| *c = 0.0);
-                            let mut any = false;
-                            for i in set_bits(bits, s + t0, s + t1) {
-                                cy[i - s - t0] = problem.y[i] as f32;
-                                any = true;
-                            }
-                            any
-                        }
-                    };
-                    if any {
-                        let cyt = &cy[..t1 - t0];
-                        for (j, p) in products.iter_mut().enumerate() {
-                            *p += dot_f32(cyt, &row(j)[t0..t1]) as f64;
-                        }
-                    }
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: the CPU supports AVX2 (checked above).
+                    return unsafe { chunk.run_avx2(problem, expansion, plane) };
                 }
-                (f, products)
+                chunk.run(problem, expansion, plane)
             })
             .collect();
         let mut f = Vec::with_capacity(if expansion.is_some() { problem.n } else { 0 });
@@ -369,6 +346,125 @@ enum PlaneRule<'b> {
     Given(&'b [u64]),
 }
 
+/// One column chunk of a sweep: its rows of K(B, X_chunk), cached or recomputed.
+struct SweepChunk<'a> {
+    cached: &'a [f32],
+    cached_rows: usize,
+    /// Rows `cached_rows..k` of the chunk, recomputed for this sweep.
+    block: &'a [f32],
+    k: usize,
+    s: usize,
+    e: usize,
+}
+
+impl SweepChunk<'_> {
+    fn row(&self, j: usize) -> &[f32] {
+        let m = self.e - self.s;
+        if j < self.cached_rows {
+            &self.cached[j * m..(j + 1) * m]
+        } else {
+            let r = j - self.cached_rows;
+            &self.block[r * m..(r + 1) * m]
+        }
+    }
+
+    /// [`Self::run`] compiled for AVX2 (no FMA: the same operations in the same order as the
+    /// portable build, so the same bits, four f64 or eight f32 lanes wide).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(
+        &self,
+        problem: &Problem,
+        expansion: Option<(&[f64], f64)>,
+        plane: PlaneRule,
+    ) -> (Vec<f64>, Vec<f64>) {
+        self.run(problem, expansion, plane)
+    }
+
+    /// f on the chunk (with an expansion) and the plane's partial products with every basis
+    /// row, tile by tile so that a tile's rows of K stay in L2 between the two.
+    #[inline(always)]
+    fn run(
+        &self,
+        problem: &Problem,
+        expansion: Option<(&[f64], f64)>,
+        plane: PlaneRule,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let (k, s, e) = (self.k, self.s, self.e);
+        let m = e - s;
+        let rows: Vec<&[f32]> = (0..k).map(|j| self.row(j)).collect();
+        let ys = &problem.y[s..e];
+        let mut f = match expansion {
+            Some((_, b)) => vec![b; m],
+            None => Vec::new(),
+        };
+        let mut products = if matches!(plane, PlaneRule::None) {
+            Vec::new()
+        } else {
+            vec![0.0; k]
+        };
+        let mut cy = [0.0f32; PASS_TILE];
+        for t0 in (0..m).step_by(PASS_TILE) {
+            let t1 = (t0 + PASS_TILE).min(m);
+            if let Some((weights, _)) = expansion {
+                let ft = &mut f[t0..t1];
+                // Four rows per sweep: a quarter of the accumulator loads and stores.
+                let mut j = 0;
+                while j + 4 <= k {
+                    let (w0, w1, w2, w3) =
+                        (weights[j], weights[j + 1], weights[j + 2], weights[j + 3]);
+                    let (r0, r1, r2, r3) = (
+                        &rows[j][t0..t1],
+                        &rows[j + 1][t0..t1],
+                        &rows[j + 2][t0..t1],
+                        &rows[j + 3][t0..t1],
+                    );
+                    for ((((a, &v0), &v1), &v2), &v3) in
+                        ft.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3)
+                    {
+                        *a += w0 * v0 as f64 + w1 * v1 as f64 + w2 * v2 as f64 + w3 * v3 as f64;
+                    }
+                    j += 4;
+                }
+                for (jj, &w) in weights.iter().enumerate().take(k).skip(j) {
+                    for (a, &kv) in ft.iter_mut().zip(&rows[jj][t0..t1]) {
+                        *a += w * kv as f64;
+                    }
+                }
+            }
+            let any = match plane {
+                PlaneRule::None => false,
+                PlaneRule::OwnViolators => {
+                    let mut any = false;
+                    let ft = &f[t0..t1];
+                    for ((c, &fi), &yi) in cy.iter_mut().zip(ft).zip(&ys[t0..t1]) {
+                        let violated = yi * fi < 1.0;
+                        *c = if violated { yi as f32 } else { 0.0 };
+                        any |= violated;
+                    }
+                    any
+                }
+                PlaneRule::Given(bits) => {
+                    cy.iter_mut().for_each(|c| *c = 0.0);
+                    let mut any = false;
+                    for i in set_bits(bits, s + t0, s + t1) {
+                        cy[i - s - t0] = problem.y[i] as f32;
+                        any = true;
+                    }
+                    any
+                }
+            };
+            if any {
+                let cyt = &cy[..t1 - t0];
+                for (p, row) in products.iter_mut().zip(&rows) {
+                    *p += dot_f32(cyt, &row[t0..t1]) as f64;
+                }
+            }
+        }
+        (f, products)
+    }
+}
+
 /// Result of [`Basis::pass`].
 pub(crate) struct Pass {
     pub f: Vec<f64>,
@@ -400,6 +496,7 @@ pub(crate) fn set_bits(bits: &[u64], s: usize, e: usize) -> impl Iterator<Item =
 
 /// f32 dot product with eight independent accumulators: a plain `.sum()` is one serial chain of
 /// additions (floating point is not reassociated), which made the plane products latency-bound.
+#[inline(always)]
 fn dot_f32(a: &[f32], b: &[f32]) -> f32 {
     let mut acc = [0.0f32; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
@@ -464,4 +561,100 @@ pub(crate) fn backward_solve(chol: &[Vec<f64>], b: &[f64]) -> Vec<f64> {
         }
     }
     x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::util::hash::SplitMix64;
+
+    fn problem_data(n: usize, d: usize) -> (Array2<f64>, Vec<f64>) {
+        let mut rng = SplitMix64::new(5);
+        let mut uniform = || rng.below(1 << 30) as f64 / (1u64 << 30) as f64;
+        let x = Array2::from_shape_fn((n, d), |_| 3.0 * uniform() - 1.0);
+        let y = (0..n)
+            .map(|i| {
+                if x[[i, 0]] + x[[i, 1]] > 0.9 {
+                    1.0
+                } else {
+                    -1.0
+                }
+            })
+            .collect();
+        (x, y)
+    }
+
+    /// The one-row path (plain dots) gives the rows the GEMM path gives, to f32 rounding.
+    #[test]
+    fn single_kernel_rows_match_the_gemm_block() {
+        let (x, y) = problem_data(3000, 9);
+        let y = ndarray::Array1::from(y);
+        let problem = Problem::new(x.view(), y.view(), 0.7);
+        let mut basis = Basis::new(&problem, 0);
+        for i in [3, 900, 2500, 17] {
+            assert!(basis.push(&problem, problem.row(i), &[]).is_some());
+        }
+        let cols = (100, 2100);
+        let gemm = basis.kernel_block(&problem, (0, 4), cols);
+        for r in 0..4 {
+            let row = basis.kernel_block(&problem, (r, r + 1), cols);
+            assert_eq!(row.len(), 2000);
+            for (a, b) in row.iter().zip(&gemm[r * 2000..(r + 1) * 2000]) {
+                assert!((a - b).abs() <= 1e-5, "row {r}: {a} vs {b}");
+            }
+        }
+        // The diagonal: K(b, b) = 1 for the basis point that is column 900 - 100.
+        assert!((basis.kernel_block(&problem, (1, 2), cols)[800] - 1.0).abs() < 1e-5);
+    }
+
+    /// The AVX2 build of a sweep chunk computes the same bits as the portable one (no FMA,
+    /// the same operations in the same order), for f and both kinds of plane products.
+    #[test]
+    fn avx2_sweep_gives_the_portable_bits() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if !std::arch::is_x86_feature_detected!("avx2") {
+                return;
+            }
+            let (x, y) = problem_data(2500, 6);
+            let y = ndarray::Array1::from(y);
+            let problem = Problem::new(x.view(), y.view(), 0.5);
+            // Cache 5 rows, recompute the other 6.
+            let mut basis = Basis::new(&problem, 5);
+            for i in (0..2500).step_by(227) {
+                basis.push(&problem, problem.row(i), &[]);
+            }
+            let k = basis.len();
+            assert!(k > 5 && basis.cached_rows == 5);
+            let weights: Vec<f64> = (0..k).map(|j| 0.3 * j as f64 - 1.1).collect();
+            let bits: Vec<u64> = (0..2500u64.div_ceil(64))
+                .map(|w| 0x9e37_79b9_7f4a_7c15u64.rotate_left(w as u32))
+                .collect();
+            for &(s, e) in &problem.chunks {
+                let chunk = problem.chunks.iter().position(|c| c.0 == s).unwrap();
+                let block = basis.kernel_block(&problem, (basis.cached_rows, k), (s, e));
+                let sweep = SweepChunk {
+                    cached: &basis.cache[chunk],
+                    cached_rows: basis.cached_rows,
+                    block: &block,
+                    k,
+                    s,
+                    e,
+                };
+                for (expansion, plane) in [
+                    (Some((weights.as_slice(), 0.25)), PlaneRule::OwnViolators),
+                    (Some((weights.as_slice(), 0.0)), PlaneRule::None),
+                    (None, PlaneRule::Given(&bits)),
+                ] {
+                    let portable = sweep.run(&problem, expansion, plane);
+                    // SAFETY: AVX2 is available (checked above).
+                    let avx2 = unsafe { sweep.run_avx2(&problem, expansion, plane) };
+                    let to_bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(to_bits(&portable.0), to_bits(&avx2.0));
+                    assert_eq!(to_bits(&portable.1), to_bits(&avx2.1));
+                    assert!(portable.0.len() + portable.1.len() > 0);
+                }
+            }
+        }
+    }
 }
