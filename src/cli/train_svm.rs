@@ -61,6 +61,11 @@ pub struct SvmArgs {
     /// the default OCAS-style line search and cutting point; for reproducing earlier models.
     #[arg(long)]
     pub no_line_search: bool,
+    /// Basis vectors added per iteration (pre-images of the new plane's residual, each
+    /// after the previous ones were projected out); the budget fills in k_max / this many
+    /// iterations.
+    #[arg(long, default_value_t = tandem::pipeline::train::DEFAULT_BASIS_PER_ITERATION)]
+    pub basis_per_iteration: usize,
     /// Memory for the cached kernel rows K(B, X), e.g. 8G or 512M.
     #[arg(long, default_value = "8G")]
     pub memory: String,
@@ -112,6 +117,7 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
         max_iter: args.max_iter,
         bias: args.bias,
         line_search: !args.no_line_search,
+        basis_per_iteration: args.basis_per_iteration,
         memory: args.memory,
         cv: args.cv.map(|folds| CvSpec {
             folds,
@@ -158,5 +164,20 @@ pub fn print_boundary(out: &TrainBoundaryOutput, json: bool, quiet: bool) -> Res
         },
         out.seconds
     );
+    if let Some(p) = &out.profile {
+        if let Some(at) = p.converged_at {
+            outln!("within epsilon from iteration {at} (the rest filled the basis)");
+        }
+        outln!(
+            "training {:.1} s: kernel passes {:.1} s, line search {:.1} s, pre-image search {:.1} s, \
+             basis rows {:.1} s, QP {:.1} s",
+            p.training,
+            p.kernel_passes,
+            p.line_search,
+            p.preimage_search,
+            p.basis_rows,
+            p.qp
+        );
+    }
     Ok(())
 }

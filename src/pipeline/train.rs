@@ -31,6 +31,12 @@ pub const DEFAULT_SIGMA: f64 = 0.733;
 pub const DEFAULT_C: f64 = 223.0;
 /// The paper's basis budget.
 pub const DEFAULT_KMAX: usize = 3000;
+/// Basis vectors per CPSP iteration ([`crate::svm::CpspParams::basis_per_iteration`]).
+pub const DEFAULT_BASIS_PER_ITERATION: usize = 8;
+
+fn default_basis_per_iteration() -> usize {
+    DEFAULT_BASIS_PER_ITERATION
+}
 
 /// The solver of a boundary.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -79,6 +85,9 @@ pub struct TrainBoundaryJob {
     pub max_iter: usize,
     pub bias: bool,
     pub line_search: bool,
+    /// Basis vectors CPSP adds per iteration (pre-images of one plane's residual).
+    #[serde(default = "default_basis_per_iteration")]
+    pub basis_per_iteration: usize,
     /// Memory for the cached kernel rows, e.g. `8G` or `512M`.
     pub memory: String,
     pub cv: Option<CvSpec>,
@@ -100,7 +109,39 @@ pub struct TrainBoundaryOutput {
     pub converged: Option<bool>,
     pub final_violation: Option<f64>,
     pub seconds: f64,
+    /// Where CPSP's training time went (wall seconds; none for the exact SVM).
+    pub profile: Option<CpspProfile>,
     pub cv: Option<CvTable>,
+}
+
+/// Wall seconds per part of CPSP's iterations ([`crate::svm::CpspReport`]'s split).
+#[derive(Debug, Clone, Serialize)]
+pub struct CpspProfile {
+    /// The first iteration within epsilon (the rest only filled the basis budget).
+    pub converged_at: Option<usize>,
+    pub training: f64,
+    /// Sweeps over K(B, X) (f on the training set, plane products).
+    pub kernel_passes: f64,
+    pub line_search: f64,
+    /// Pre-image search (candidate scores, fixed-point steps).
+    pub preimage_search: f64,
+    /// New basis rows: K(z, B), the Cholesky row, K(z, X) and its plane products.
+    pub basis_rows: f64,
+    pub qp: f64,
+}
+
+impl From<&crate::svm::CpspReport> for CpspProfile {
+    fn from(r: &crate::svm::CpspReport) -> Self {
+        Self {
+            converged_at: r.converged_at,
+            training: r.training_time.as_secs_f64(),
+            kernel_passes: r.kernel_time.as_secs_f64(),
+            line_search: r.line_search_time.as_secs_f64(),
+            preimage_search: r.preimage_time.as_secs_f64(),
+            basis_rows: r.basis_row_time.as_secs_f64(),
+            qp: r.qp_time.as_secs_f64(),
+        }
+    }
 }
 
 impl TrainBoundaryJob {
@@ -118,6 +159,7 @@ impl TrainBoundaryJob {
             max_iter: 100_000,
             bias: false,
             line_search: true,
+            basis_per_iteration: DEFAULT_BASIS_PER_ITERATION,
             memory: "8G".into(),
             cv: None,
             seed: 0,
@@ -135,6 +177,9 @@ impl TrainBoundaryJob {
                 self.gamma_offset
             );
         }
+        if self.basis_per_iteration == 0 {
+            invalid!("--basis-per-iteration: expected at least 1");
+        }
         parse_bytes(&self.memory)?;
         if let Some(cv) = &self.cv {
             cv_params(cv, self.seed)?;
@@ -149,7 +194,8 @@ impl TrainBoundaryJob {
             .seed(self.seed)
             .cache_bytes(parse_bytes(&self.memory)?)
             .bias(self.bias)
-            .line_search(self.line_search))
+            .line_search(self.line_search)
+            .basis_per_iteration(self.basis_per_iteration))
     }
 
     pub fn run(&self, progress: &mut dyn Progress) -> Result<TrainBoundaryOutput, PipelineError> {
@@ -247,6 +293,7 @@ impl TrainBoundaryJob {
             converged: report.as_ref().map(|r| r.converged),
             final_violation: report.as_ref().map(|r| r.final_violation),
             seconds: t0.elapsed().as_secs_f64(),
+            profile: report.as_ref().map(CpspProfile::from),
             cv,
         })
     }
@@ -274,6 +321,11 @@ impl TrainBoundaryJob {
             )
             .flag("--bias", self.bias)
             .flag("--no-line-search", !self.line_search)
+            .opt_some(
+                "--basis-per-iteration",
+                (self.basis_per_iteration != defaults.basis_per_iteration)
+                    .then_some(self.basis_per_iteration),
+            )
             .opt_some(
                 "--memory",
                 (self.memory != defaults.memory).then_some(&self.memory),

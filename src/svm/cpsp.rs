@@ -46,10 +46,13 @@ use super::kernel::{backward_solve, dot, forward_solve, set_bits, Basis, Problem
 use super::params::{BasisMethod, CpspParams};
 use super::qp::solve_reporting_fallback;
 use super::{validate_training_set, SparseRbfModel, SvmError};
+use crate::model::boundary::RbfBoundary;
 use crate::util::hash::SplitMix64;
 
 /// Terms per parallel task in the pre-image sums (fixed, for determinism).
 const PREIMAGE_CHUNK: usize = 1024;
+/// Terms per blocked kernel expansion (and parallel task) of the vectorised pre-image sums.
+const BLOCKED_CHUNK: usize = 4096;
 /// Seeded candidate starting points scored per pre-image.
 const PREIMAGE_CANDIDATES: usize = 8;
 const PREIMAGE_MAX_STEPS: usize = 20;
@@ -91,13 +94,23 @@ pub struct CpspReport {
     pub training_time: Duration,
     /// Violation <= epsilon when training stopped (false: hit max_iterations or stalled).
     pub converged: bool,
+    /// The first iteration whose violation was <= epsilon (from there on the iterations only
+    /// fill the basis budget), if any.
+    pub converged_at: Option<usize>,
     pub basis_size: usize,
     /// Basis rows whose K(b, X) stayed in the cache (the rest were recomputed each pass).
     pub cached_basis_rows: usize,
     /// Largest working set the QP saw (its cost grows with the cube of this).
     pub max_working_set_size: usize,
+    /// Sweeps over K(B, X): f on the training set and the new planes' products with the basis.
     pub kernel_time: Duration,
+    /// The exact line search and the best point's update (with `line_search`).
+    pub line_search_time: Duration,
+    /// Pre-image search: candidate scoring and the fixed-point iterations (the residual sums).
     pub preimage_time: Duration,
+    /// Appending basis vectors: K(z, B) and the Cholesky row, the new row K(z, X) and its
+    /// products with every working-set plane.
+    pub basis_row_time: Duration,
     pub qp_time: Duration,
     /// Working-set QPs the active-set solver gave up on, left to Clarabel.
     pub qp_fallbacks: usize,
@@ -165,8 +178,7 @@ pub fn fit_with_progress(
     let mut weights: Vec<f64> = Vec::new();
     let mut bias = 0.0;
     let mut dual = 0.0;
-    let (mut kernel_time, mut preimage_time, mut qp_time) =
-        (Duration::ZERO, Duration::ZERO, Duration::ZERO);
+    let mut times = Times::default();
 
     if params.basis_method == BasisMethod::TrainingPoints && params.k_max == n {
         // Exact mode: the basis spans every training point (up to numerical dependence).
@@ -175,13 +187,14 @@ pub fn fit_with_progress(
             let z: Vec<f64> = x.row(i).to_vec();
             basis.push(&problem, &z, &[]);
         }
-        kernel_time += t.elapsed();
+        times.basis_row += t.elapsed();
     }
 
     let mut iteration = 0usize;
     let mut max_working_set_size = 0usize;
     let mut qp_fallbacks = 0usize;
     let mut best_fill_primal = f64::INFINITY;
+    let mut converged_at = None;
     let mut fill_stall = 0usize;
     let words = n.div_ceil(64);
     let inv_n = 1.0 / n as f64;
@@ -198,6 +211,8 @@ pub fn fit_with_progress(
         let t = Instant::now();
         let (f, mut products) = if params.line_search {
             let f_ws = basis.values(&problem, &weights, bias);
+            times.kernel += t.elapsed();
+            let t = Instant::now();
             best.whitened.resize(basis.len(), 0.0);
             if iteration == 1 {
                 best.f = f_ws.clone();
@@ -213,12 +228,13 @@ pub fn fit_with_progress(
                 .zip(&f_ws)
                 .map(|(b, w)| (1.0 - mu) * b + mu * w)
                 .collect();
+            times.line_search += t.elapsed();
             (f_cut, None)
         } else {
             let pass = basis.pass(&problem, &weights, bias);
+            times.kernel += t.elapsed();
             (pass.f, Some(pass.products))
         };
-        kernel_time += t.elapsed();
         let mut bits = vec![0u64; words];
         let (mut hinge_sum, mut count, mut signed) = (0.0, 0usize, 0.0);
         for (i, (&fi, &yi)) in f.iter().zip(&problem.y).enumerate() {
@@ -245,6 +261,9 @@ pub fn fit_with_progress(
             (hinge - working_slack, primal)
         };
         let filling = violation <= params.epsilon;
+        if filling && converged_at.is_none() {
+            converged_at = Some(iteration);
+        }
         progress(&IterationInfo {
             iteration,
             basis_size: basis.len(),
@@ -283,7 +302,7 @@ pub fn fit_with_progress(
                     None => {
                         let t = Instant::now();
                         let p = basis.plane_products(&problem, &bits);
-                        kernel_time += t.elapsed();
+                        times.kernel += t.elapsed();
                         p
                     }
                 };
@@ -303,21 +322,15 @@ pub fn fit_with_progress(
         // 3. Grow the basis towards the plane's residual.
         let mut grew = false;
         if basis.len() < params.k_max && count > 0 {
-            let t = Instant::now();
-            let wanted = params
-                .basis_per_iteration
-                .max(1)
-                .min(params.k_max - basis.len());
             grew = grow_basis(
                 params,
                 &problem,
                 &mut basis,
                 &mut planes,
                 plane_index,
-                wanted,
                 &mut rng,
+                &mut times,
             ) > 0;
-            preimage_time += t.elapsed();
         }
         // Neither a new plane nor a new basis vector (nor, with the line search, a move of the
         // best point): nothing can change any more.
@@ -371,7 +384,7 @@ pub fn fit_with_progress(
         let (solution, fell_back) = solve_reporting_fallback(&gram, &offsets, c1, &alpha)?;
         alpha = solution;
         qp_fallbacks += usize::from(fell_back);
-        qp_time += t.elapsed();
+        times.qp += t.elapsed();
         let mut quad = 0.0;
         for a in 0..m {
             quad += alpha[a] * dot(&gram[a * m..(a + 1) * m], &alpha);
@@ -444,15 +457,28 @@ pub fn fit_with_progress(
         dual_objective: dual,
         training_time: start.elapsed(),
         converged,
+        converged_at,
         basis_size: basis.len(),
         cached_basis_rows: basis.cached_rows,
         max_working_set_size,
-        kernel_time,
-        preimage_time,
-        qp_time,
+        kernel_time: times.kernel,
+        line_search_time: times.line_search,
+        preimage_time: times.preimage,
+        basis_row_time: times.basis_row,
+        qp_time: times.qp,
         qp_fallbacks,
     };
     Ok((model, report))
+}
+
+/// Wall time per part of an iteration (see [`CpspReport`]).
+#[derive(Default)]
+struct Times {
+    kernel: Duration,
+    line_search: Duration,
+    preimage: Duration,
+    basis_row: Duration,
+    qp: Duration,
 }
 
 /// The best point of the OCAS-style iteration.
@@ -551,11 +577,105 @@ struct Residual<'p, 'x> {
     /// Coefficients of phi(b_j) (negated projection beta).
     basis_coefficients: Vec<f64>,
     problem: &'p Problem<'x>,
+    /// The same expansion in fixed chunks of blocked kernel expansions (the runtime's
+    /// vectorised f64 evaluator): the members' chunks (shared by every pre-image of the plane)
+    /// and the basis part's; `None` sums term by term ([`Self::evaluate_scalar`]).
+    blocked: Option<(&'p [RbfBoundary], Vec<RbfBoundary>)>,
+}
+
+/// The plane members' part of a residual in blocked chunks of [`BLOCKED_CHUNK`] terms; built once
+/// per plane (its coefficients y_i / n never change while the basis grows towards it).
+fn member_blocks(
+    problem: &Problem,
+    members: &[usize],
+    inv_n: f64,
+    sigma: f64,
+) -> Option<Vec<RbfBoundary>> {
+    members
+        .chunks(BLOCKED_CHUNK)
+        .map(|chunk| {
+            let mut points = Vec::with_capacity(chunk.len() * problem.d);
+            let weights: Vec<f64> = chunk
+                .iter()
+                .map(|&i| {
+                    points.extend_from_slice(problem.row(i));
+                    inv_n * problem.y[i]
+                })
+                .collect();
+            RbfBoundary::new(problem.d, sigma, 0.0, points, weights).ok()
+        })
+        .collect()
+}
+
+/// The basis part of a residual (coefficients `-beta`), in chunks as [`member_blocks`].
+fn basis_blocks(
+    problem: &Problem,
+    basis: &Basis,
+    coefficients: &[f64],
+    sigma: f64,
+) -> Option<Vec<RbfBoundary>> {
+    let d = problem.d;
+    (0..coefficients.len())
+        .step_by(BLOCKED_CHUNK)
+        .map(|s| {
+            let e = (s + BLOCKED_CHUNK).min(coefficients.len());
+            RbfBoundary::new(
+                d,
+                sigma,
+                0.0,
+                basis.points[s * d..e * d].to_vec(),
+                coefficients[s..e].to_vec(),
+            )
+            .ok()
+        })
+        .collect()
 }
 
 impl Residual<'_, '_> {
     /// r(z) = <r, phi(z)> and, if asked, the fixed-point numerator sum_i a_i K(c_i, z) c_i.
-    fn evaluate(&self, basis: &Basis, z: &[f64], numerator: bool) -> (f64, Vec<f64>) {
+    ///
+    /// With the blocked chunks: r(z) and its gradient per chunk (in parallel, summed in chunk
+    /// order, so thread-count free), and the numerator from the gradient: for the RBF kernel
+    /// grad r(z) = sum_i a_i K(c_i, z) (c_i - z) / sigma^2, so the numerator is
+    /// r(z) z + sigma^2 grad r(z).
+    fn evaluate(&self, basis: &Basis, z: &[f64], numerator: bool, sigma: f64) -> (f64, Vec<f64>) {
+        let Some((members, basis_part)) = &self.blocked else {
+            return self.evaluate_scalar(basis, z, numerator);
+        };
+        let d = self.problem.d;
+        let blocks: Vec<&RbfBoundary> = members.iter().chain(basis_part).collect();
+        let parts: Vec<(f64, Vec<f64>)> = blocks
+            .par_iter()
+            .map(|block| {
+                if numerator {
+                    let mut grad = vec![0.0; d];
+                    let value = block.gamma_gradient(z, &mut grad).unwrap_or(f64::NAN);
+                    (value, grad)
+                } else {
+                    (block.gamma(z).unwrap_or(f64::NAN), Vec::new())
+                }
+            })
+            .collect();
+        let mut value = 0.0;
+        let mut grad = vec![0.0; if numerator { d } else { 0 }];
+        for (v, part) in parts {
+            value += v;
+            for (g, p) in grad.iter_mut().zip(part) {
+                *g += p;
+            }
+        }
+        let s2 = sigma * sigma;
+        let num = grad
+            .iter()
+            .zip(z)
+            .map(|(g, zj)| value * zj + s2 * g)
+            .collect();
+        (value, num)
+    }
+
+    /// [`Self::evaluate`] term by term in f64 (the reference the blocked path is tested against,
+    /// and the fallback when an expansion cannot be blocked).
+    fn evaluate_scalar(&self, basis: &Basis, z: &[f64], numerator: bool) -> (f64, Vec<f64>) {
         let problem = self.problem;
         let d = problem.d;
         // Fixed tasks (member chunks, then basis chunks) summed in order: thread-count free.
@@ -605,7 +725,7 @@ impl Residual<'_, '_> {
     }
 }
 
-/// Adds up to `wanted` basis vectors for plane `plane_index`'s residual, re-projecting the plane
+/// Adds up to `basis_per_iteration` basis vectors for plane `plane_index`'s residual, re-projecting the plane
 /// after each so the next pre-image targets what the previous ones left; returns how many were
 /// independent enough to add.
 fn grow_basis(
@@ -614,9 +734,11 @@ fn grow_basis(
     basis: &mut Basis,
     planes: &mut [Plane],
     plane_index: usize,
-    wanted: usize,
     rng: &mut SplitMix64,
+    times: &mut Times,
 ) -> usize {
+    // The loop below also stops at k_max.
+    let wanted = params.basis_per_iteration.max(1);
     // The pre-image only needs the residual's shape near its peaks: a seeded subsample of the
     // plane's members (rescaled to the full sum) costs O(preimage_members) per step, not O(n).
     let mut members: Vec<usize> = set_bits(&planes[plane_index].bits, 0, problem.n).collect();
@@ -634,16 +756,33 @@ fn grow_basis(
         members.sort_unstable();
     }
     let inv_n = total as f64 / (keep as f64 * problem.n as f64);
+    let t = Instant::now();
+    let blocked_members = if params.blocked_preimage {
+        member_blocks(problem, &members, inv_n, params.sigma)
+    } else {
+        None
+    };
+    times.preimage += t.elapsed();
     let mut added = 0;
     while added < wanted && basis.len() < params.k_max {
+        let t = Instant::now();
         let beta = backward_solve(&basis.chol, &planes[plane_index].whitened);
+        let basis_coefficients: Vec<f64> = beta.iter().map(|b| -b).collect();
+        let blocked = blocked_members.as_deref().and_then(|m| {
+            Some((
+                m,
+                basis_blocks(problem, basis, &basis_coefficients, params.sigma)?,
+            ))
+        });
         let residual = Residual {
             members: std::mem::take(&mut members),
             inv_n,
-            basis_coefficients: beta.iter().map(|b| -b).collect(),
+            basis_coefficients,
             problem,
+            blocked,
         };
-        let grew = add_preimage(params, problem, basis, planes, &residual, rng);
+        times.preimage += t.elapsed();
+        let grew = add_preimage(params, problem, basis, planes, &residual, rng, times);
         members = residual.members;
         if !grew {
             break;
@@ -661,14 +800,16 @@ fn add_preimage(
     planes: &mut [Plane],
     residual: &Residual,
     rng: &mut SplitMix64,
+    times: &mut Times,
 ) -> bool {
+    let t = Instant::now();
     let d = problem.d;
     // Seeded candidates among the plane's members, best |r(x)| first.
     let mut candidates: Vec<(f64, usize)> = (0..PREIMAGE_CANDIDATES.min(residual.members.len()))
         .map(|_| residual.members[rng.below(residual.members.len())])
         .map(|i| {
             let xi = problem.row(i);
-            (residual.evaluate(basis, xi, false).0.abs(), i)
+            (residual.evaluate(basis, xi, false, params.sigma).0.abs(), i)
         })
         .collect();
     candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
@@ -680,7 +821,7 @@ fn add_preimage(
             let mut z: Vec<f64> = problem.row(start).to_vec();
             let mut best = (score, z.clone());
             for _ in 0..PREIMAGE_MAX_STEPS {
-                let (value, num) = residual.evaluate(basis, &z, true);
+                let (value, num) = residual.evaluate(basis, &z, true, params.sigma);
                 if value.abs() > best.0 {
                     best = (value.abs(), z.clone());
                 }
@@ -694,7 +835,7 @@ fn add_preimage(
                 let step2: f64 = next.iter().zip(&z).map(|(a, b)| (a - b) * (a - b)).sum();
                 z = next;
                 if step2 < (PREIMAGE_STEP_TOL * params.sigma).powi(2) {
-                    let (value, _) = residual.evaluate(basis, &z, false);
+                    let (value, _) = residual.evaluate(basis, &z, false, params.sigma);
                     if value.abs() > best.0 {
                         best = (value.abs(), z.clone());
                     }
@@ -705,7 +846,10 @@ fn add_preimage(
         }
     }
     proposals.extend(candidates.iter().map(|&(_, i)| problem.row(i).to_vec()));
+    times.preimage += t.elapsed();
 
+    let t = Instant::now();
+    let mut added = false;
     for z in proposals {
         debug_assert_eq!(z.len(), d);
         let plane_bits: Vec<&[u64]> = planes.iter().map(|p| p.bits.as_slice()).collect();
@@ -716,15 +860,70 @@ fn add_preimage(
                 let u_new = (r_new - dot(&l[..k], &plane.whitened)) / diag;
                 plane.whitened.push(u_new);
             }
-            return true;
+            added = true;
+            break;
         }
     }
-    false
+    times.basis_row += t.elapsed();
+    added
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The blocked (vectorised) residual sums agree with the term-by-term reference: value and
+    /// fixed-point numerator, with members spanning several blocked chunks and a basis.
+    #[test]
+    fn blocked_residual_matches_term_by_term_sums() {
+        let (n, d, sigma) = (9000, 7, 0.9);
+        let mut rng = SplitMix64::new(17);
+        let mut uniform = || rng.below(1 << 30) as f64 / (1u64 << 30) as f64;
+        let x = ndarray::Array2::from_shape_fn((n, d), |_| 2.0 * uniform() - 1.0);
+        let y = ndarray::Array1::from_shape_fn(n, |i| if x[[i, 0]] > 0.1 { 1.0 } else { -1.0 });
+        let gamma = 1.0 / (2.0 * sigma * sigma);
+        let problem = Problem::new(x.view(), y.view(), gamma);
+        let mut basis = Basis::new(&problem, 64);
+        for i in (0..n).step_by(450) {
+            basis.push(&problem, problem.row(i), &[]);
+        }
+        assert!(basis.len() > 10);
+        let members: Vec<usize> = (0..n).filter(|i| i % 3 != 0).collect();
+        assert!(members.len() > 2 * BLOCKED_CHUNK);
+        let inv_n = 1.0 / n as f64;
+        let coefficients: Vec<f64> = (0..basis.len()).map(|j| 0.01 * (j as f64 - 7.0)).collect();
+        let member_part = member_blocks(&problem, &members, inv_n, sigma).unwrap();
+        let basis_part = basis_blocks(&problem, &basis, &coefficients, sigma).unwrap();
+        let blocked = Residual {
+            members: members.clone(),
+            inv_n,
+            basis_coefficients: coefficients.clone(),
+            problem: &problem,
+            blocked: Some((&member_part, basis_part)),
+        };
+        let scalar = Residual {
+            members,
+            inv_n,
+            basis_coefficients: coefficients,
+            problem: &problem,
+            blocked: None,
+        };
+        for i in [0, 5, 77, 4000, 8999] {
+            let mut z = problem.row(i).to_vec();
+            z[1] += 0.05;
+            let (v1, n1) = blocked.evaluate(&basis, &z, true, sigma);
+            let (v2, n2) = scalar.evaluate(&basis, &z, true, sigma);
+            let (v3, n3) = blocked.evaluate(&basis, &z, false, sigma);
+            assert!(n3.is_empty());
+            assert_eq!(v1, v3);
+            let scale = v2.abs().max(1e-3);
+            assert!((v1 - v2).abs() <= 1e-10 * scale, "point {i}: {v1} vs {v2}");
+            assert_eq!(n1.len(), d);
+            for (a, b) in n1.iter().zip(&n2) {
+                assert!((a - b).abs() <= 1e-10 * scale, "point {i}: {a} vs {b}");
+            }
+        }
+    }
 
     /// The primal along the line, evaluated directly.
     fn along(best: &BestPoint, w: &[f64], b: f64, f: &[f64], y: &[f64], c: f64, t: f64) -> f64 {

@@ -85,6 +85,10 @@ pub struct CpspParams {
     /// [0, 1] (OCAS uses 0.1).
     #[serde(default = "default_cutting_point")]
     pub cutting_point: f64,
+    /// Pre-image sums with the runtime's vectorised (blocked, AVX2 where available) f64 kernel
+    /// expansion instead of term by term; `false` keeps the term-by-term sums.
+    #[serde(default = "default_line_search")]
+    pub blocked_preimage: bool,
 }
 
 fn default_line_search() -> bool {
@@ -117,6 +121,7 @@ impl CpspParams {
             preimage_members: 32_768,
             line_search: default_line_search(),
             cutting_point: default_cutting_point(),
+            blocked_preimage: true,
         }
     }
 
@@ -162,6 +167,10 @@ impl CpspParams {
     }
     pub fn line_search(mut self, line_search: bool) -> Self {
         self.line_search = line_search;
+        self
+    }
+    pub fn blocked_preimage(mut self, on: bool) -> Self {
+        self.blocked_preimage = on;
         self
     }
     pub fn cutting_point(mut self, mu: f64) -> Self {
