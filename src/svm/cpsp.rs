@@ -876,7 +876,7 @@ mod tests {
     /// fixed-point numerator, with members spanning several blocked chunks and a basis.
     #[test]
     fn blocked_residual_matches_term_by_term_sums() {
-        let (n, d, sigma) = (9000, 7, 0.9);
+        let (n, d, sigma) = (15000, 7, 0.9);
         let mut rng = SplitMix64::new(17);
         let mut uniform = || rng.below(1 << 30) as f64 / (1u64 << 30) as f64;
         let x = ndarray::Array2::from_shape_fn((n, d), |_| 2.0 * uniform() - 1.0);
@@ -884,7 +884,7 @@ mod tests {
         let gamma = 1.0 / (2.0 * sigma * sigma);
         let problem = Problem::new(x.view(), y.view(), gamma);
         let mut basis = Basis::new(&problem, 64);
-        for i in (0..n).step_by(450) {
+        for i in (0..n).step_by(750) {
             basis.push(&problem, problem.row(i), &[]);
         }
         assert!(basis.len() > 10);
@@ -908,7 +908,7 @@ mod tests {
             problem: &problem,
             blocked: None,
         };
-        for i in [0, 5, 77, 4000, 8999] {
+        for i in [0, 5, 77, 4000, 14999] {
             let mut z = problem.row(i).to_vec();
             z[1] += 0.05;
             let (v1, n1) = blocked.evaluate(&basis, &z, true, sigma);
