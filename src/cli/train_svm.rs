@@ -165,19 +165,7 @@ pub fn print_boundary(out: &TrainBoundaryOutput, json: bool, quiet: bool) -> Res
         out.seconds
     );
     if let Some(p) = &out.profile {
-        if let Some(at) = p.converged_at {
-            outln!("within epsilon from iteration {at} (the rest filled the basis)");
-        }
-        outln!(
-            "training {:.1} s: kernel passes {:.1} s, line search {:.1} s, pre-image search {:.1} s, \
-             basis rows {:.1} s, QP {:.1} s",
-            p.training,
-            p.kernel_passes,
-            p.line_search,
-            p.preimage_search,
-            p.basis_rows,
-            p.qp
-        );
+        out!("{p}");
     }
     Ok(())
 }

@@ -43,6 +43,7 @@ pub mod plan;
 pub mod progress;
 pub mod query;
 pub mod run;
+mod run_dir;
 pub mod sample;
 pub mod stamp;
 pub mod train;

@@ -130,6 +130,29 @@ pub struct CpspProfile {
     pub qp: f64,
 }
 
+impl std::fmt::Display for CpspProfile {
+    /// Where the training time went, and from which iteration it was within epsilon.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let Some(at) = self.converged_at {
+            writeln!(
+                f,
+                "within epsilon from iteration {at} (the rest filled the basis)"
+            )?;
+        }
+        writeln!(
+            f,
+            "training {:.1} s: kernel passes {:.1} s, line search {:.1} s, pre-image search {:.1} s, \
+             basis rows {:.1} s, QP {:.1} s",
+            self.training,
+            self.kernel_passes,
+            self.line_search,
+            self.preimage_search,
+            self.basis_rows,
+            self.qp
+        )
+    }
+}
+
 impl From<&crate::svm::CpspReport> for CpspProfile {
     fn from(r: &crate::svm::CpspReport) -> Self {
         Self {

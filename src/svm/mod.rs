@@ -19,6 +19,7 @@ pub mod learner;
 pub mod metrics;
 pub mod model;
 pub mod params;
+mod preimage;
 pub mod qp;
 pub mod synthetic;
 
