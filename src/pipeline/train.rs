@@ -23,7 +23,7 @@ use crate::model::{
     DEFAULT_THRESHOLD_QUANTILE,
 };
 use crate::svm::cv::{cross_validate, parse_grid, CvParams, CvTable, Selection};
-use crate::svm::{CpspParams, ExactParams, Labelled, RbfSvmParams};
+use crate::svm::{CpspParams, CpspProfile, ExactParams, Labelled, RbfSvmParams};
 
 /// The width of the published 540 k-point CPSP model (paper 001).
 pub const DEFAULT_SIGMA: f64 = 0.733;
@@ -112,59 +112,6 @@ pub struct TrainBoundaryOutput {
     /// Where CPSP's training time went (wall seconds; none for the exact SVM).
     pub profile: Option<CpspProfile>,
     pub cv: Option<CvTable>,
-}
-
-/// Wall seconds per part of CPSP's iterations ([`crate::svm::CpspReport`]'s split).
-#[derive(Debug, Clone, Serialize)]
-pub struct CpspProfile {
-    /// The first iteration within epsilon (the rest only filled the basis budget).
-    pub converged_at: Option<usize>,
-    pub training: f64,
-    /// Sweeps over K(B, X) (f on the training set, plane products).
-    pub kernel_passes: f64,
-    pub line_search: f64,
-    /// Pre-image search (candidate scores, fixed-point steps).
-    pub preimage_search: f64,
-    /// New basis rows: K(z, B), the Cholesky row, K(z, X) and its plane products.
-    pub basis_rows: f64,
-    pub qp: f64,
-}
-
-impl std::fmt::Display for CpspProfile {
-    /// Where the training time went, and from which iteration it was within epsilon.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        if let Some(at) = self.converged_at {
-            writeln!(
-                f,
-                "within epsilon from iteration {at} (the rest filled the basis)"
-            )?;
-        }
-        writeln!(
-            f,
-            "training {:.1} s: kernel passes {:.1} s, line search {:.1} s, pre-image search {:.1} s, \
-             basis rows {:.1} s, QP {:.1} s",
-            self.training,
-            self.kernel_passes,
-            self.line_search,
-            self.preimage_search,
-            self.basis_rows,
-            self.qp
-        )
-    }
-}
-
-impl From<&crate::svm::CpspReport> for CpspProfile {
-    fn from(r: &crate::svm::CpspReport) -> Self {
-        Self {
-            converged_at: r.converged_at,
-            training: r.training_time.as_secs_f64(),
-            kernel_passes: r.kernel_time.as_secs_f64(),
-            line_search: r.line_search_time.as_secs_f64(),
-            preimage_search: r.preimage_time.as_secs_f64(),
-            basis_rows: r.basis_row_time.as_secs_f64(),
-            qp: r.qp_time.as_secs_f64(),
-        }
-    }
 }
 
 impl TrainBoundaryJob {

@@ -40,6 +40,7 @@
 use std::time::{Duration, Instant};
 
 use ndarray::{Array1, ArrayView1, ArrayView2};
+use serde::Serialize;
 
 use super::kernel::{backward_solve, dot, forward_solve, Basis, Problem, CHUNK_COLS};
 use super::params::{BasisMethod, CpspParams};
@@ -557,6 +558,59 @@ fn hash_bits(bits: &[u64]) -> u64 {
     bits.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &w| {
         (h ^ w).wrapping_mul(0x0000_0100_0000_01b3).rotate_left(5)
     })
+}
+
+/// Wall seconds per part of CPSP's iterations ([`CpspReport`]'s split, serialisable).
+#[derive(Debug, Clone, Serialize)]
+pub struct CpspProfile {
+    /// The first iteration within epsilon (the rest only filled the basis budget).
+    pub converged_at: Option<usize>,
+    pub training: f64,
+    /// Sweeps over K(B, X) (f on the training set, plane products).
+    pub kernel_passes: f64,
+    pub line_search: f64,
+    /// Pre-image search (candidate scores, fixed-point steps).
+    pub preimage_search: f64,
+    /// New basis rows: K(z, B), the Cholesky row, K(z, X) and its plane products.
+    pub basis_rows: f64,
+    pub qp: f64,
+}
+
+impl std::fmt::Display for CpspProfile {
+    /// Where the training time went, and from which iteration it was within epsilon.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let Some(at) = self.converged_at {
+            writeln!(
+                f,
+                "within epsilon from iteration {at} (the rest filled the basis)"
+            )?;
+        }
+        writeln!(
+            f,
+            "training {:.1} s: kernel passes {:.1} s, line search {:.1} s, pre-image search {:.1} s, \
+             basis rows {:.1} s, QP {:.1} s",
+            self.training,
+            self.kernel_passes,
+            self.line_search,
+            self.preimage_search,
+            self.basis_rows,
+            self.qp
+        )
+    }
+}
+
+impl From<&CpspReport> for CpspProfile {
+    fn from(r: &CpspReport) -> Self {
+        Self {
+            converged_at: r.converged_at,
+            training: r.training_time.as_secs_f64(),
+            kernel_passes: r.kernel_time.as_secs_f64(),
+            line_search: r.line_search_time.as_secs_f64(),
+            preimage_search: r.preimage_time.as_secs_f64(),
+            basis_rows: r.basis_row_time.as_secs_f64(),
+            qp: r.qp_time.as_secs_f64(),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -23,7 +23,7 @@ mod preimage;
 pub mod qp;
 pub mod synthetic;
 
-pub use cpsp::{fit, fit_with_progress, CpspReport, IterationInfo};
+pub use cpsp::{fit, fit_with_progress, CpspProfile, CpspReport, IterationInfo};
 pub use error::SvmError;
 pub use exact::ExactParams;
 pub use learner::{CpspFit, Labelled, RbfSvmParams};
