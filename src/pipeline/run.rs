@@ -261,6 +261,29 @@ impl Runner<'_> {
         Ok(())
     }
 
+    /// Splits pair `p`'s dataset under the sampling output `root` as stage `stage`
+    /// (with the pair's suffix); gives the train and test halves.
+    fn split_pair(
+        &mut self,
+        p: &PairNames,
+        root: &Path,
+        stage: &str,
+        test_fraction: f64,
+        seed: u64,
+    ) -> Result<[PathBuf; 2], PipelineError> {
+        let (dataset, prefix) = p.dataset_and_prefix(root);
+        let halves = SplitJob::halves(&prefix);
+        let split = SplitJob {
+            dataset,
+            test_fraction,
+            seed,
+            prefix,
+            force: true,
+        };
+        self.stage(&p.stage(stage), Job::Split(split))?;
+        Ok(halves)
+    }
+
     /// A stratified subsample of `n` pairs of `full` as its own stage, or `full` itself
     /// when it has no more than `n` (or `n` is not set).
     fn subsample(
@@ -359,16 +382,8 @@ pub fn run(
     r.stage("sca-dataset", Job::SampleSca(sample))?;
     let mut grid_halves = Vec::new();
     for p in &pairs {
-        let (dataset, prefix) = p.dataset_and_prefix(&sca);
-        let [train_half, test_half] = SplitJob::halves(&prefix);
-        let split = SplitJob {
-            dataset,
-            test_fraction: plan.test_fraction,
-            seed: seed(2),
-            prefix,
-            force: true,
-        };
-        r.stage(&p.stage("sca-split"), Job::Split(split))?;
+        let [train_half, test_half] =
+            r.split_pair(p, &sca, "sca-split", plan.test_fraction, seed(2))?;
         let train = r.subsample(
             &p.stage("sca-train"),
             &train_half,
@@ -388,16 +403,8 @@ pub fn run(
         sample.force = true;
         r.stage("sca-random", Job::SampleSca(sample))?;
         for (p, halves) in pairs.iter().zip(&mut random_halves) {
-            let (dataset, prefix) = p.dataset_and_prefix(&rnd);
-            let [rnd_train, rnd_test] = SplitJob::halves(&prefix);
-            let split = SplitJob {
-                dataset,
-                test_fraction: plan.test_fraction,
-                seed: seed(10),
-                prefix,
-                force: true,
-            };
-            r.stage(&p.stage("sca-random-split"), Job::Split(split))?;
+            let [rnd_train, rnd_test] =
+                r.split_pair(p, &rnd, "sca-random-split", plan.test_fraction, seed(10))?;
             let rnd_train = r.subsample(
                 &p.stage("sca-random-train"),
                 &rnd_train,
