@@ -147,15 +147,17 @@ fn run_makes_every_model_and_skips_current_stages() {
                 "40",
                 "--max-per-label",
                 "400",
+                // 60, not fewer: the loose TPR gate below must sit clear of a toy
+                // boundary's noise (30 basis vectors gave 48-53 % across CPSP versions).
                 "--kmax",
-                "30",
+                "60",
                 "--random-pairs",
                 "400000",
                 "--random-train-points",
                 "400",
                 "--scenarios",
                 "2",
-                // A 30-basis model is not safe in closed loop; the stage must still run
+                // A 60-basis model is not safe in closed loop; the stage must still run
                 // and report.
                 "--max-failures",
                 "3",

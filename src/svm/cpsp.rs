@@ -5,15 +5,17 @@
 //! 1. evaluates f = K(X, B) w (+ b) on the training set for the working-set solution w. With
 //!    `line_search` (the default) it moves the best point so far, w_best, to the exact minimiser
 //!    of the primal on the ray from w_best through w (f is linear in w, so f at w_best is kept
-//!    and the line is a convex piecewise quadratic), and cuts at w_cut = (1 - mu) w_best + mu w;
-//!    without it, w_cut = w as in SVM-perf;
+//!    and the line is a convex piecewise quadratic), and cuts at w_cut = (1 - mu) w_best + mu w
+//!    with the w_best of before the move (OCAS takes the moved one; the one before is known
+//!    while f at w is being computed, so the cut costs no second pass); without it, w_cut = w as
+//!    in SVM-perf;
 //! 2. stops when the gap is at most epsilon: with the line search (P(w_best) - dual) / C1, which
 //!    bounds w_best's distance to the optimum within span(B); without it the most violated
 //!    constraint's violation at w (mean hinge loss minus the working set's slack), SVM-perf's test;
 //! 3. adds the plane of the most violated 1-slack constraint at w_cut, c_i = [y_i f_i < 1],
 //!    g = (1/n) sum_i c_i y_i phi(x_i) with offset delta = (1/n) sum_i c_i, stored by its products
-//!    r = K_B,X c_y with the basis (a second read of K(B, X) with the line search, fused into the
-//!    first without); its projection onto span(B) is beta = K_BB^{-1} r, kept as u = L^{-1} r
+//!    r = K_B,X c_y with the basis (in the same read of K(B, X) as f: c_i needs only f_i and
+//!    w_best's f_i); its projection onto span(B) is beta = K_BB^{-1} r, kept as u = L^{-1} r
 //!    (L L^T = K_BB) so that <g_t, g_s>_B = u_t . u_s;
 //! 4. while |B| < k_max, adds the RBF pre-image of the new plane's residual g - P_B g (fixed-point
 //!    iteration z <- sum_i a_i K(x_i, z) x_i / sum_i a_i K(x_i, z), started from the best of a few
@@ -24,16 +26,17 @@
 //!    [`super::qp`]) and drops planes inactive for `drop_inactive_after` iterations.
 //!
 //! The answer is w_best with the line search, the last working-set solution without. The line
-//! search costs a second pass over K(B, X) per iteration but cuts near the best point, where the
-//! planes describe the objective well: on the 30 deg SCA data it took 6x fewer iterations and
-//! reached a lower primal (BENCHMARKS.md).
+//! search cuts near the best point, where the planes describe the objective well: on the 30 deg
+//! SCA data it took 6x fewer iterations and reached a lower primal (BENCHMARKS.md).
 //!
 //! Because w lies in span(B), <w, P_B g> = <w, g>: the QP over projected planes is the exact
 //! 1-slack problem restricted to span(B), so the primal objective reported is the true one.
 //!
 //! Filling: when the violation drops below epsilon before the basis is full, iterations continue
 //! (the current most violated plane supplies the residual to pre-image) because SVM-perf fills its
-//! budget and more basis vectors can only enlarge the span; filling stops at k_max, when no new
+//! budget and more basis vectors can only enlarge the span (`fill_basis_per_iteration` at a time,
+//! more than before convergence: each iteration costs a pass over K(B, X) and the plane barely
+//! moves any more); filling stops at k_max, when no new
 //! independent basis vector is found, or after `fill_patience` iterations without a 1e-4 relative
 //! primal improvement.
 
@@ -42,7 +45,7 @@ use std::time::{Duration, Instant};
 use ndarray::{Array1, ArrayView1, ArrayView2};
 use serde::Serialize;
 
-use super::kernel::{backward_solve, dot, forward_solve, Basis, Problem, CHUNK_COLS};
+use super::kernel::{backward_solve, cut_between, dot, forward_solve, Basis, Problem, CHUNK_COLS};
 use super::params::{BasisMethod, CpspParams};
 use super::preimage::grow_basis;
 use super::qp::solve_reporting_fallback;
@@ -195,36 +198,46 @@ pub fn fit_with_progress(
     let mut last_step = 0.0;
     let (violation, primal, converged) = loop {
         iteration += 1;
-        // 1. The point to cut at, f there on the full training set, and (plain CPSP, where the
-        // cut is the working-set solution itself) the products of its plane with the basis, all
-        // in one pass over K(B, X).
+        // 1. f at the working-set solution on the full training set, the point to cut at and the
+        // products of its plane with the basis, all in one pass over K(B, X).
         weights.resize(basis.len(), 0.0);
         let t = Instant::now();
-        let (f, mut products) = if params.line_search {
-            let f_ws = basis.values(&problem, &weights, bias);
+        let (f, products) = if params.line_search {
+            // One pass: f at the working-set solution and the plane cut between the previous best
+            // point and it (the first iteration's best point is the working-set solution).
+            let mu = params.cutting_point;
+            let first = iteration == 1;
+            let pass = if first {
+                basis.pass(&problem, &weights, bias)
+            } else {
+                basis.pass_between(&problem, &weights, bias, &best.f, mu)
+            };
             times.kernel += t.elapsed();
             let t = Instant::now();
+            let f_ws = pass.f;
+            let f_cut: Vec<f64> = if first {
+                f_ws.clone()
+            } else {
+                best.f
+                    .iter()
+                    .zip(&f_ws)
+                    .map(|(&b, &w)| cut_between(b, w, mu))
+                    .collect()
+            };
             best.whitened.resize(basis.len(), 0.0);
-            if iteration == 1 {
-                best.f = f_ws.clone();
+            if first {
+                best.f = f_ws;
                 best.bias = bias;
             } else {
                 last_step = line_search(&best, &whitened_w, bias, &f_ws, &problem.y, params.c);
                 best.advance(last_step, &whitened_w, bias, &f_ws);
             }
-            let mu = params.cutting_point;
-            let f_cut: Vec<f64> = best
-                .f
-                .iter()
-                .zip(&f_ws)
-                .map(|(b, w)| (1.0 - mu) * b + mu * w)
-                .collect();
             times.line_search += t.elapsed();
-            (f_cut, None)
+            (f_cut, pass.products)
         } else {
             let pass = basis.pass(&problem, &weights, bias);
             times.kernel += t.elapsed();
-            (pass.f, Some(pass.products))
+            (pass.f, pass.products)
         };
         let mut bits = vec![0u64; words];
         let (mut hinge_sum, mut count, mut signed) = (0.0, 0usize, 0.0);
@@ -288,15 +301,6 @@ pub fn fit_with_progress(
         let plane_index = match existing {
             Some(index) => index,
             None => {
-                let products = match products.take() {
-                    Some(p) => p,
-                    None => {
-                        let t = Instant::now();
-                        let p = basis.plane_products(&problem, &bits);
-                        times.kernel += t.elapsed();
-                        p
-                    }
-                };
                 planes.push(Plane {
                     whitened: forward_solve(&basis.chol, &products),
                     bits,
@@ -313,8 +317,19 @@ pub fn fit_with_progress(
         // 3. Grow the basis towards the plane's residual.
         let mut grew = false;
         if basis.len() < params.k_max && count > 0 {
+            // Filling: larger steps (see `fill_basis_per_iteration`).
+            let fill_params;
+            let grow_params = if filling {
+                fill_params = CpspParams {
+                    basis_per_iteration: params.fill_basis_per_iteration,
+                    ..params.clone()
+                };
+                &fill_params
+            } else {
+                params
+            };
             grew = grow_basis(
-                params,
+                grow_params,
                 &problem,
                 &mut basis,
                 &mut planes,

@@ -206,22 +206,25 @@ impl Basis {
     /// the tile's rows of K are still in L2: one read of the (GB-sized) cache per iteration
     /// instead of two.
     pub(crate) fn pass(&self, problem: &Problem, weights: &[f64], bias: f64) -> Pass {
-        self.sweep(problem, Some((weights, bias)), PlaneRule::OwnViolators)
+        self.sweep(problem, (weights, bias), PlaneRule::OwnViolators)
     }
 
-    /// f_i = sum_j w_j K(b_j, x_i) + bias alone (one read of K(B, X)).
-    pub(crate) fn values(&self, problem: &Problem, weights: &[f64], bias: f64) -> Vec<f64> {
-        self.sweep(problem, Some((weights, bias)), PlaneRule::None)
-            .f
+    /// One pass for the OCAS-style iteration: f_i at the working-set solution and the products
+    /// of the plane cut between the previous best point and it, c_i = [y_i f_cut_i < 1] with
+    /// f_cut = (1 - mu) f_best + mu f ([`cut_between`], the same bits the caller recomputes).
+    pub(crate) fn pass_between(
+        &self,
+        problem: &Problem,
+        weights: &[f64],
+        bias: f64,
+        best_f: &[f64],
+        mu: f64,
+    ) -> Pass {
+        self.sweep(problem, (weights, bias), PlaneRule::Between { best_f, mu })
     }
 
-    /// Products of a given plane (bits c) with every basis row, (1/n) sum_i c_i y_i K(b_j, x_i).
-    pub(crate) fn plane_products(&self, problem: &Problem, bits: &[u64]) -> Vec<f64> {
-        self.sweep(problem, None, PlaneRule::Given(bits)).products
-    }
-
-    /// The tiled sweep behind [`Self::pass`], [`Self::values`] and [`Self::plane_products`].
-    fn sweep(&self, problem: &Problem, expansion: Option<(&[f64], f64)>, plane: PlaneRule) -> Pass {
+    /// The tiled sweep behind [`Self::pass`] and [`Self::pass_between`].
+    fn sweep(&self, problem: &Problem, expansion: (&[f64], f64), plane: PlaneRule) -> Pass {
         let k = self.len();
         #[cfg(target_arch = "x86_64")]
         let avx2 = std::arch::is_x86_feature_detected!("avx2");
@@ -247,15 +250,8 @@ impl Basis {
                 chunk.run(problem, expansion, plane)
             })
             .collect();
-        let mut f = Vec::with_capacity(if expansion.is_some() { problem.n } else { 0 });
-        let mut products = vec![
-            0.0;
-            if matches!(plane, PlaneRule::None) {
-                0
-            } else {
-                k
-            }
-        ];
+        let mut f = Vec::with_capacity(problem.n);
+        let mut products = vec![0.0; k];
         for (part_f, part_p) in parts {
             f.extend_from_slice(&part_f);
             for (t, p) in products.iter_mut().zip(part_p) {
@@ -340,10 +336,11 @@ impl Basis {
 /// Which plane's products a sweep computes.
 #[derive(Clone, Copy)]
 enum PlaneRule<'b> {
-    None,
     /// The margin violators of the f computed in the same sweep.
     OwnViolators,
-    Given(&'b [u64]),
+    /// The margin violators of [`cut_between`] of a given f (indexed like the training set) and
+    /// the f computed in the same sweep.
+    Between { best_f: &'b [f64], mu: f64 },
 }
 
 /// One column chunk of a sweep: its rows of K(B, X_chunk), cached or recomputed.
@@ -375,7 +372,7 @@ impl SweepChunk<'_> {
     unsafe fn run_avx2(
         &self,
         problem: &Problem,
-        expansion: Option<(&[f64], f64)>,
+        expansion: (&[f64], f64),
         plane: PlaneRule,
     ) -> (Vec<f64>, Vec<f64>) {
         self.run(problem, expansion, plane)
@@ -387,53 +384,41 @@ impl SweepChunk<'_> {
     fn run(
         &self,
         problem: &Problem,
-        expansion: Option<(&[f64], f64)>,
+        expansion: (&[f64], f64),
         plane: PlaneRule,
     ) -> (Vec<f64>, Vec<f64>) {
         let (k, s, e) = (self.k, self.s, self.e);
         let m = e - s;
         let rows: Vec<&[f32]> = (0..k).map(|j| self.row(j)).collect();
         let ys = &problem.y[s..e];
-        let mut f = match expansion {
-            Some((_, b)) => vec![b; m],
-            None => Vec::new(),
-        };
-        let mut products = if matches!(plane, PlaneRule::None) {
-            Vec::new()
-        } else {
-            vec![0.0; k]
-        };
+        let (weights, bias) = expansion;
+        let mut f = vec![bias; m];
+        let mut products = vec![0.0; k];
         let mut cy = [0.0f32; PASS_TILE];
         for t0 in (0..m).step_by(PASS_TILE) {
             let t1 = (t0 + PASS_TILE).min(m);
-            if let Some((weights, _)) = expansion {
-                let ft = &mut f[t0..t1];
-                // Four rows per sweep: a quarter of the accumulator loads and stores.
-                let mut j = 0;
-                while j + 4 <= k {
-                    let (w0, w1, w2, w3) =
-                        (weights[j], weights[j + 1], weights[j + 2], weights[j + 3]);
-                    let (r0, r1, r2, r3) = (
-                        &rows[j][t0..t1],
-                        &rows[j + 1][t0..t1],
-                        &rows[j + 2][t0..t1],
-                        &rows[j + 3][t0..t1],
-                    );
-                    for ((((a, &v0), &v1), &v2), &v3) in
-                        ft.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3)
-                    {
-                        *a += w0 * v0 as f64 + w1 * v1 as f64 + w2 * v2 as f64 + w3 * v3 as f64;
-                    }
-                    j += 4;
+            let ft = &mut f[t0..t1];
+            // Four rows per sweep: a quarter of the accumulator loads and stores.
+            let mut j = 0;
+            while j + 4 <= k {
+                let (w0, w1, w2, w3) = (weights[j], weights[j + 1], weights[j + 2], weights[j + 3]);
+                let (r0, r1, r2, r3) = (
+                    &rows[j][t0..t1],
+                    &rows[j + 1][t0..t1],
+                    &rows[j + 2][t0..t1],
+                    &rows[j + 3][t0..t1],
+                );
+                for ((((a, &v0), &v1), &v2), &v3) in ft.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
+                    *a += w0 * v0 as f64 + w1 * v1 as f64 + w2 * v2 as f64 + w3 * v3 as f64;
                 }
-                for (jj, &w) in weights.iter().enumerate().take(k).skip(j) {
-                    for (a, &kv) in ft.iter_mut().zip(&rows[jj][t0..t1]) {
-                        *a += w * kv as f64;
-                    }
+                j += 4;
+            }
+            for (jj, &w) in weights.iter().enumerate().take(k).skip(j) {
+                for (a, &kv) in ft.iter_mut().zip(&rows[jj][t0..t1]) {
+                    *a += w * kv as f64;
                 }
             }
             let any = match plane {
-                PlaneRule::None => false,
                 PlaneRule::OwnViolators => {
                     let mut any = false;
                     let ft = &f[t0..t1];
@@ -444,12 +429,14 @@ impl SweepChunk<'_> {
                     }
                     any
                 }
-                PlaneRule::Given(bits) => {
-                    cy.iter_mut().for_each(|c| *c = 0.0);
+                PlaneRule::Between { best_f, mu } => {
                     let mut any = false;
-                    for i in set_bits(bits, s + t0, s + t1) {
-                        cy[i - s - t0] = problem.y[i] as f32;
-                        any = true;
+                    let ft = &f[t0..t1];
+                    let bt = &best_f[s + t0..s + t1];
+                    for (((c, &fi), &bi), &yi) in cy.iter_mut().zip(ft).zip(bt).zip(&ys[t0..t1]) {
+                        let violated = yi * cut_between(bi, fi, mu) < 1.0;
+                        *c = if violated { yi as f32 } else { 0.0 };
+                        any |= violated;
                     }
                     any
                 }
@@ -463,6 +450,13 @@ impl SweepChunk<'_> {
         }
         (f, products)
     }
+}
+
+/// f at the cutting point (1 - mu) w_best + mu w from f at the two points (f is linear in w).
+/// One expression for the sweep and the caller, so both find the same plane members.
+#[inline(always)]
+pub(crate) fn cut_between(best: f64, f: f64, mu: f64) -> f64 {
+    (1.0 - mu) * best + mu * f
 }
 
 /// Result of [`Basis::pass`].
@@ -607,6 +601,49 @@ mod tests {
         assert!((basis.kernel_block(&problem, (1, 2), cols)[800] - 1.0).abs() < 1e-5);
     }
 
+    /// The fused pass: f at the expansion and the products of the plane cut between a given f
+    /// and it agree with the same sums done term by term in f64 on exact kernel values, and the
+    /// plane is the one the caller recomputes with `cut_between`.
+    #[test]
+    fn pass_between_gives_the_cut_plane_products() {
+        let (x, y) = problem_data(5000, 7);
+        let y = ndarray::Array1::from(y);
+        let problem = Problem::new(x.view(), y.view(), 0.6);
+        // Some rows cached, the rest recomputed in the pass.
+        let mut basis = Basis::new(&problem, 6);
+        for i in (0..5000).step_by(401) {
+            basis.push(&problem, problem.row(i), &[]);
+        }
+        let k = basis.len();
+        assert!(k > 6 && basis.cached_rows == 6);
+        let weights: Vec<f64> = (0..k).map(|j| 0.4 * (j as f64 - 5.0)).collect();
+        let best_f: Vec<f64> = (0..5000)
+            .map(|i| ((i * 37) % 11) as f64 * 0.3 - 1.5)
+            .collect();
+        let (bias, mu) = (0.2, 0.3);
+        let pass = basis.pass_between(&problem, &weights, bias, &best_f, mu);
+        let d = problem.d;
+        let mut products = vec![0.0; k];
+        let mut members = 0;
+        for (i, &best) in best_f.iter().enumerate() {
+            let kx: Vec<f64> = (0..k)
+                .map(|j| problem.exact_kernel(basis.point(j, d), problem.row(i)))
+                .collect();
+            let f = bias + dot(&weights, &kx);
+            assert!((pass.f[i] - f).abs() <= 1e-4 * (1.0 + f.abs()), "f at {i}");
+            if problem.y[i] * cut_between(best, pass.f[i], mu) < 1.0 {
+                members += 1;
+                for (p, kv) in products.iter_mut().zip(&kx) {
+                    *p += problem.y[i] * kv / 5000.0;
+                }
+            }
+        }
+        assert!(members > 100 && members < 4900, "{members} members");
+        for (a, b) in pass.products.iter().zip(&products) {
+            assert!((a - b).abs() <= 1e-5, "{a} vs {b}");
+        }
+    }
+
     /// The AVX2 build of a sweep chunk computes the same bits as the portable one (no FMA,
     /// the same operations in the same order), for f and both kinds of plane products.
     #[test]
@@ -627,9 +664,7 @@ mod tests {
             let k = basis.len();
             assert!(k > 5 && basis.cached_rows == 5);
             let weights: Vec<f64> = (0..k).map(|j| 0.3 * j as f64 - 1.1).collect();
-            let bits: Vec<u64> = (0..2500u64.div_ceil(64))
-                .map(|w| 0x9e37_79b9_7f4a_7c15u64.rotate_left(w as u32))
-                .collect();
+            let best_f: Vec<f64> = (0..2500).map(|i| (i % 7) as f64 * 0.4 - 1.0).collect();
             for &(s, e) in &problem.chunks {
                 let chunk = problem.chunks.iter().position(|c| c.0 == s).unwrap();
                 let block = basis.kernel_block(&problem, (basis.cached_rows, k), (s, e));
@@ -642,9 +677,14 @@ mod tests {
                     e,
                 };
                 for (expansion, plane) in [
-                    (Some((weights.as_slice(), 0.25)), PlaneRule::OwnViolators),
-                    (Some((weights.as_slice(), 0.0)), PlaneRule::None),
-                    (None, PlaneRule::Given(&bits)),
+                    ((weights.as_slice(), 0.25), PlaneRule::OwnViolators),
+                    (
+                        (weights.as_slice(), 0.0),
+                        PlaneRule::Between {
+                            best_f: &best_f,
+                            mu: 0.1,
+                        },
+                    ),
                 ] {
                     let portable = sweep.run(&problem, expansion, plane);
                     // SAFETY: AVX2 is available (checked above).

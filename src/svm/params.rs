@@ -68,6 +68,11 @@ pub struct CpspParams {
     /// residual after the previous ones were projected out). SVM-perf adds 1; more cuts the
     /// number of (full-data) iterations needed to fill the budget.
     pub basis_per_iteration: usize,
+    /// Basis vectors added per iteration once the gap is within epsilon and the iterations only
+    /// fill the budget: the plane barely moves there, so its residual is pre-imaged in larger
+    /// steps and the (k x n) pass is paid fewer times.
+    #[serde(default = "default_fill_basis_per_iteration")]
+    pub fill_basis_per_iteration: usize,
     /// Plane members (seeded subsample) the pre-image iteration sums over. Both counts are
     /// treated as at least 1. Keep it large: once the basis is good, g and P_B g nearly cancel and
     /// a small subsample's noise swamps the residual (4096 cost 9% primal on the bench); it only
@@ -75,10 +80,10 @@ pub struct CpspParams {
     pub preimage_members: usize,
     /// OCAS-style iterations (Franc & Sonnenburg 2009): keep the best point found so far, move it
     /// by an exact line search towards each working-set solution, and cut at a point between the
-    /// two (`cutting_point`) instead of at the working-set solution itself. Costs a second read of
-    /// K(B, X) per iteration and takes several times fewer iterations; stops when the best
+    /// two (`cutting_point`) instead of at the working-set solution itself. Takes several times
+    /// fewer iterations at the same one read of K(B, X) per iteration; stops when the best
     /// point's primal is within C1 epsilon of the working-set dual, the same guarantee as
-    /// SVM-perf's test. `false` gives the plain CPSP iteration (one fused read per iteration).
+    /// SVM-perf's test. `false` gives the plain CPSP iteration.
     #[serde(default = "default_line_search")]
     pub line_search: bool,
     /// Where the cut is taken with `line_search`: (1 - mu) w_best + mu w_working_set, mu in
@@ -93,6 +98,10 @@ pub struct CpspParams {
 
 fn default_line_search() -> bool {
     true
+}
+
+fn default_fill_basis_per_iteration() -> usize {
+    32
 }
 
 fn default_cutting_point() -> f64 {
@@ -118,6 +127,7 @@ impl CpspParams {
             drop_inactive_after: 50,
             basis_method: BasisMethod::FixedPointPreimage,
             basis_per_iteration: 8,
+            fill_basis_per_iteration: default_fill_basis_per_iteration(),
             preimage_members: 32_768,
             line_search: default_line_search(),
             cutting_point: default_cutting_point(),
@@ -159,6 +169,10 @@ impl CpspParams {
     }
     pub fn basis_per_iteration(mut self, count: usize) -> Self {
         self.basis_per_iteration = count;
+        self
+    }
+    pub fn fill_basis_per_iteration(mut self, count: usize) -> Self {
+        self.fill_basis_per_iteration = count;
         self
     }
     pub fn preimage_members(mut self, count: usize) -> Self {
