@@ -97,7 +97,8 @@ pub(crate) struct Basis {
     norms: Vec<f32>,
     /// Lower-triangular L with L L^T = K_BB + jitter I; row i has i + 1 entries.
     pub chol: Vec<Vec<f64>>,
-    /// Per column chunk: the first `cached_rows` rows of K(B, X_chunk), row-major.
+    /// Per column chunk: the first `cached_rows` rows of K(B, X_chunk), tile-major (see
+    /// [`CacheTile`]).
     cache: Vec<Vec<f32>>,
     pub cached_rows: usize,
     cache_capacity_rows: usize,
@@ -110,12 +111,12 @@ impl Basis {
             centered: Vec::new(),
             norms: Vec::new(),
             chol: Vec::new(),
-            // Reserved up front (pages are only touched when written), so growing the cache
-            // never reallocates and transiently doubles a multi-GB buffer.
+            // Allocated zeroed up front (the pages are only touched when written), so growing
+            // the cache never reallocates and transiently doubles a multi-GB buffer.
             cache: problem
                 .chunks
                 .iter()
-                .map(|&(s, e)| Vec::with_capacity(cache_capacity_rows * (e - s)))
+                .map(|&(s, e)| vec![0.0f32; cache_capacity_rows * (e - s)])
                 .collect(),
             cached_rows: 0,
             cache_capacity_rows,
@@ -236,6 +237,7 @@ impl Basis {
                     .then(|| self.kernel_block(problem, (self.cached_rows, k), (s, e)));
                 let chunk = SweepChunk {
                     cached: &self.cache[chunk],
+                    capacity: self.cache_capacity_rows,
                     cached_rows: self.cached_rows,
                     block: block.as_deref().unwrap_or(&[]),
                     k,
@@ -312,7 +314,12 @@ impl Basis {
         let mut products = vec![0.0; planes.len()];
         for (chunk, (row, sums)) in parts.into_iter().enumerate() {
             if cache_row {
-                self.cache[chunk].extend_from_slice(&row);
+                let cache = &mut self.cache[chunk];
+                let capacity = self.cache_capacity_rows;
+                for (t, part) in row.chunks(PASS_TILE).enumerate() {
+                    let tile = CacheTile::new(t, part.len(), capacity);
+                    tile.row_mut(cache, k).copy_from_slice(part);
+                }
             }
             for (p, s) in products.iter_mut().zip(sums) {
                 *p += s;
@@ -343,9 +350,41 @@ enum PlaneRule<'b> {
     Between { best_f: &'b [f64], mu: f64 },
 }
 
+/// Where one tile (`PASS_TILE` columns) of a chunk's cached rows lives: a chunk's cache holds
+/// its tiles one after the other, each with room for every row, so that a sweep reads one
+/// contiguous block per tile (the rows of K(B, X) stored whole were thousands of 256-byte
+/// pieces 8 KB apart, one memory stream per basis row).
+struct CacheTile {
+    /// Offset of the tile's block in the chunk's cache.
+    start: usize,
+    /// Columns in the tile (`PASS_TILE` but in a chunk's last tile).
+    width: usize,
+}
+
+impl CacheTile {
+    fn new(tile: usize, width: usize, capacity_rows: usize) -> Self {
+        Self {
+            start: tile * PASS_TILE * capacity_rows,
+            width,
+        }
+    }
+
+    fn row<'c>(&self, cache: &'c [f32], j: usize) -> &'c [f32] {
+        let at = self.start + j * self.width;
+        &cache[at..at + self.width]
+    }
+
+    fn row_mut<'c>(&self, cache: &'c mut [f32], j: usize) -> &'c mut [f32] {
+        let at = self.start + j * self.width;
+        &mut cache[at..at + self.width]
+    }
+}
+
 /// One column chunk of a sweep: its rows of K(B, X_chunk), cached or recomputed.
 struct SweepChunk<'a> {
+    /// The chunk's cache, tile-major ([`CacheTile`]) with room for `capacity` rows.
     cached: &'a [f32],
+    capacity: usize,
     cached_rows: usize,
     /// Rows `cached_rows..k` of the chunk, recomputed for this sweep.
     block: &'a [f32],
@@ -355,14 +394,13 @@ struct SweepChunk<'a> {
 }
 
 impl SweepChunk<'_> {
-    fn row(&self, j: usize) -> &[f32] {
+    /// Columns t0..t1 (one tile) of every row, cached or recomputed, into `rows`.
+    fn tile_rows<'r>(&'r self, t0: usize, t1: usize, rows: &mut Vec<&'r [f32]>) {
         let m = self.e - self.s;
-        if j < self.cached_rows {
-            &self.cached[j * m..(j + 1) * m]
-        } else {
-            let r = j - self.cached_rows;
-            &self.block[r * m..(r + 1) * m]
-        }
+        let tile = CacheTile::new(t0 / PASS_TILE, t1 - t0, self.capacity);
+        rows.clear();
+        rows.extend((0..self.cached_rows).map(|j| tile.row(self.cached, j)));
+        rows.extend((0..self.k - self.cached_rows).map(|r| &self.block[r * m + t0..r * m + t1]));
     }
 
     /// [`Self::run`] compiled for AVX2 (no FMA: the same operations in the same order as the
@@ -389,7 +427,7 @@ impl SweepChunk<'_> {
     ) -> (Vec<f64>, Vec<f64>) {
         let (k, s, e) = (self.k, self.s, self.e);
         let m = e - s;
-        let rows: Vec<&[f32]> = (0..k).map(|j| self.row(j)).collect();
+        let mut rows: Vec<&[f32]> = Vec::with_capacity(k);
         let ys = &problem.y[s..e];
         let (weights, bias) = expansion;
         let mut f = vec![bias; m];
@@ -397,24 +435,20 @@ impl SweepChunk<'_> {
         let mut cy = [0.0f32; PASS_TILE];
         for t0 in (0..m).step_by(PASS_TILE) {
             let t1 = (t0 + PASS_TILE).min(m);
+            self.tile_rows(t0, t1, &mut rows);
             let ft = &mut f[t0..t1];
             // Four rows per sweep: a quarter of the accumulator loads and stores.
             let mut j = 0;
             while j + 4 <= k {
                 let (w0, w1, w2, w3) = (weights[j], weights[j + 1], weights[j + 2], weights[j + 3]);
-                let (r0, r1, r2, r3) = (
-                    &rows[j][t0..t1],
-                    &rows[j + 1][t0..t1],
-                    &rows[j + 2][t0..t1],
-                    &rows[j + 3][t0..t1],
-                );
+                let (r0, r1, r2, r3) = (rows[j], rows[j + 1], rows[j + 2], rows[j + 3]);
                 for ((((a, &v0), &v1), &v2), &v3) in ft.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
                     *a += w0 * v0 as f64 + w1 * v1 as f64 + w2 * v2 as f64 + w3 * v3 as f64;
                 }
                 j += 4;
             }
             for (jj, &w) in weights.iter().enumerate().take(k).skip(j) {
-                for (a, &kv) in ft.iter_mut().zip(&rows[jj][t0..t1]) {
+                for (a, &kv) in ft.iter_mut().zip(rows[jj]) {
                     *a += w * kv as f64;
                 }
             }
@@ -444,7 +478,7 @@ impl SweepChunk<'_> {
             if any {
                 let cyt = &cy[..t1 - t0];
                 for (p, row) in products.iter_mut().zip(&rows) {
-                    *p += dot_f32(cyt, &row[t0..t1]) as f64;
+                    *p += dot_f32(cyt, row) as f64;
                 }
             }
         }
@@ -670,6 +704,7 @@ mod tests {
                 let block = basis.kernel_block(&problem, (basis.cached_rows, k), (s, e));
                 let sweep = SweepChunk {
                     cached: &basis.cache[chunk],
+                    capacity: basis.cache_capacity_rows,
                     cached_rows: basis.cached_rows,
                     block: &block,
                     k,
