@@ -124,6 +124,74 @@ fn shards_merge_to_the_unsharded_bytes() {
     }
 }
 
+/// Off-grid draws sharded by their 4096-draw chunks merge to the unsharded run's bytes,
+/// also with more shards than chunks (an empty shard) and shards of uneven size.
+#[test]
+fn random_shards_merge_to_the_unsharded_bytes() {
+    let d = tempfile::tempdir().unwrap();
+    for (draws, n) in [("30000", 3), ("5000", 3)] {
+        let sample = |out: &Path, shard: Option<String>| {
+            let mut args = vec!["-q", "sample", "sca", SETUP, "--random", draws];
+            args.extend(["--seed", "7", "--force", "-o", s(out)]);
+            if let Some(sh) = &shard {
+                args.extend(["--shard", sh.as_str()]);
+            }
+            ok(&args);
+        };
+        let whole = d.path().join("whole");
+        sample(&whole, None);
+        let parts: Vec<_> = (1..=n)
+            .map(|i| {
+                let p = d.path().join(format!("part{i}"));
+                sample(&p, Some(format!("{i}/{n}")));
+                p
+            })
+            .collect();
+        let rows: Vec<u64> = parts
+            .iter()
+            .map(|p| info(p)["rows"].as_u64().unwrap())
+            .collect();
+        assert!(rows.iter().sum::<u64>() == info(&whole)["rows"].as_u64().unwrap());
+        if draws == "5000" {
+            assert_eq!(rows[0], 0, "2 chunks over 3 shards: the first is empty");
+        } else {
+            assert!(rows.iter().all(|r| *r > 0), "{rows:?}");
+        }
+        let merged = d.path().join("merged");
+        let mut args = vec!["-q", "dataset", "merge"];
+        args.extend(parts.iter().rev().map(|p| s(p)));
+        args.extend(["-o", s(&merged), "--force"]);
+        ok(&args);
+        assert_eq!(dir_bytes(&whole), dir_bytes(&merged), "--random {draws}");
+    }
+    // Shards of another seed are not merged with these.
+    let other = d.path().join("other");
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        SETUP,
+        "--random",
+        "5000",
+        "--seed",
+        "8",
+        "--shard",
+        "1/3",
+        "-o",
+        s(&other),
+    ]);
+    let out = tandem(&[
+        "dataset",
+        "merge",
+        s(&other),
+        s(&d.path().join("part2")),
+        s(&d.path().join("part3")),
+        "-o",
+        s(&d.path().join("bad")),
+    ]);
+    assert_input_error(&out, &["sampling.seed"]);
+}
+
 fn info(dir: &Path) -> serde_json::Value {
     serde_json::from_slice(&ok(&["dataset", "info", s(dir), "--json"]).stdout).unwrap()
 }

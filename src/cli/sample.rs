@@ -35,7 +35,8 @@ pub struct ScaArgs {
     /// Label rule (default: the setup's).
     #[arg(long, value_enum)]
     pub rule: Option<RuleArg>,
-    /// Sample only shard I of N (1-based) of the first arm's configurations.
+    /// Sample only shard I of N (1-based): of the first arm's configurations, or of the
+    /// --random draws (`dataset merge` of all N gives the unsharded bytes).
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
     /// Also store both arms' joint values.
@@ -55,7 +56,7 @@ pub struct ScaArgs {
     #[arg(long, value_name = "F")]
     pub keep_fraction: Option<f64>,
     /// Draw N random configuration pairs within the grid's joint spans instead of the grid.
-    #[arg(long, value_name = "N", conflicts_with_all = ["shard", "brute_force", "all_rows", "max_per_label", "keep_fraction", "step"])]
+    #[arg(long, value_name = "N", conflicts_with_all = ["brute_force", "all_rows", "max_per_label", "keep_fraction", "step"])]
     pub random: Option<u64>,
     /// Seed of every random choice (subsampling hashes, random draws).
     #[arg(long, default_value_t = 0)]
@@ -129,26 +130,7 @@ pub fn print_written(written: &[WrittenDataset], json: bool, quiet: bool) -> Res
         return Ok(());
     }
     for w in written {
-        let s = &w.summary;
-        outln!(
-            "{} / {}: {} + {} configurations ({} + {} distinct), {} pairs decided, {} examined, kept {} collided + {} boundary (labelled {} + {}, standing for {} + {} configuration pairs) in {:.2} s -> {}",
-            s.first_arm,
-            s.second_arm,
-            s.accepted_configurations[0],
-            s.accepted_configurations[1],
-            s.distinct_configurations[0],
-            s.distinct_configurations[1],
-            s.decided,
-            s.examined,
-            s.kept[0],
-            s.kept[1],
-            s.labelled[0],
-            s.labelled[1],
-            s.labelled_multiplicity[0],
-            s.labelled_multiplicity[1],
-            s.seconds,
-            w.path.display()
-        );
+        outln!("{}", tandem::report::text::sample_summary(w));
     }
     Ok(())
 }

@@ -27,7 +27,8 @@ pub struct SampleScaJob {
     pub step_deg: Option<f64>,
     /// Label rule replacing the setup's.
     pub rule: Option<LabelRule>,
-    /// Shard `[i, n]` (1-based) of the first arm's configurations.
+    /// Shard `[i, n]` (1-based) of the first arm's configurations, or of the random
+    /// draws' chunks.
     pub shard: Option<[usize; 2]>,
     pub keep_joints: bool,
     pub brute_force: bool,
@@ -62,7 +63,6 @@ impl SampleScaJob {
     pub fn check(&self) -> Result<(), PipelineError> {
         if self.random.is_some() {
             let grid_only = [
-                ("--shard", self.shard.is_some()),
                 ("--brute-force", self.brute_force),
                 ("--all-rows", self.all_rows),
                 ("--max-per-label", self.max_per_label.is_some()),
@@ -118,6 +118,7 @@ impl SampleScaJob {
                 &setup,
                 n,
                 self.seed,
+                self.grid_params()?.shard,
                 &self.output,
                 self.force,
                 &mut |_, d, t| progress.update(d, t),

@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use super::{BoundaryEvaluation, LpvEvaluation, WorkspaceEvaluation};
-use crate::dataset::{DatasetError, Sampling, ScaDataset};
+use crate::dataset::{DatasetError, Sampling, ScaDataset, WrittenDataset};
 use crate::gmm::select::SelectionRow;
 use crate::kinematics::robot::ChainSource;
 use crate::kinematics::{ArmState, JointKind, PointPlacement, Robot, Setup};
@@ -635,4 +635,28 @@ pub fn dataset_info_json(ds: &ScaDataset) -> Result<serde_json::Value, DatasetEr
         r["text"] = serde_json::Value::Null;
     }
     Ok(v)
+}
+
+/// The line `tandem sample sca` prints for one arm pair's dataset.
+pub fn sample_summary(w: &WrittenDataset) -> String {
+    let s = &w.summary;
+    format!(
+        "{} / {}: {} + {} configurations ({} + {} distinct), {} pairs decided, {} examined, kept {} collided + {} boundary (labelled {} + {}, standing for {} + {} configuration pairs) in {:.2} s -> {}",
+        s.first_arm,
+        s.second_arm,
+        s.accepted_configurations[0],
+        s.accepted_configurations[1],
+        s.distinct_configurations[0],
+        s.distinct_configurations[1],
+        s.decided,
+        s.examined,
+        s.kept[0],
+        s.kept[1],
+        s.labelled[0],
+        s.labelled[1],
+        s.labelled_multiplicity[0],
+        s.labelled_multiplicity[1],
+        s.seconds,
+        w.path.display()
+    )
 }

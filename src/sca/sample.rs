@@ -597,12 +597,15 @@ pub fn axis_span(axis: &GridAxisSpec) -> (f64, f64) {
 /// Draws `count` configuration pairs uniformly within each joint's grid span (off the
 /// grid), keeps those whose end effectors pass the filters, labels them with the
 /// setup's rule and streams the kept ones (with joint values) to `sink`. Draw `i` comes
-/// from stream `i / 4096` of ChaCha8 seeded with `seed`, so threads do not matter.
+/// from stream `i / 4096` of ChaCha8 seeded with `seed`, so threads do not matter, and a
+/// `shard` draws its part of those chunks ([`Shard::range`]) from the same streams: the
+/// shards' rows, concatenated in order, are the unsharded run's.
 pub fn sample_random(
     setup: &Setup,
     pair: usize,
     count: u64,
     seed: u64,
+    shard: Option<Shard>,
     sink: &mut dyn PairSink,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<SampleSummary, SampleError> {
@@ -621,7 +624,7 @@ pub fn sample_random(
         grid_configurations: [0; 2],
         accepted_configurations: [0; 2],
         distinct_configurations: [0; 2],
-        decided: count,
+        decided: 0,
         examined: 0,
         labelled: [0; 2],
         kept: [0; 2],
@@ -630,8 +633,14 @@ pub fn sample_random(
         drawn_passing_filters: Some(0),
         seconds: 0.0,
     };
-    let chunks = count.div_ceil(CHUNK);
-    let mut first_chunk = 0;
+    let all_chunks = count.div_ceil(CHUNK);
+    let mine = match shard {
+        Some(s) => s.range(all_chunks as usize),
+        None => 0..all_chunks as usize,
+    };
+    let (mut first_chunk, chunks) = (mine.start as u64, mine.end as u64);
+    let draws = |c: u64| (c * CHUNK).min(count);
+    summary.decided = draws(chunks) - draws(first_chunk);
     while first_chunk < chunks {
         let last = (first_chunk + WINDOW).min(chunks);
         let results: Vec<(u64, [u64; 2], OwnedRows)> = (first_chunk..last)
@@ -700,7 +709,7 @@ pub fn sample_random(
                 summary.kept[l] += n;
             }
         }
-        progress((last * CHUNK).min(count), count);
+        progress(draws(last) - draws(mine.start as u64), summary.decided);
         first_chunk = last;
     }
     // Every random draw is its own configuration pair.

@@ -1,5 +1,5 @@
-//! Merging the shards of one sampling run into the dataset the unsharded run writes,
-//! byte for byte, and telling which inputs two shards disagree on.
+//! Merging the shards of one sampling run (on the grid or off it) into the dataset the
+//! unsharded run writes, byte for byte, and telling which inputs two shards disagree on.
 
 use std::path::{Path, PathBuf};
 
@@ -64,6 +64,32 @@ pub fn merge(shards: &[ScaDataset], dest: &Path, force: bool) -> Result<PathBuf,
         if let Some(m) = &s.meta.counts.labelled_multiplicity {
             labelled_multiplicity.add(m);
         }
+    }
+    if let Sampling::Random {
+        drawn_passing_filters,
+        ..
+    } = &mut meta.sampling
+    {
+        let mut accepted = [0u64; 2];
+        for s in &ordered {
+            if let Sampling::Random {
+                drawn_passing_filters: p,
+                ..
+            } = s.meta.sampling
+            {
+                *drawn_passing_filters += p;
+            }
+            for (a, n) in accepted
+                .iter_mut()
+                .zip(s.meta.counts.accepted_configurations)
+            {
+                *a += n;
+            }
+        }
+        meta.counts.accepted_configurations = accepted;
+        // Every random draw is its own configuration pair.
+        meta.counts.distinct_configurations =
+            first.meta.counts.distinct_configurations.map(|_| accepted);
     }
     let with_multiplicity = first.meta.counts.labelled_multiplicity.is_some();
     meta.counts.labelled_multiplicity = with_multiplicity.then_some(labelled_multiplicity);

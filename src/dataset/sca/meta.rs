@@ -275,6 +275,16 @@ impl ScaMeta {
         m.counts.labelled_multiplicity = None;
         m.counts.kept_multiplicity = None;
         m.rows = 0;
+        // Off the grid, the filters' counts are the shard's draws'; they add up.
+        if let Sampling::Random {
+            drawn_passing_filters,
+            ..
+        } = &mut m.sampling
+        {
+            *drawn_passing_filters = 0;
+            m.counts.accepted_configurations = [0; 2];
+            m.counts.distinct_configurations = None;
+        }
         m
     }
 }

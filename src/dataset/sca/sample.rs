@@ -10,7 +10,7 @@ use super::meta::{Sampling, ScaMeta};
 use super::read::ScaDataset;
 use super::write::ScaWriter;
 use crate::kinematics::{JointKind, Setup};
-use crate::sca::{GridSampleParams, PreparedPair, SampleError, SampleSummary};
+use crate::sca::{GridSampleParams, PreparedPair, SampleError, SampleSummary, Shard};
 
 fn grid_values(prep: &PreparedPair<'_>) -> [Vec<Vec<f64>>; 2] {
     prep.grids.each_ref().map(|g| {
@@ -101,12 +101,13 @@ pub fn sample_grid_to_dir(
     Ok(written)
 }
 
-/// Samples `count` random configuration pairs per arm pair (off the grid) and writes
-/// the kept ones, with joint values, like [`sample_grid_to_dir`].
+/// Samples `count` random configuration pairs per arm pair (off the grid), or a shard's
+/// part of them, and writes the kept ones, with joint values, like [`sample_grid_to_dir`].
 pub fn sample_random_to_dir(
     setup: &Setup,
     count: u64,
     seed: u64,
+    shard: Option<Shard>,
     dest: &Path,
     force: bool,
     progress: &mut dyn FnMut(usize, u64, u64),
@@ -128,11 +129,11 @@ pub fn sample_random_to_dir(
         let dir = pair_path(setup, pair, out.path());
         let mut writer = ScaWriter::create(&dir, &meta)?;
         let summary =
-            crate::sca::sample_random(setup, pair, count, seed, &mut writer, &mut |d, t| {
+            crate::sca::sample_random(setup, pair, count, seed, shard, &mut writer, &mut |d, t| {
                 progress(pair, d, t)
             })
             .map_err(sample_error)?;
-        let mut meta = meta.with_summary(&summary, None);
+        let mut meta = meta.with_summary(&summary, shard);
         meta.sampling = Sampling::Random {
             drawn: count,
             drawn_passing_filters: summary.drawn_passing_filters.unwrap_or(0),
