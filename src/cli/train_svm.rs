@@ -1,13 +1,14 @@
 //! `tandem train svm`: the self-collision boundary from an SCA dataset. CPSP with a hard
 //! basis budget by default, the exact SVM with `--method exact`; `--cv` selects C and
 //! sigma by stratified k-fold CV (lowest FPR at a TPR floor by default) and then trains
-//! on all the data. The CV table and the training report go into the model's metadata.
+//! on all the data (`--cv-task` / `--cv-rows`: the grid's tasks apart, for a job array).
+//! The CV table and the training report go into the model's metadata.
 
 use std::path::PathBuf;
 
 use anyhow::Result;
 use tandem::pipeline::train::DEFAULT_SIGMA;
-use tandem::pipeline::{BoundaryMethod, CvSpec, TrainBoundaryJob, TrainBoundaryOutput};
+use tandem::pipeline::{BoundaryMethod, CvSpec, CvTaskJob, TrainBoundaryJob, TrainBoundaryOutput};
 use tandem::svm::sigma_from_gamma;
 
 use super::{GlobalArgs, Outcome, Progress};
@@ -81,6 +82,13 @@ pub struct SvmArgs {
     /// How CV picks: fpr-at-tpr:T (lowest FPR with TPR >= T), accuracy or f1.
     #[arg(long, default_value = "fpr-at-tpr:0.97")]
     pub select: String,
+    /// Run only CV task K (1-based: setting (K-1)/FOLDS, fold (K-1)%FOLDS) and write its
+    /// row file to -o, for a job array; `--cv-rows` assembles the rows.
+    #[arg(long, value_name = "K", requires = "cv", conflicts_with = "cv_rows")]
+    pub cv_task: Option<usize>,
+    /// Take the CV table from the row files of DIR (`--cv-task`), then train.
+    #[arg(long, value_name = "DIR", requires = "cv")]
+    pub cv_rows: Option<PathBuf>,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     #[arg(long)]
@@ -125,9 +133,18 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
             sigma_grid: args.sigma_grid,
             select: args.select,
         }),
+        cv_rows: args.cv_rows,
         seed: args.seed,
         force: args.force,
     };
+    if let Some(task) = args.cv_task {
+        let task = CvTaskJob { train: job, task };
+        let row = task.run(&mut Progress::new(global.quiet || args.json))?;
+        if args.json || !global.quiet {
+            outln!("{}", serde_json::to_string(&row)?);
+        }
+        return Ok(Outcome::Success);
+    }
     let out = job.run(&mut Progress::new(global.quiet || args.json))?;
     print_boundary(&out, args.json, global.quiet)?;
     Ok(Outcome::Success)

@@ -1,8 +1,8 @@
 //! The pipeline as typed jobs: everything `tandem` does to files, as values a program
 //! can build, check, serialise, run and print.
 //!
-//! Each job (sample, split, subsample, train boundary / workspace, fit DS, evaluate,
-//! verify, export) is a serde struct with `check()` (its parameters on their own),
+//! Each job (sample, split, subsample, train boundary / workspace, one CV task, fit DS,
+//! evaluate, verify, export) is a serde struct with `check()` (its parameters on their own),
 //! `run(&self, progress)` (the work, through the stages' public APIs; it returns what
 //! it made and never prints) and a `Display` that prints the equivalent `tandem ...`
 //! command, so every stage of a run is a command a user can rerun by hand. The command
@@ -33,6 +33,7 @@
 //! assembles the run's report.
 
 pub mod command;
+pub mod cv_grid;
 pub mod dataset;
 pub mod error;
 pub mod eval;
@@ -55,6 +56,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 pub use command::CommandLine;
+pub use cv_grid::CvTaskJob;
 pub(crate) use error::invalid;
 pub use error::{Context, PipelineError};
 pub use progress::{Progress, Silent};
@@ -255,6 +257,7 @@ display_as_command!(
     SplitJob,
     SubsampleJob,
     TrainBoundaryJob,
+    CvTaskJob,
     TrainWorkspaceJob,
     FitDsJob,
     EvaluateJob,

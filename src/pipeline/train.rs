@@ -91,6 +91,10 @@ pub struct TrainBoundaryJob {
     /// Memory for the cached kernel rows, e.g. `8G` or `512M`.
     pub memory: String,
     pub cv: Option<CvSpec>,
+    /// Take the CV table from the row files of this directory (one per task, written by
+    /// [`super::CvTaskJob`]) instead of computing it.
+    #[serde(default)]
+    pub cv_rows: Option<PathBuf>,
     pub seed: u64,
     pub force: bool,
 }
@@ -132,6 +136,7 @@ impl TrainBoundaryJob {
             basis_per_iteration: DEFAULT_BASIS_PER_ITERATION,
             memory: "8G".into(),
             cv: None,
+            cv_rows: None,
             seed: 0,
             force: false,
         }
@@ -153,11 +158,13 @@ impl TrainBoundaryJob {
         parse_bytes(&self.memory)?;
         if let Some(cv) = &self.cv {
             cv_params(cv, self.seed)?;
+        } else if self.cv_rows.is_some() {
+            invalid!("--cv-rows: needs --cv FOLDS and the grids the tasks ran");
         }
         Ok(())
     }
 
-    fn cpsp(&self) -> Result<CpspParams, PipelineError> {
+    pub(super) fn cpsp(&self) -> Result<CpspParams, PipelineError> {
         Ok(CpspParams::new(self.kmax, self.c, self.sigma)
             .epsilon(self.epsilon)
             .max_iterations(self.max_iter)
@@ -191,9 +198,17 @@ impl TrainBoundaryJob {
                     cv.folds,
                     x.nrows()
                 ));
-                let table = match self.method {
-                    BoundaryMethod::Cpsp => cross_validate(x.view(), y.view(), &cpsp, &cv),
-                    BoundaryMethod::Exact => cross_validate(x.view(), y.view(), &exact, &cv),
+                let table = match (&self.cv_rows, self.method) {
+                    (Some(dir), _) => {
+                        let key = super::cv_grid::task_key(self, &sets, x.nrows(), &cv)?;
+                        super::cv_grid::assemble_rows(dir, &key, &cv)
+                    }
+                    (None, BoundaryMethod::Cpsp) => {
+                        cross_validate(x.view(), y.view(), &cpsp, &cv).map_err(Into::into)
+                    }
+                    (None, BoundaryMethod::Exact) => {
+                        cross_validate(x.view(), y.view(), &exact, &cv).map_err(Into::into)
+                    }
                 };
                 Some(table.context("cross-validation")?)
             }
@@ -305,7 +320,8 @@ impl TrainBoundaryJob {
                 .opt("--cv", cv.folds)
                 .opt("--c-grid", &cv.c_grid)
                 .opt("--sigma-grid", &cv.sigma_grid)
-                .opt("--select", &cv.select);
+                .opt("--select", &cv.select)
+                .opt_path_some("--cv-rows", self.cv_rows.as_deref());
         }
         cmd.opt("--seed", self.seed)
             .opt_path("-o", &self.output)
@@ -313,7 +329,7 @@ impl TrainBoundaryJob {
     }
 }
 
-fn cv_params(spec: &CvSpec, seed: u64) -> Result<CvParams, PipelineError> {
+pub(super) fn cv_params(spec: &CvSpec, seed: u64) -> Result<CvParams, PipelineError> {
     Ok(CvParams {
         folds: spec.folds,
         c_grid: parse_grid(&spec.c_grid)

@@ -1,5 +1,7 @@
 //! Hyper-parameter selection: stratified k-fold cross-validation of CPSP or the exact
-//! SVM over grids of C and sigma, and the safety-first choice among the settings.
+//! SVM over grids of C and sigma, one (setting, fold) task at a time ([`run_task`], so a
+//! job array can run them apart) or all in parallel, and the safety-first choice among
+//! the settings.
 //!
 //! The default choice is the lowest FPR among the settings whose TPR meets a floor: the
 //! dangerous error is a collided pair called free. Ties go to fewer basis vectors.
@@ -120,6 +122,72 @@ pub fn stratified_folds(y: ArrayView1<f64>, folds: usize, seed: u64) -> Vec<usiz
     out
 }
 
+/// One (setting, fold) task's result: the pooled confusion of the held-out fold and
+/// the fold model's basis size. Task `k` (0-based) is setting `k / folds`, fold
+/// `k % folds`; settings run over the C grid, then the sigma grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct FoldResult {
+    pub confusion: Confusion,
+    pub n_basis: usize,
+}
+
+impl CvParams {
+    /// Every (C, sigma) setting, C-major.
+    pub fn settings(&self) -> Vec<(f64, f64)> {
+        self.c_grid
+            .iter()
+            .flat_map(|&c| self.sigma_grid.iter().map(move |&s| (c, s)))
+            .collect()
+    }
+
+    /// How many (setting, fold) tasks the grid has.
+    pub fn task_count(&self) -> usize {
+        self.c_grid.len() * self.sigma_grid.len() * self.folds
+    }
+}
+
+/// Trains the fold model of task `task` (0-based, see [`FoldResult`]) and scores it on
+/// its held-out fold; `fold_of` is [`stratified_folds`] of `y`.
+pub fn run_task<P: RbfSvmParams>(
+    x: ArrayView2<f64>,
+    y: ArrayView1<f64>,
+    learner: &P,
+    cv: &CvParams,
+    fold_of: &[usize],
+    task: usize,
+) -> Result<FoldResult, SvmError> {
+    let (s, f) = (task / cv.folds, task % cv.folds);
+    let (c, sigma) = cv.settings()[s];
+    let (train, test): (Vec<usize>, Vec<usize>) = (0..x.nrows()).partition(|&i| fold_of[i] != f);
+    let xt = x.select(Axis(0), &train);
+    let yt = y.select(Axis(0), &train);
+    let fold = Labelled::new(xt.view(), yt.view());
+    let model = learner
+        .with_c_sigma(c, sigma)
+        .fit_model(&fold, &mut Silent)?;
+    let xv = x.select(Axis(0), &test);
+    let g = model.decision_batch(xv.view())?;
+    let mut confusion = Confusion::default();
+    for (gi, &i) in g.iter().zip(&test) {
+        confusion.add(y[i] as i8, *gi > 0.0);
+    }
+    Ok(FoldResult {
+        confusion,
+        n_basis: model.n_basis(),
+    })
+}
+
+/// Checks the data and the grid, and returns every point's fold.
+pub fn prepare(
+    x: ArrayView2<f64>,
+    y: ArrayView1<f64>,
+    cv: &CvParams,
+) -> Result<Vec<usize>, SvmError> {
+    super::validate_training_set(x, y)?;
+    cv.check(x.nrows())?;
+    Ok(stratified_folds(y, cv.folds, cv.seed))
+}
+
 /// Runs k-fold CV of every (C, sigma) pair of `learner` (CPSP or the exact SVM), in
 /// parallel over settings and folds.
 pub fn cross_validate<P: RbfSvmParams>(
@@ -128,69 +196,53 @@ pub fn cross_validate<P: RbfSvmParams>(
     learner: &P,
     cv: &CvParams,
 ) -> Result<CvTable, SvmError> {
-    super::validate_training_set(x, y)?;
-    cv.check(x.nrows())?;
-    let fold_of = stratified_folds(y, cv.folds, cv.seed);
-    let settings: Vec<(f64, f64)> = cv
-        .c_grid
+    let fold_of = prepare(x, y, cv)?;
+    let results = (0..cv.task_count())
+        .into_par_iter()
+        .map(|k| run_task(x, y, learner, cv, &fold_of, k))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(assemble(cv, &results))
+}
+
+/// The CV table of every task's result, in task order (`results.len()` must be
+/// [`CvParams::task_count`]): each setting's confusions pooled over its folds, and the
+/// chosen row.
+pub fn assemble(cv: &CvParams, results: &[FoldResult]) -> CvTable {
+    assert_eq!(results.len(), cv.task_count(), "one result per CV task");
+    let rows = cv
+        .settings()
         .iter()
-        .flat_map(|&c| cv.sigma_grid.iter().map(move |&s| (c, s)))
-        .collect();
-    let tasks: Vec<(usize, usize)> = (0..settings.len())
-        .flat_map(|s| (0..cv.folds).map(move |f| (s, f)))
-        .collect();
-    let results: Vec<Result<(Confusion, usize), SvmError>> = tasks
-        .par_iter()
-        .map(|&(s, f)| {
-            let (train, test): (Vec<usize>, Vec<usize>) =
-                (0..x.nrows()).partition(|&i| fold_of[i] != f);
-            let xt = x.select(Axis(0), &train);
-            let yt = y.select(Axis(0), &train);
-            let (c, sigma) = settings[s];
-            let fold = Labelled::new(xt.view(), yt.view());
-            let model = learner
-                .with_c_sigma(c, sigma)
-                .fit_model(&fold, &mut Silent)?;
-            let xv = x.select(Axis(0), &test);
-            let g = model.decision_batch(xv.view())?;
+        .zip(results.chunks(cv.folds))
+        .map(|(&(c, sigma), folds)| {
             let mut conf = Confusion::default();
-            for (gi, &i) in g.iter().zip(&test) {
-                conf.add(y[i] as i8, *gi > 0.0);
+            let mut basis = 0usize;
+            for r in folds {
+                conf.tp += r.confusion.tp;
+                conf.fp += r.confusion.fp;
+                conf.tn += r.confusion.tn;
+                conf.fn_ += r.confusion.fn_;
+                basis += r.n_basis;
             }
-            Ok((conf, model.n_basis()))
+            CvRow {
+                c,
+                sigma,
+                fpr: conf.fpr(),
+                tpr: conf.tpr(),
+                acc: conf.acc(),
+                f1: conf.f1(),
+                confusion: conf,
+                mean_basis: basis as f64 / cv.folds as f64,
+            }
         })
-        .collect();
-    let mut rows = Vec::with_capacity(settings.len());
-    for (s, &(c, sigma)) in settings.iter().enumerate() {
-        let mut conf = Confusion::default();
-        let mut basis = 0usize;
-        for f in 0..cv.folds {
-            let (fc, nb) = results[s * cv.folds + f].clone()?;
-            conf.tp += fc.tp;
-            conf.fp += fc.fp;
-            conf.tn += fc.tn;
-            conf.fn_ += fc.fn_;
-            basis += nb;
-        }
-        rows.push(CvRow {
-            c,
-            sigma,
-            fpr: conf.fpr(),
-            tpr: conf.tpr(),
-            acc: conf.acc(),
-            f1: conf.f1(),
-            confusion: conf,
-            mean_basis: basis as f64 / cv.folds as f64,
-        });
-    }
+        .collect::<Vec<_>>();
     let (best, floor_met) = choose(&rows, cv.selection);
-    Ok(CvTable {
+    CvTable {
         folds: cv.folds,
         selection: cv.selection,
         rows,
         best,
         floor_met,
-    })
+    }
 }
 
 /// The index of the chosen row, and whether a TPR floor (if any) was met.
