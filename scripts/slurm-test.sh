@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # End-to-end test of the Slurm job arrays on a real (local, single-node) Slurm: starts it
 # (scripts/slurm-local.sh), submits the 40 deg grid sampling of the default setup as 4
-# shards, off-grid --random draws as 3 shards, and a 12-task CV grid with its final
-# training, each with its dependent job, waits, and compares byte for byte with the
-# one-machine runs: the merged datasets with `sample sca` unsharded, the model (whose
-# metadata holds the CV table) with `train svm --cv` in one process.
+# shards, 200,000 off-grid --random draws as 3 shards, and a 12-task CV grid with its
+# final training, each with its dependent job, waits, and compares byte for byte with
+# the one-machine runs: the merged datasets with `sample sca` unsharded, the model
+# (whose metadata holds the CV table) with `train svm --cv` in one process.
 #
 #   scripts/slurm-test.sh            # builds the release binary if needed; exit 0 = pass
 #
@@ -46,13 +46,13 @@ sinfo
 
 echo "== one machine"
 "$t" -q --threads 1 sample sca "$setup" --step 40 -o "$work/grid-one"
-"$t" -q --threads 1 sample sca "$setup" --random 30000 --seed 5 -o "$work/random-one"
+"$t" -q --threads 1 sample sca "$setup" --random 200000 --seed 5 -o "$work/random-one"
 "$t" -q --threads 1 sample sca "$setup" --step 60 --max-per-label 300 -o "$work/small"
 "$t" -q --threads 1 train svm "$work/small" "${cv_args[@]}" -o "$work/cv-one.tndm"
 
 echo "== submitted"
 read -r _ grid_array _ grid_merge < <(scripts/slurm-sample.sh submit 4 "$setup" "$work/grid" --step 40)
-read -r _ rand_array _ rand_merge < <(scripts/slurm-sample.sh submit 3 "$setup" "$work/random" --random 30000 --seed 5)
+read -r _ rand_array _ rand_merge < <(scripts/slurm-sample.sh submit 3 "$setup" "$work/random" --random 200000 --seed 5)
 read -r _ cv_array _ cv_final < <(scripts/slurm-cv.sh submit 12 "$work/rows" "$work/cv.tndm" "$work/small" "${cv_args[@]}")
 jobs=("$grid_array" "$grid_merge" "$rand_array" "$rand_merge" "$cv_array" "$cv_final")
 echo "jobs: ${jobs[*]}"
