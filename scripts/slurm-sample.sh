@@ -13,8 +13,9 @@
 # ARGS are passed to `tandem sample sca` (e.g. --step 20 --max-per-label 2700000 --seed 1,
 # or --random N --seed S); every shard gets the same ARGS. Shard I writes OUT.shard-I-of-N.
 # Environment: TANDEM (the binary, default `tandem` on PATH); TANDEM_SBATCH (extra sbatch
-# options for every job `submit` makes, e.g. "--cpus-per-task=4 --mem=2G"). The
-# #SBATCH lines below are defaults; options on the sbatch command line override them.
+# options for every job `submit` makes, e.g. "--cpus-per-task=4 --mem=2G");
+# TANDEM_SBATCH_MERGE (extra options for the merge job only). The #SBATCH lines below
+# are defaults; options on the sbatch command line override them.
 # A setup with several arm pairs writes a sub-directory per pair: merge each pair's.
 #SBATCH --job-name=tandem-sca
 #SBATCH --cpus-per-task=8
@@ -28,8 +29,9 @@ if [ "${1:-}" = submit ]; then
     n=$2 setup=$3 out=$4
     shift 4
     read -r -a extra <<<"${TANDEM_SBATCH:-}"
+    read -r -a merge_extra <<<"${TANDEM_SBATCH_MERGE:-}"
     array=$(sbatch --parsable "${extra[@]}" --array="1-$n" "$0" "$setup" "$out" "$@")
-    merge=$(sbatch --parsable "${extra[@]}" --job-name=tandem-sca-merge \
+    merge=$(sbatch --parsable "${extra[@]}" "${merge_extra[@]}" --job-name=tandem-sca-merge \
         --dependency="afterok:$array" --wrap \
         "set -e; $(printf '%q ' "$tandem") -q dataset merge $(printf '%q' "$out").shard-*-of-$n -o $(printf '%q' "$out")")
     echo "array $array merge $merge"
