@@ -12,6 +12,7 @@ use super::cpsp::{Plane, Times};
 use super::kernel::{backward_solve, dot, set_bits, Basis, Problem};
 use super::params::{BasisMethod, CpspParams};
 use crate::model::boundary::RbfBoundary;
+use crate::model::BasisPrecision;
 use crate::util::hash::SplitMix64;
 
 /// Terms per parallel task in the pre-image sums (fixed, for determinism).
@@ -57,7 +58,9 @@ pub(super) fn member_blocks(
                     inv_n * problem.y[i]
                 })
                 .collect();
-            RbfBoundary::new(problem.d, sigma, 0.0, points, weights).ok()
+            RbfBoundary::new(problem.d, sigma, 0.0, points, weights)
+                .and_then(|b| b.with_precision(BasisPrecision::F32))
+                .ok()
         })
         .collect()
 }
@@ -81,6 +84,7 @@ pub(super) fn basis_blocks(
                 basis.points[s * d..e * d].to_vec(),
                 coefficients[s..e].to_vec(),
             )
+            .and_then(|b| b.with_precision(BasisPrecision::F32))
             .ok()
         })
         .collect()
