@@ -631,6 +631,8 @@ impl From<&CpspReport> for CpspProfile {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::boundary::RbfBoundary;
+    use crate::model::BasisPrecision;
     use crate::svm::preimage::{basis_blocks, member_blocks, Residual, BLOCKED_CHUNK};
 
     /// The blocked (vectorised) residual sums agree with the term-by-term reference: value and
@@ -653,35 +655,53 @@ mod tests {
         assert!(members.len() > 2 * BLOCKED_CHUNK);
         let inv_n = 1.0 / n as f64;
         let coefficients: Vec<f64> = (0..basis.len()).map(|j| 0.01 * (j as f64 - 7.0)).collect();
-        let member_part = member_blocks(&problem, &members, inv_n, sigma).unwrap();
-        let basis_part = basis_blocks(&problem, &basis, &coefficients, sigma).unwrap();
-        let blocked = Residual {
+        let scalar = Residual {
             members: members.clone(),
             inv_n,
             basis_coefficients: coefficients.clone(),
             problem: &problem,
-            blocked: Some((&member_part, basis_part)),
-        };
-        let scalar = Residual {
-            members,
-            inv_n,
-            basis_coefficients: coefficients,
-            problem: &problem,
             blocked: None,
         };
-        for i in [0, 5, 77, 4000, 14999] {
-            let mut z = problem.row(i).to_vec();
-            z[1] += 0.05;
-            let (v1, n1) = blocked.evaluate(&basis, &z, true, sigma);
-            let (v2, n2) = scalar.evaluate(&basis, &z, true, sigma);
-            let (v3, n3) = blocked.evaluate(&basis, &z, false, sigma);
-            assert!(n3.is_empty());
-            assert_eq!(v1, v3);
-            let scale = v2.abs().max(1e-3);
-            assert!((v1 - v2).abs() <= 1e-10 * scale, "point {i}: {v1} vs {v2}");
-            assert_eq!(n1.len(), d);
-            for (a, b) in n1.iter().zip(&n2) {
-                assert!((a - b).abs() <= 1e-10 * scale, "point {i}: {a} vs {b}");
+        for precision in [BasisPrecision::F64, BasisPrecision::F32] {
+            let member_part = member_blocks(&problem, &members, inv_n, sigma, precision).unwrap();
+            let basis_part =
+                basis_blocks(&problem, &basis, &coefficients, sigma, precision).unwrap();
+            let blocks: Vec<&RbfBoundary> = member_part.iter().chain(&basis_part).collect();
+            let blocked = Residual {
+                members: members.clone(),
+                inv_n,
+                basis_coefficients: coefficients.clone(),
+                problem: &problem,
+                blocked: Some((&member_part, basis_part.clone())),
+            };
+            for i in [0, 5, 77, 4000, 14999] {
+                let mut z = problem.row(i).to_vec();
+                z[1] += 0.05;
+                let (v1, n1) = blocked.evaluate(&basis, &z, true, sigma);
+                let (v2, n2) = scalar.evaluate(&basis, &z, true, sigma);
+                let (v3, n3) = blocked.evaluate(&basis, &z, false, sigma);
+                assert!(n3.is_empty());
+                assert_eq!(v1, v3);
+                assert_eq!(n1.len(), d);
+                // f64: the reference's rounding; f32: the runtime's bound on each block's
+                // value and gradient (numerator_j = value z_j + sigma^2 grad_j), plus that.
+                let scale = 1e-10 * v2.abs().max(1e-3);
+                let (mut value_bound, mut grad_bound) = (scale, vec![0.0; d]);
+                if precision == BasisPrecision::F32 {
+                    for block in &blocks {
+                        let mut g = vec![0.0; d];
+                        value_bound += block.f32_error_bound(&z, &mut g).unwrap();
+                        grad_bound.iter_mut().zip(&g).for_each(|(a, b)| *a += b);
+                    }
+                }
+                assert!((v1 - v2).abs() <= value_bound, "point {i}: {v1} vs {v2}");
+                for j in 0..d {
+                    let bound = scale + value_bound * z[j].abs() + sigma * sigma * grad_bound[j];
+                    assert!(
+                        (n1[j] - n2[j]).abs() <= bound,
+                        "point {i}: {n1:?} vs {n2:?}"
+                    );
+                }
             }
         }
     }

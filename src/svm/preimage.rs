@@ -39,6 +39,12 @@ pub(super) struct Residual<'p, 'x> {
     pub(super) blocked: Option<(&'p [RbfBoundary], Vec<RbfBoundary>)>,
 }
 
+/// Arithmetic of the pre-image sums: f32 lanes (the runtime's `F32` path, within its tested
+/// error bound) evaluate twice the terms per instruction of f64 and took the pre-image search
+/// of the 190 k default set from 70 to 15 s with the same FPR/TPR (BENCHMARKS.md); a pre-image
+/// is a search for a good direction, not a value anything downstream depends on exactly.
+pub(super) const PREIMAGE_PRECISION: BasisPrecision = BasisPrecision::F32;
+
 /// The plane members' part of a residual in blocked chunks of [`BLOCKED_CHUNK`] terms; built once
 /// per plane (its coefficients y_i / n never change while the basis grows towards it).
 pub(super) fn member_blocks(
@@ -46,6 +52,7 @@ pub(super) fn member_blocks(
     members: &[usize],
     inv_n: f64,
     sigma: f64,
+    precision: BasisPrecision,
 ) -> Option<Vec<RbfBoundary>> {
     members
         .chunks(BLOCKED_CHUNK)
@@ -59,7 +66,7 @@ pub(super) fn member_blocks(
                 })
                 .collect();
             RbfBoundary::new(problem.d, sigma, 0.0, points, weights)
-                .and_then(|b| b.with_precision(BasisPrecision::F32))
+                .and_then(|b| b.with_precision(precision))
                 .ok()
         })
         .collect()
@@ -71,6 +78,7 @@ pub(super) fn basis_blocks(
     basis: &Basis,
     coefficients: &[f64],
     sigma: f64,
+    precision: BasisPrecision,
 ) -> Option<Vec<RbfBoundary>> {
     let d = problem.d;
     (0..coefficients.len())
@@ -84,7 +92,7 @@ pub(super) fn basis_blocks(
                 basis.points[s * d..e * d].to_vec(),
                 coefficients[s..e].to_vec(),
             )
-            .and_then(|b| b.with_precision(BasisPrecision::F32))
+            .and_then(|b| b.with_precision(precision))
             .ok()
         })
         .collect()
@@ -228,7 +236,7 @@ pub(super) fn grow_basis(
     let inv_n = total as f64 / (keep as f64 * problem.n as f64);
     let t = Instant::now();
     let blocked_members = if params.blocked_preimage {
-        member_blocks(problem, &members, inv_n, params.sigma)
+        member_blocks(problem, &members, inv_n, params.sigma, PREIMAGE_PRECISION)
     } else {
         None
     };
@@ -241,7 +249,13 @@ pub(super) fn grow_basis(
         let blocked = blocked_members.as_deref().and_then(|m| {
             Some((
                 m,
-                basis_blocks(problem, basis, &basis_coefficients, params.sigma)?,
+                basis_blocks(
+                    problem,
+                    basis,
+                    &basis_coefficients,
+                    params.sigma,
+                    PREIMAGE_PRECISION,
+                )?,
             ))
         });
         let residual = Residual {
