@@ -10,9 +10,12 @@
 //! Everything here is in SI units (m, rad); description files carry explicit units and
 //! are converted on load.
 pub use tandem_runtime::kinematics::{arm, chain, error, robot, setup, units, urdf};
+pub use tandem_runtime::kinematics::{urdf_robot_source, UrdfRobotSource};
 
 pub use arm::{Arm, ArmPair, ArmState, PointJacobians};
-pub use chain::{Anchor, Chain, ChainJoint, JointKind, JointLimits, PointPlacement};
+pub use chain::{Anchor, Chain, ChainJoint, ChainState, JointKind, JointLimits, PointPlacement};
 pub use error::KinematicsError;
 pub use robot::{CollisionPoint, Robot};
 pub use setup::{GridAxisSpec, HalfSpace, LabelRule, LabelSpec, Setup, SetupArm};
+
+pub mod collision;

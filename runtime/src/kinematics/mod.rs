@@ -19,6 +19,8 @@ pub mod setup;
 pub mod units;
 #[cfg(feature = "setup")]
 pub mod urdf;
+#[cfg(feature = "setup")]
+pub use robot_file::{urdf_robot_source, UrdfRobotSource};
 
 pub use arm::{Arm, ArmPair, ArmState, PointJacobians};
 pub use chain::{Anchor, Chain, ChainJoint, JointKind, JointLimits, PointPlacement};

@@ -1,11 +1,12 @@
 //! Robot description files (TOML): a DH table or a URDF chain, joint limits, the tool,
-//! the joint-sign convention, and the collision points with their radii, read into a
-//! [`Robot`] in SI units. Only with the `setup` feature (toml, urdf-rs, roxmltree).
+//! the joint-sign convention, and the collision points with their radii (in the file or
+//! in a spheres sidecar it names), read into a [`Robot`] in SI units. Only with the
+//! `setup` feature (toml, urdf-rs, roxmltree).
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
-use nalgebra::IsometryMatrix3;
+use nalgebra::{IsometryMatrix3, Vector3};
 use serde::Deserialize;
 
 use super::chain::{
@@ -14,6 +15,7 @@ use super::chain::{
 use super::error::{KinematicsError, Result};
 use super::robot::{ChainSource, CollisionPoint, DhConvention, Robot, SignConvention};
 use super::units::{LengthUnit, Units};
+use super::urdf::{LinkFrame, UrdfChain};
 
 impl Robot {
     /// Reads a robot description from a TOML file.
@@ -49,6 +51,22 @@ struct RobotFile {
     urdf: Option<UrdfSpec>,
     #[serde(default)]
     tool: Option<ToolSpec>,
+    #[serde(default, rename = "point")]
+    points: Vec<PointSpec>,
+    /// A sidecar file with more `[[point]]` tables (`tandem robot spheres` writes one).
+    #[serde(default)]
+    spheres: Option<PathBuf>,
+}
+
+/// A spheres sidecar: its own units and `[[point]]` tables; `[fit]` records how the
+/// spheres were made and is not read.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpheresFile {
+    units: Units,
+    #[serde(default)]
+    #[allow(dead_code)]
+    fit: Option<toml::Table>,
     #[serde(default, rename = "point")]
     points: Vec<PointSpec>,
 }
@@ -91,6 +109,9 @@ struct UrdfSpec {
     file: PathBuf,
     base_link: String,
     tip_link: String,
+    /// Values of movable joints off the chain (a gripper's fingers), in the file's units.
+    #[serde(default)]
+    hold: BTreeMap<String, f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -128,6 +149,9 @@ enum PointAt {
 struct PointSpec {
     name: String,
     at: PointAt,
+    /// A shift in the coordinates of the frame or link named by `at`.
+    #[serde(default)]
+    offset: Option<[f64; 3]>,
     radius: f64,
 }
 
@@ -233,24 +257,7 @@ impl RobotFile {
                         "a URDF robot takes its joints from the URDF; remove the [[joint]] tables",
                     ));
                 }
-                let file = path
-                    .parent()
-                    .map(|p| p.join(&urdf.file))
-                    .unwrap_or_else(|| urdf.file.clone());
-                let loaded = super::urdf::load_chain(&file, &urdf.base_link, &urdf.tip_link)
-                    .map_err(|e| match e {
-                        // The robot file's own fields are at fault, not the URDF.
-                        KinematicsError::Invalid {
-                            path: urdf_path,
-                            field,
-                            message,
-                        } if field.starts_with("urdf.") => KinematicsError::invalid(
-                            path,
-                            field,
-                            format!("{message} ({})", urdf_path.display()),
-                        ),
-                        other => other,
-                    })?;
+                let (file, loaded) = load_urdf_chain(path, urdf, units)?;
                 let names = loaded.frame_names();
                 (
                     loaded.joints,
@@ -327,16 +334,50 @@ impl RobotFile {
             }
         };
 
-        if self.points.is_empty() {
+        // The file's own points, then the sidecar's (each with its own units and path).
+        let mut specs: Vec<(&Path, Units, usize, &PointSpec)> = self
+            .points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (path, units, i, p))
+            .collect();
+        let sidecar = match &self.spheres {
+            None => None,
+            Some(rel) => {
+                let file = path.parent().map(|p| p.join(rel)).unwrap_or(rel.clone());
+                let text = std::fs::read_to_string(&file).map_err(|e| {
+                    KinematicsError::invalid(
+                        path,
+                        "spheres",
+                        format!(
+                            "cannot read {}: {e} (write it with `tandem robot spheres`)",
+                            file.display()
+                        ),
+                    )
+                })?;
+                let sf: SpheresFile =
+                    toml::from_str(&text).map_err(|e| KinematicsError::toml(&file, &text, e))?;
+                Some((file, sf))
+            }
+        };
+        if let Some((file, sf)) = &sidecar {
+            specs.extend(
+                sf.points
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| (file.as_path(), sf.units, i, p)),
+            );
+        }
+        if specs.is_empty() {
             return Err(KinematicsError::invalid(
                 path,
                 "point",
-                "expected at least one [[point]] (collision sphere)",
+                "expected at least one [[point]] (collision sphere), or spheres = \"FILE\"",
             ));
         }
-        let mut points = Vec::with_capacity(self.points.len());
+        let mut points = Vec::with_capacity(specs.len());
         let mut seen = HashMap::new();
-        for (i, p) in self.points.iter().enumerate() {
+        for (path, units, i, p) in specs {
             let field = format!("point[{i}]");
             if seen.insert(p.name.clone(), i).is_some() {
                 return Err(KinematicsError::invalid(
@@ -353,19 +394,44 @@ impl RobotFile {
                     format!("expected a positive radius, got {}", p.radius),
                 ));
             }
-            let placement = match &p.at {
-                PointAt::EndEffector => PointPlacement::At(chain.end_effector_anchor()),
-                PointAt::Frame(f) => {
-                    PointPlacement::At(frame_map.resolve(path, &format!("{field}.at.frame"), f)?)
+            let offset = match p.offset {
+                None => Vector3::zeros(),
+                Some(o) => {
+                    check_finite(path, &format!("{field}.offset"), &o)?;
+                    Vector3::from(o.map(|v| units.length.to_m(v)))
                 }
+            };
+            let placement = match &p.at {
+                PointAt::EndEffector => {
+                    let ee = chain.end_effector_anchor();
+                    let tool = chain.tool().rotation;
+                    PointPlacement::At(Anchor {
+                        frame: ee.frame,
+                        offset: ee.offset + tool * offset,
+                    })
+                }
+                PointAt::Frame(f) => PointPlacement::At(frame_map.resolve(
+                    path,
+                    &format!("{field}.at.frame"),
+                    f,
+                    offset,
+                )?),
                 PointAt::Link(name) => PointPlacement::At(frame_map.resolve(
                     path,
                     &format!("{field}.at.link"),
                     &FrameRef::Name(name.clone()),
+                    offset,
                 )?),
+                PointAt::Midpoint(_) if p.offset.is_some() => {
+                    return Err(KinematicsError::invalid(
+                        path,
+                        format!("{field}.offset"),
+                        "a midpoint takes no offset",
+                    ))
+                }
                 PointAt::Midpoint([a, b]) => PointPlacement::Midpoint(
-                    frame_map.resolve(path, &format!("{field}.at.midpoint"), a)?,
-                    frame_map.resolve(path, &format!("{field}.at.midpoint"), b)?,
+                    frame_map.resolve(path, &format!("{field}.at.midpoint"), a, offset)?,
+                    frame_map.resolve(path, &format!("{field}.at.midpoint"), b, offset)?,
                 ),
             };
             points.push(CollisionPoint {
@@ -480,8 +546,8 @@ fn build_tool(path: &Path, t: &ToolSpec, units: Units) -> Result<IsometryMatrix3
 /// Resolves frame references of collision points to anchors.
 #[derive(Debug, Clone)]
 pub(crate) struct FrameMap {
-    /// Named frames (URDF links) with their anchor on a chain frame.
-    pub(crate) named: Vec<(String, Anchor)>,
+    /// Named frames (URDF links) with their pose in a chain frame.
+    pub(crate) named: Vec<LinkFrame>,
     /// Number of chain frames (dof + 1) addressable by index.
     pub(crate) count: usize,
 }
@@ -494,9 +560,19 @@ impl FrameMap {
         }
     }
 
-    fn resolve(&self, path: &Path, field: &str, f: &FrameRef) -> Result<Anchor> {
+    /// The anchor of `offset` given in the coordinates of frame or link `f`.
+    fn resolve(
+        &self,
+        path: &Path,
+        field: &str,
+        f: &FrameRef,
+        offset: Vector3<f64>,
+    ) -> Result<Anchor> {
         match f {
-            FrameRef::Index(i) if *i < self.count => Ok(Anchor::origin(*i)),
+            FrameRef::Index(i) if *i < self.count => Ok(Anchor {
+                frame: *i,
+                offset,
+            }),
             FrameRef::Index(i) => Err(KinematicsError::invalid(
                 path,
                 field,
@@ -505,10 +581,13 @@ impl FrameMap {
             FrameRef::Name(n) => self
                 .named
                 .iter()
-                .find(|(name, _)| name == n)
-                .map(|(_, a)| *a)
+                .find(|l| &l.name == n)
+                .map(|l| Anchor {
+                    frame: l.frame,
+                    offset: (l.pose * nalgebra::Point3::from(offset)).coords,
+                })
                 .ok_or_else(|| {
-                    let known: Vec<_> = self.named.iter().map(|(n, _)| n.as_str()).collect();
+                    let known: Vec<_> = self.named.iter().map(|l| l.name.as_str()).collect();
                     KinematicsError::invalid(
                         path,
                         field,
@@ -521,4 +600,102 @@ impl FrameMap {
                 }),
         }
     }
+}
+
+/// Where a robot file's URDF chain comes from, in SI units, for tools that need more of
+/// the URDF than the chain (the toolchain's collision geometry).
+#[derive(Debug, Clone)]
+pub struct UrdfRobotSource {
+    /// The URDF file, resolved against the robot file's directory.
+    pub urdf: PathBuf,
+    pub base_link: String,
+    pub tip_link: String,
+    /// Held values of off-chain joints (rad or m).
+    pub hold: HashMap<String, f64>,
+    /// The spheres sidecar the robot file names, resolved (it need not exist yet).
+    pub spheres: Option<PathBuf>,
+    /// The chain and the pose of every link it carries.
+    pub chain: UrdfChain,
+}
+
+/// Reads the `[urdf]` part of a robot file, without its collision points (they may be
+/// what the caller is about to write).
+pub fn urdf_robot_source(path: &Path) -> Result<UrdfRobotSource> {
+    let text = std::fs::read_to_string(path).map_err(|e| KinematicsError::io(path, e))?;
+    let file: RobotFile =
+        toml::from_str(&text).map_err(|e| KinematicsError::toml(path, &text, e))?;
+    let urdf = file.urdf.as_ref().ok_or_else(|| {
+        KinematicsError::invalid(
+            path,
+            "urdf",
+            "not a URDF robot: collision geometry comes from a URDF's <collision> elements",
+        )
+    })?;
+    let (urdf_path, chain) = load_urdf_chain(path, urdf, file.units)?;
+    let hold = hold_in_si(path, urdf, file.units, &super::urdf::read_urdf(&urdf_path)?)?;
+    Ok(UrdfRobotSource {
+        urdf: urdf_path,
+        base_link: urdf.base_link.clone(),
+        tip_link: urdf.tip_link.clone(),
+        hold,
+        spheres: file
+            .spheres
+            .as_ref()
+            .map(|rel| path.parent().map(|p| p.join(rel)).unwrap_or(rel.clone())),
+        chain,
+    })
+}
+
+/// `[urdf] hold` in rad / m, by the kind of each named joint in the URDF.
+fn hold_in_si(
+    path: &Path,
+    urdf: &UrdfSpec,
+    units: Units,
+    robot: &urdf_rs::Robot,
+) -> Result<HashMap<String, f64>> {
+    let mut hold = HashMap::new();
+    for (name, v) in &urdf.hold {
+        let field = format!("urdf.hold.{name}");
+        check_finite(path, &field, &[*v])?;
+        let joint = robot
+            .joints
+            .iter()
+            .find(|j| &j.name == name)
+            .ok_or_else(|| {
+                KinematicsError::invalid(path, &field, "no joint of that name in the URDF")
+            })?;
+        let si = match joint.joint_type {
+            urdf_rs::JointType::Prismatic => units.length.to_m(*v),
+            _ => units.angle.to_rad(*v),
+        };
+        hold.insert(name.clone(), si);
+    }
+    Ok(hold)
+}
+
+/// Loads the chain a robot file's `[urdf]` names; errors in the robot file's own fields
+/// name the robot file.
+fn load_urdf_chain(path: &Path, urdf: &UrdfSpec, units: Units) -> Result<(PathBuf, UrdfChain)> {
+    let file = path
+        .parent()
+        .map(|p| p.join(&urdf.file))
+        .unwrap_or_else(|| urdf.file.clone());
+    let robot = super::urdf::read_urdf(&file)?;
+    let hold = hold_in_si(path, urdf, units, &robot)?;
+    let loaded =
+        super::urdf::chain_from_urdf(&robot, &file, &urdf.base_link, &urdf.tip_link, &hold)
+            .map_err(|e| match e {
+                // The robot file's own fields are at fault, not the URDF.
+                KinematicsError::Invalid {
+                    path: urdf_path,
+                    field,
+                    message,
+                } if field.starts_with("urdf.") => KinematicsError::invalid(
+                    path,
+                    field,
+                    format!("{message} ({})", urdf_path.display()),
+                ),
+                other => other,
+            })?;
+    Ok((file, loaded))
 }
