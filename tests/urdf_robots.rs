@@ -1,11 +1,15 @@
 //! The shipped published URDFs (kinematics/panda.toml, kinematics/ur5.toml): forward
-//! kinematics against independent published DH tables at 100 random configurations.
+//! kinematics against independent published DH tables at 100 random configurations,
+//! and the fitted spheres covering every collision-mesh vertex at 100 more.
 
 mod common;
 use common::root;
 
-use nalgebra::{IsometryMatrix3, Matrix4, Rotation3, Vector3};
-use tandem::kinematics::{urdf_robot_source, Chain, ChainState};
+use std::sync::Arc;
+
+use nalgebra::{IsometryMatrix3, Matrix4, Point3, Rotation3, Vector3};
+use tandem::kinematics::collision::{CollisionModel, PackagePaths};
+use tandem::kinematics::{urdf_robot_source, Arm, Chain, ChainState, Robot};
 use tandem::util::SplitMix64;
 
 fn uniform(rng: &mut SplitMix64, lo: f64, hi: f64) -> f64 {
@@ -106,4 +110,53 @@ fn ur5_urdf_matches_the_published_standard_dh_table() {
         let err = max_abs(&(fk(&chain, &q) - a * ur5_dh(&q) * b));
         assert!(err < 1e-9, "q = {q:?}: |T_urdf - A T_dh B| = {err:e}");
     }
+}
+
+/// Every vertex of every collision mesh, moved with the arm, inside one of the arm's
+/// spheres as the robot file (with its sidecar) places them.
+fn spheres_cover_the_meshes(robot_file: &str) {
+    let path = root().join("kinematics").join(robot_file);
+    let model = CollisionModel::load(&path, &PackagePaths::default()).unwrap();
+    let robot = Robot::from_file(&path).unwrap();
+    let arm = Arm::new("arm", Arc::new(robot), IsometryMatrix3::identity());
+    let mut state = arm.new_state();
+    let vertices: Vec<(usize, Vec<Point3<f64>>)> = model
+        .links
+        .iter()
+        .map(|l| (l.frame, l.vertices()))
+        .collect();
+    let total: usize = vertices.iter().map(|(_, v)| v.len()).sum();
+    assert!(total > 500, "{robot_file}: only {total} vertices");
+    let radii: Vec<f64> = arm.robot.points().iter().map(|p| p.radius).collect();
+    let mut rng = SplitMix64::new(19);
+    for _ in 0..100 {
+        let q = random_q(arm.robot.chain(), &mut rng);
+        arm.forward(&q, &mut state);
+        for (frame, vs) in &vertices {
+            let f = state.chain.frames[*frame];
+            for v in vs {
+                let w = f * v;
+                let gap = state
+                    .points
+                    .iter()
+                    .zip(&radii)
+                    .map(|(c, r)| (w - c).norm() - r)
+                    .fold(f64::INFINITY, f64::min);
+                assert!(
+                    gap <= 0.0,
+                    "{robot_file}: q = {q:?}: vertex {w} outside by {gap:e} m"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn panda_spheres_cover_every_mesh_vertex() {
+    spheres_cover_the_meshes("panda.toml");
+}
+
+#[test]
+fn ur5_spheres_cover_every_mesh_vertex() {
+    spheres_cover_the_meshes("ur5.toml");
 }

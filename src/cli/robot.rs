@@ -1,4 +1,5 @@
-//! `tandem robot show|fk`: inspect a robot description and evaluate its kinematics.
+//! `tandem robot show|fk|spheres`: inspect a robot description, evaluate its kinematics,
+//! fit its collision spheres.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -7,7 +8,8 @@ use anyhow::{Context, Result};
 use clap::Subcommand;
 use nalgebra::IsometryMatrix3;
 use tandem::kinematics::{Arm, JointKind, Robot};
-use tandem::report::text::{fk_json, fk_text, robot_description, robot_json};
+use tandem::pipeline::FitSpheresJob;
+use tandem::report::text::{fk_json, fk_text, robot_description, robot_json, spheres_text};
 
 use super::{parse_list, GlobalArgs, Outcome};
 
@@ -35,12 +37,56 @@ pub enum RobotCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Fit collision spheres to the URDF's collision geometry and write them to the
+    /// sidecar the robot file names (`spheres = "..."`).
+    Spheres {
+        /// Robot description (TOML with [urdf]).
+        file: PathBuf,
+        /// Spheres for the whole arm (at least one per link with geometry).
+        #[arg(long)]
+        budget: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where `package://NAME/...` meshes are looked for (repeatable), before
+        /// ROS_PACKAGE_PATH; the URDF's own tree is looked at first.
+        #[arg(long, value_name = "DIR")]
+        package_path: Vec<PathBuf>,
+        /// Replace an existing sidecar.
+        #[arg(long)]
+        force: bool,
+        /// Print the spheres and the per-link checks as JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
-pub fn run(cmd: RobotCommand, _global: &GlobalArgs) -> Result<Outcome> {
+pub fn run(cmd: RobotCommand, global: &GlobalArgs) -> Result<Outcome> {
     match cmd {
         RobotCommand::Show { file, json } => show(&file, json),
         RobotCommand::Fk { file, q, deg, json } => fk(&file, &q, deg, json),
+        RobotCommand::Spheres {
+            file,
+            budget,
+            seed,
+            package_path,
+            force,
+            json,
+        } => {
+            let job = FitSpheresJob {
+                robot: file,
+                budget,
+                seed,
+                package_paths: package_path,
+                force,
+            };
+            let written = job.run(&mut super::Progress::new(global.quiet || json))?;
+            if json {
+                outln!("{}", serde_json::to_string_pretty(&written)?);
+            } else if !global.quiet {
+                out!("{}", spheres_text(&written));
+            }
+            Ok(Outcome::Success)
+        }
     }
 }
 

@@ -19,3 +19,4 @@ pub use robot::{CollisionPoint, Robot};
 pub use setup::{GridAxisSpec, HalfSpace, LabelRule, LabelSpec, Setup, SetupArm};
 
 pub mod collision;
+pub mod spheres;

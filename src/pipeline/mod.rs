@@ -45,6 +45,7 @@ pub mod query;
 pub mod run;
 mod run_dir;
 pub mod sample;
+pub mod spheres;
 pub mod stamp;
 pub mod train;
 pub mod verify;
@@ -66,6 +67,7 @@ pub use fit::{DsConstraint, FitDsJob, FitDsOutput};
 pub use plan::{RunOptions, RunPlan};
 pub use run::{RunOutcome, StageRecord};
 pub use sample::{SampleScaJob, SampleWorkspaceJob};
+pub use spheres::{FitSpheresJob, SpheresWritten};
 pub use train::{
     BoundaryMethod, CvSpec, TrainBoundaryJob, TrainBoundaryOutput, TrainWorkspaceJob,
     TrainWorkspaceOutput, WorkspaceFitOutcome,

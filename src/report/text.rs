@@ -636,3 +636,47 @@ pub fn dataset_info_json(ds: &ScaDataset) -> Result<serde_json::Value, DatasetEr
     }
     Ok(v)
 }
+
+/// `tandem robot spheres`: per link the sphere count, mesh and union volumes, the
+/// overshoot (union minus mesh) and the largest gap of the cover check.
+pub fn spheres_text(w: &crate::pipeline::SpheresWritten) -> String {
+    let rows: Vec<Vec<String>> = w
+        .fit
+        .reports
+        .iter()
+        .map(|r| {
+            vec![
+                r.link.clone(),
+                r.spheres.to_string(),
+                format!("{:.3}", r.mesh_volume * 1e3),
+                format!("{:.3}", r.union_volume * 1e3),
+                format!("{:.3}", r.overshoot_volume * 1e3),
+                format!("{:.2e}", r.largest_gap),
+                r.points_checked.to_string(),
+            ]
+        })
+        .collect();
+    let mut t = table(
+        &[
+            "link",
+            "spheres",
+            "mesh (l)",
+            "union (l)",
+            "overshoot (l)",
+            "largest gap (m)",
+            "points checked",
+        ],
+        &rows,
+    );
+    let total: usize = w.fit.reports.iter().map(|r| r.spheres).sum();
+    let over: f64 = w.fit.reports.iter().map(|r| r.overshoot_volume).sum();
+    let _ = writeln!(
+        t,
+        "{total} spheres, overshoot {:.3} l in all; fit {:.3} s, checks {:.3} s; wrote {}",
+        over * 1e3,
+        w.fit_seconds,
+        w.check_seconds,
+        w.path.display()
+    );
+    t
+}

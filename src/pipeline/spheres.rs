@@ -1,0 +1,98 @@
+//! `tandem robot spheres`: fit collision spheres to a URDF robot's collision geometry
+//! and write them to the sidecar its robot file names (atomically; `--force` to replace).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use crate::dataset::OutputError;
+use crate::kinematics::collision::{CollisionError, CollisionModel, PackagePaths};
+use crate::kinematics::spheres::{self, FitParams, SphereFit, SpheresError};
+use crate::learn::Progress;
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FitSpheresJob {
+    /// The robot file (TOML with `[urdf]` and `spheres = "SIDECAR"`).
+    pub robot: PathBuf,
+    pub budget: usize,
+    pub seed: u64,
+    /// `--package-path` directories (searched before `ROS_PACKAGE_PATH`).
+    pub package_paths: Vec<PathBuf>,
+    pub force: bool,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum FitSpheresError {
+    #[error(transparent)]
+    Collision(#[from] CollisionError),
+    #[error(transparent)]
+    Spheres(#[from] SpheresError),
+    #[error("{}: spheres: the robot file names no sidecar: add spheres = \"NAME.spheres.toml\" before [units]", .0.display())]
+    NoSidecar(PathBuf),
+    #[error("{}: {source}", path.display())]
+    Output {
+        path: PathBuf,
+        #[source]
+        source: OutputError,
+    },
+}
+
+/// What the job made.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SpheresWritten {
+    pub path: PathBuf,
+    pub fit: SphereFit,
+    /// Wall time of the fit itself (not of its checks), s.
+    pub fit_seconds: f64,
+    /// Wall time of the checks (cover and sampled volumes), s.
+    pub check_seconds: f64,
+}
+
+impl FitSpheresJob {
+    pub fn run(&self, progress: &mut dyn Progress) -> Result<SpheresWritten, FitSpheresError> {
+        progress.message("reading collision geometry");
+        let model = CollisionModel::load(
+            &self.robot,
+            &PackagePaths::with_ros_package_path(self.package_paths.clone()),
+        )?;
+        let path = model
+            .source
+            .spheres
+            .clone()
+            .ok_or_else(|| FitSpheresError::NoSidecar(self.robot.clone()))?;
+        let params = FitParams::new(self.budget, self.seed);
+        let t0 = Instant::now();
+        let fit = spheres::fit(&model, &params, progress)?;
+        let total = t0.elapsed().as_secs_f64();
+        let check_seconds = fit.check_seconds;
+        let text =
+            spheres::sidecar_text(&fit, &model.source.chain.frame_names(), &self.to_string());
+        crate::dataset::output::write_file_atomic(&path, text.as_bytes(), self.force).map_err(
+            |source| FitSpheresError::Output {
+                path: path.clone(),
+                source,
+            },
+        )?;
+        Ok(SpheresWritten {
+            path,
+            fit,
+            fit_seconds: total - check_seconds,
+            check_seconds,
+        })
+    }
+}
+
+impl std::fmt::Display for FitSpheresJob {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "tandem robot spheres {} --budget {} --seed {}",
+            self.robot.display(),
+            self.budget,
+            self.seed
+        )?;
+        for p in &self.package_paths {
+            write!(f, " --package-path {}", p.display())?;
+        }
+        Ok(())
+    }
+}
