@@ -45,6 +45,7 @@ pub fn print_summary(setup: &Setup, summary: &GridSummary, json: bool, quiet: bo
             "path": setup.path,
             "label_rule": setup.labels.rule,
             "boundary": setup.labels.boundary,
+            "band": setup.labels.band,
             "arms": summary.arms,
             "pairs": summary.pairs,
         });

@@ -113,7 +113,7 @@ pub fn setup_summary(setup: &Setup, summary: &GridSummary) -> String {
     let b = setup.labels.boundary;
     let _ = writeln!(
         t,
-        "\nlabels: rule {:?}, collided below {}, boundary band [{}, {}] m",
+        "\nlabels: rule {:?}, collided below {}, boundary band [{}, {}] m{}",
         setup.labels.rule,
         setup
             .labels
@@ -121,7 +121,12 @@ pub fn setup_summary(setup: &Setup, summary: &GridSummary) -> String {
             .map(|d| format!("{d} m"))
             .unwrap_or_else(|| "the closest pair's radii sum".into()),
         b[0],
-        b[1]
+        b[1],
+        if setup.labels.band.is_centre() {
+            ""
+        } else {
+            " of surface distance (centre distance minus the pair's radii)"
+        }
     );
     t
 }

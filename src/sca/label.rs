@@ -1,7 +1,7 @@
 //! Labels of configuration pairs from sphere-centre distances (REFERENCE.md §2):
 //! collided (-1), boundary (+1), or dropped.
 
-use crate::kinematics::{LabelRule, LabelSpec, Robot};
+use crate::kinematics::{BandMeasure, LabelRule, LabelSpec, Robot};
 
 /// The class of a kept configuration pair. Positive is the boundary ("free") class.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
@@ -48,6 +48,7 @@ pub struct PairLabeler {
     /// The collision distance when it is the same for every point pair (the usual
     /// case), which lets the paper rule skip tracking the closest pair.
     uniform_collision: Option<f64>,
+    band_measure: BandMeasure,
 }
 
 impl PairLabeler {
@@ -67,11 +68,17 @@ impl PairLabeler {
             .iter()
             .all(|c| *c == collision[0])
             .then(|| collision[0]);
+        let reach = match spec.band {
+            BandMeasure::Centre => spec.boundary[1].max(max_collision),
+            // A surface distance of b+ is a centre distance of b+ plus the radii sum.
+            BandMeasure::Surface => spec.boundary[1] + max_collision,
+        };
         PairLabeler {
+            band_measure: spec.band,
             uniform_collision,
             rule: spec.rule,
             band: spec.boundary,
-            reach: spec.boundary[1].max(max_collision),
+            reach,
             collision,
             points_first: first.points().len(),
             points_second: second.points().len(),
@@ -101,6 +108,28 @@ impl PairLabeler {
         let (ax, ay, az) = (&a[..ma], &a[ma..2 * ma], &a[2 * ma..]);
         let (bx, by, bz) = (&b[..mb], &b[mb..2 * mb], &b[2 * mb..]);
         match (self.rule, self.uniform_collision) {
+            (LabelRule::Paper, _) if self.band_measure == BandMeasure::Surface => {
+                // The smallest surface distance decides: below 0 collided, in the band
+                // boundary (paper eq. 27 with each pair's own radii).
+                let mut best = f64::INFINITY;
+                for k in 0..ma {
+                    for l in 0..mb {
+                        let d = ((ax[k] - bx[l]).powi(2)
+                            + (ay[k] - by[l]).powi(2)
+                            + (az[k] - bz[l]).powi(2))
+                        .sqrt()
+                            - self.collision[k * mb + l];
+                        best = best.min(d);
+                    }
+                }
+                if best < 0.0 {
+                    Some(BoundaryLabel::Collided)
+                } else if best >= self.band[0] && best <= self.band[1] {
+                    Some(BoundaryLabel::Boundary)
+                } else {
+                    None
+                }
+            }
             (LabelRule::Paper, Some(collision)) => {
                 let d2 = match (ma, mb) {
                     (6, 6) => min_d2_fixed::<6, 6>(a, b),
@@ -150,10 +179,15 @@ impl PairLabeler {
                             + (ay[k] - by[l]).powi(2)
                             + (az[k] - bz[l]).powi(2))
                         .sqrt();
-                        if d < self.collision[k * mb + l] {
+                        let c = self.collision[k * mb + l];
+                        if d < c {
                             return Some(BoundaryLabel::Collided);
                         }
-                        in_band |= d > self.band[0] && d < self.band[1];
+                        let b = match self.band_measure {
+                            BandMeasure::Centre => d,
+                            BandMeasure::Surface => d - c,
+                        };
+                        in_band |= b > self.band[0] && b < self.band[1];
                     }
                 }
                 in_band.then_some(BoundaryLabel::Boundary)
@@ -250,6 +284,44 @@ mod tests {
             assert_eq!(l.label(&a, &b), want, "d = {d}");
         }
         assert!((l.reach() - 0.33).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_surface_band_equals_the_centre_band_for_equal_radii_and_follows_each_pairs_radii() {
+        let setup = Setup::embedded_default().unwrap();
+        let spec = LabelSpec {
+            boundary: [0.10, 0.13],
+            band: BandMeasure::Surface,
+            ..setup.labels
+        };
+        let (ra, rb) = (&setup.arms[0].arm.robot, &setup.arms[1].arm.robot);
+        let surface = PairLabeler::new(&spec, ra, rb);
+        let centre = labeler(LabelRule::Paper);
+        assert!((surface.reach() - 0.33).abs() < 1e-15);
+        // Away from the band's edges (where d - 0.2 rounds), the two agree.
+        for d in [0.19, 0.25, 0.305, 0.315, 0.325, 0.34] {
+            let (a, b) = pair_at(d, None);
+            assert_eq!(surface.label(&a, &b), centre.label(&a, &b), "d = {d}");
+        }
+        // With a larger sphere on arm b, its own radii sum decides.
+        let mut big = (**rb).clone();
+        let mut points = big.points().to_vec();
+        points[5].radius = 0.2;
+        big = Robot::from_parts(
+            big.name.clone(),
+            big.description.clone(),
+            big.source.clone(),
+            big.convention.clone(),
+            big.chain().clone(),
+            points,
+            big.frame_names().to_vec(),
+        );
+        let l = PairLabeler::new(&spec, ra, &big);
+        let (a, b) = pair_at(0.29, None); // surface distance -0.01 to the big sphere
+        assert_eq!(l.label(&a, &b), Some(BoundaryLabel::Collided));
+        let (a, b) = pair_at(0.415, None); // 0.115: in the surface band
+        assert_eq!(l.label(&a, &b), Some(BoundaryLabel::Boundary));
+        assert_eq!(surface.label(&a, &b), None); // 0.215 with the 0.1 sphere
     }
 
     #[test]

@@ -74,14 +74,33 @@ impl std::fmt::Display for LabelRule {
     }
 }
 
+/// What the boundary band `[b-, b+]` bounds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BandMeasure {
+    /// The minimum centre distance (`boundary = [...]`; the reference setups).
+    #[default]
+    Centre,
+    /// The minimum surface distance over point pairs, centre distance minus the pair's
+    /// radii sum (`surface_band = [...]`): the same band for spheres of any radii.
+    Surface,
+}
+
+impl BandMeasure {
+    pub fn is_centre(&self) -> bool {
+        *self == BandMeasure::Centre
+    }
+}
+
 /// The label thresholds of a setup.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LabelSpec {
     pub rule: LabelRule,
     /// A fixed collision distance (m); `None` uses the radii of the closest point pair.
     pub collision_distance: Option<f64>,
-    /// `[b-, b+]` in m on the minimum centre distance.
+    /// `[b-, b+]` in m, on the distance `band` names.
     pub boundary: [f64; 2],
+    pub band: BandMeasure,
 }
 
 /// One arm of a setup.
@@ -246,7 +265,10 @@ struct PairFile {
 #[serde(deny_unknown_fields)]
 struct LabelsFile {
     rule: LabelRule,
-    boundary: [f64; 2],
+    #[serde(default)]
+    boundary: Option<[f64; 2]>,
+    #[serde(default)]
+    surface_band: Option<[f64; 2]>,
     #[serde(default)]
     collision_distance: Option<f64>,
 }
@@ -355,15 +377,32 @@ impl SetupFile {
             }
         };
 
-        let b = self.labels.boundary.map(len);
+        let (b, band, band_field) = match (self.labels.boundary, self.labels.surface_band) {
+            (Some(b), None) => (b.map(len), BandMeasure::Centre, "labels.boundary"),
+            (None, Some(b)) => (b.map(len), BandMeasure::Surface, "labels.surface_band"),
+            _ => {
+                return Err(KinematicsError::invalid(
+                    path,
+                    "labels",
+                    "give exactly one of boundary = [b-, b+] (centre distance) or surface_band = [b-, b+] (surface distance)",
+                ))
+            }
+        };
         if !(b[0].is_finite() && b[1].is_finite() && 0.0 < b[0] && b[0] < b[1]) {
             return Err(KinematicsError::invalid(
                 path,
-                "labels.boundary",
+                band_field,
                 format!("expected 0 < b- < b+, got [{}, {}]", b[0], b[1]),
             ));
         }
         let collision_distance = self.labels.collision_distance.map(len);
+        if let (Some(_), BandMeasure::Surface) = (collision_distance, band) {
+            return Err(KinematicsError::invalid(
+                path,
+                "labels.collision_distance",
+                "a surface band measures from the spheres' surfaces: collided is a surface distance below 0, so no collision_distance",
+            ));
+        }
         if let Some(c) = collision_distance {
             if !(c.is_finite() && c > 0.0 && c <= b[0]) {
                 return Err(KinematicsError::invalid(
@@ -385,6 +424,7 @@ impl SetupFile {
                 rule: self.labels.rule,
                 collision_distance,
                 boundary: b,
+                band,
             },
         })
     }

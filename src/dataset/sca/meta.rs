@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::{FORMAT, FORMAT_VERSION};
-use crate::kinematics::{LabelRule, Setup};
+use crate::kinematics::{BandMeasure, LabelRule, Setup};
 use crate::sca::{RowSelection, SampleSummary, Shard, Subsample};
 
 /// A description file recorded with its hash.
@@ -157,6 +157,10 @@ pub struct ScaMeta {
     /// `None`: the radii of the closest point pair.
     pub collision_distance: Option<f64>,
     pub boundary: [f64; 2],
+    /// What `boundary` bounds; absent (centre distance) in every dataset before
+    /// surface bands, so those files stay byte-identical.
+    #[serde(default, skip_serializing_if = "BandMeasure::is_centre")]
+    pub band: BandMeasure,
     pub sampling: Sampling,
     pub shard: Option<Shard>,
     pub counts: ScaCounts,
@@ -221,6 +225,7 @@ impl ScaMeta {
             rule: setup.labels.rule,
             collision_distance: setup.labels.collision_distance,
             boundary: setup.labels.boundary,
+            band: setup.labels.band,
             sampling,
             shard: None,
             counts: ScaCounts {
