@@ -10,7 +10,9 @@
 //!
 //! The grid is the workspace's own, not the setup's SCA grid: `values_per_joint`
 //! evenly spaced values over the full limits of every joint but the last, which is
-//! fixed at 0 (clamped into its limits) since it does not move the flange position.
+//! fixed at 0 (clamped into its limits) since it does not move the flange position;
+//! a revolute joint with more than a turn of range (the UR5) gets one turn about the
+//! middle of its range, end point excluded.
 //! The reference pipeline is the default: 9 values per joint over q1..q6, q7 = 0, and
 //! only positions with base-frame z > 0.17 kept. Enumeration runs in parallel over
 //! fixed chunks concatenated in grid order, so the output is byte-identical for any
@@ -123,6 +125,16 @@ pub fn workspace_grid(
                 vec![0f64.clamp(lo.min(hi), hi.max(lo))]
             } else if params.values_per_joint == 1 {
                 vec![0.5 * (lo + hi)]
+            } else if joint.kind == crate::kinematics::JointKind::Revolute
+                && hi - lo > 2.0 * std::f64::consts::PI
+            {
+                // More than a turn (the UR5's +-360 deg): one turn about the middle
+                // of the range holds every pose, without the duplicate end point.
+                let m = params.values_per_joint;
+                let start = 0.5 * (lo + hi) - std::f64::consts::PI;
+                (0..m)
+                    .map(|k| start + 2.0 * std::f64::consts::PI * k as f64 / m as f64)
+                    .collect()
             } else {
                 let m = params.values_per_joint;
                 (0..m)

@@ -389,12 +389,16 @@ pub fn evaluate_workspace_dataset(
     probes: &ProbeParams,
     data: &Path,
 ) -> Result<WorkspaceEvaluation, ReportError> {
+    // The robot file as the setup names it, relative to the setup: a URDF robot reads
+    // its URDF (and its spheres sidecar) beside it.
+    let robot_path = Path::new(&meta.setup.path)
+        .parent()
+        .map(|d| d.join(&meta.robot.path))
+        .unwrap_or_else(|| Path::new(&meta.robot.path).to_path_buf());
     let robot =
-        Robot::from_toml_str(&meta.robot.text, Path::new(&meta.robot.path)).map_err(|e| {
-            ReportError::Mismatch {
-                path: data.join("meta.json"),
-                message: format!("robot: {e}"),
-            }
+        Robot::from_toml_str(&meta.robot.text, &robot_path).map_err(|e| ReportError::Mismatch {
+            path: data.join("meta.json"),
+            message: format!("robot: {e}"),
         })?;
     evaluate_workspace(
         model,
