@@ -160,3 +160,37 @@ fn panda_spheres_cover_every_mesh_vertex() {
 fn ur5_spheres_cover_every_mesh_vertex() {
     spheres_cover_the_meshes("ur5.toml");
 }
+
+#[test]
+fn robot_show_svg_draws_every_sphere_and_link_outline_in_two_views() {
+    let tmp = tempfile::tempdir().unwrap();
+    let svg = tmp.path().join("panda.svg");
+    let args = [
+        "robot",
+        "show",
+        "kinematics/panda.toml",
+        "--svg",
+        common::s(&svg),
+        "--q",
+        "0,-30,0,-120,0,90,45",
+        "--deg",
+        "-q",
+    ];
+    common::ok(&args);
+    let text = std::fs::read_to_string(&svg).unwrap();
+    let robot = Robot::from_file(&root().join("kinematics/panda.toml")).unwrap();
+    let model = CollisionModel::load(
+        &root().join("kinematics/panda.toml"),
+        &PackagePaths::default(),
+    )
+    .unwrap();
+    assert_eq!(text.matches("<circle ").count(), 2 * robot.points().len());
+    assert_eq!(text.matches("<polygon ").count(), 2 * model.links.len());
+    assert!(text.contains("front (x right, z up)") && text.contains("side (y right, z up)"));
+    // No overwrite without --force.
+    let out = common::tandem(&args);
+    assert_eq!(out.status.code(), Some(2));
+    let mut forced = args.to_vec();
+    forced.push("--force");
+    common::ok(&forced);
+}

@@ -22,6 +22,22 @@ pub enum RobotCommand {
         /// Print a JSON object instead of tables.
         #[arg(long)]
         json: bool,
+        /// Draw the arm at --q (default: zeros) into this SVG file: its spheres over the
+        /// collision-mesh outlines, front and side views (URDF robots).
+        #[arg(long, value_name = "FILE")]
+        svg: Option<PathBuf>,
+        /// Joint values for --svg, comma-separated (rad, or deg with --deg).
+        #[arg(long, allow_hyphen_values = true, value_name = "Q1,Q2,...")]
+        q: Option<String>,
+        /// Read revolute joint values in degrees.
+        #[arg(long)]
+        deg: bool,
+        /// Where `package://` meshes are looked for (repeatable), before ROS_PACKAGE_PATH.
+        #[arg(long, value_name = "DIR")]
+        package_path: Vec<PathBuf>,
+        /// Replace an existing SVG file.
+        #[arg(long)]
+        force: bool,
     },
     /// Forward kinematics: frame origins, collision points and end effector at q.
     Fk {
@@ -62,7 +78,29 @@ pub enum RobotCommand {
 
 pub fn run(cmd: RobotCommand, global: &GlobalArgs) -> Result<Outcome> {
     match cmd {
-        RobotCommand::Show { file, json } => show(&file, json),
+        RobotCommand::Show {
+            file,
+            json,
+            svg: Some(svg),
+            q,
+            deg,
+            package_path,
+            force,
+        } => {
+            let robot = load(&file)?;
+            let q = match q {
+                Some(text) => parse_joints("--q", &text, &robot, deg)?,
+                None => vec![0.0; robot.dof()],
+            };
+            let svg_text = tandem::pipeline::spheres::robot_svg(&file, robot, &q, &package_path)?;
+            tandem::dataset::write_file_atomic(&svg, svg_text.as_bytes(), force)
+                .with_context(|| format!("--svg {}", svg.display()))?;
+            if !global.quiet && !json {
+                outln!("wrote {}", svg.display());
+            }
+            Ok(Outcome::Success)
+        }
+        RobotCommand::Show { file, json, .. } => show(&file, json),
         RobotCommand::Fk { file, q, deg, json } => fk(&file, &q, deg, json),
         RobotCommand::Spheres {
             file,

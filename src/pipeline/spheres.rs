@@ -1,5 +1,6 @@
 //! `tandem robot spheres`: fit collision spheres to a URDF robot's collision geometry
-//! and write them to the sidecar its robot file names (atomically; `--force` to replace).
+//! and write them to the sidecar its robot file names (atomically; `--force` to replace);
+//! and the drawing of `tandem robot show --svg` (spheres over the mesh outlines).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -95,4 +96,38 @@ impl std::fmt::Display for FitSpheresJob {
         }
         Ok(())
     }
+}
+
+/// The SVG of `tandem robot show --svg`: the robot file's arm at `q` (base at the
+/// origin), its spheres over its collision-mesh outlines, front and side views.
+pub fn robot_svg(
+    robot_file: &std::path::Path,
+    robot: crate::kinematics::Robot,
+    q: &[f64],
+    package_paths: &[PathBuf],
+) -> Result<String, FitSpheresError> {
+    let model = CollisionModel::load(
+        robot_file,
+        &PackagePaths::with_ros_package_path(package_paths.to_vec()),
+    )?;
+    let radii: Vec<f64> = robot.points().iter().map(|p| p.radius).collect();
+    let title = format!(
+        "{} at q = [{}] rad",
+        robot.name,
+        q.iter()
+            .map(|v| format!("{v:.3}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let arm = crate::kinematics::Arm::new(
+        robot.name.clone(),
+        std::sync::Arc::new(robot),
+        nalgebra::IsometryMatrix3::identity(),
+    );
+    let mut state = arm.new_state();
+    arm.forward_checked(q, &mut state)
+        .map_err(|e| FitSpheresError::Collision(e.into()))?;
+    Ok(crate::report::robot_svg::robot_views(
+        &model, &state, &radii, &title,
+    ))
 }

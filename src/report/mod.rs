@@ -12,6 +12,7 @@
 
 pub mod lpv;
 pub mod plots;
+pub mod robot_svg;
 pub mod section;
 pub mod text;
 pub mod verify;
