@@ -246,19 +246,7 @@ fn dispatch(cli: Cli) -> Result<Outcome> {
     }
 }
 
-/// Parses a comma-separated list of numbers (`--q 0.1,-0.2,...`).
-pub fn parse_list(flag: &str, text: &str) -> Result<Vec<f64>> {
-    text.split(',')
-        .map(|s| {
-            let s = s.trim();
-            s.parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| anyhow::anyhow!("{flag}: `{s}` is not a finite number"))
-        })
-        .collect()
-}
-
+pub use tandem::pipeline::args::{parse_joints, parse_list};
 pub use tandem::report::text::table;
 
 /// Progress on stderr, silent when quiet: a bar with rate and ETA for counted work, a

@@ -93,8 +93,8 @@ fn boundary(args: BoundaryArgs, global: &GlobalArgs) -> Result<Outcome> {
         .map(|_| setup.arm_pair(args.pair));
     let q = match (&args.q[..], &robots) {
         ([a, b], Some(pair)) => [
-            super::robot::parse_joints("--q (first)", a, &pair.first.robot, args.deg)?,
-            super::robot::parse_joints("--q (second)", b, &pair.second.robot, args.deg)?,
+            super::parse_joints("--q (first)", a, &pair.first.robot, args.deg)?,
+            super::parse_joints("--q (second)", b, &pair.second.robot, args.deg)?,
         ],
         (other, Some(pair)) => anyhow::bail!(
             "--q: expected two, one per arm of the pair ({} then {}), got {}",

@@ -32,6 +32,7 @@
 //! run`; [`run`] executes it, skipping stages whose [`stamp`] is current, and
 //! assembles the run's report.
 
+pub mod args;
 pub mod command;
 pub mod dataset;
 pub mod error;

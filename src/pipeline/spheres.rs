@@ -27,6 +27,8 @@ pub enum FitSpheresError {
     Collision(#[from] CollisionError),
     #[error(transparent)]
     Spheres(#[from] SpheresError),
+    #[error(transparent)]
+    Arg(#[from] super::args::ArgError),
     #[error("{}: spheres: the robot file names no sidecar: add spheres = \"NAME.spheres.toml\" before [units]", .0.display())]
     NoSidecar(PathBuf),
     #[error("{}: {source}", path.display())]
@@ -49,6 +51,22 @@ pub struct SpheresWritten {
 }
 
 impl FitSpheresJob {
+    pub fn new(
+        robot: PathBuf,
+        budget: usize,
+        seed: u64,
+        package_paths: Vec<PathBuf>,
+        force: bool,
+    ) -> Self {
+        FitSpheresJob {
+            robot,
+            budget,
+            seed,
+            package_paths,
+            force,
+        }
+    }
+
     pub fn run(&self, progress: &mut dyn Progress) -> Result<SpheresWritten, FitSpheresError> {
         progress.message("reading collision geometry");
         let model = CollisionModel::load(
@@ -96,6 +114,32 @@ impl std::fmt::Display for FitSpheresJob {
         }
         Ok(())
     }
+}
+
+/// `tandem robot show --svg`: the robot file's arm at `--q` text (zeros without one;
+/// revolute joints in degrees with `deg`) drawn by [`robot_svg`] into `svg`
+/// (atomically; an existing file only with `force`).
+pub fn write_robot_svg(
+    robot_file: &std::path::Path,
+    q_text: Option<&str>,
+    deg: bool,
+    package_paths: &[PathBuf],
+    svg: &std::path::Path,
+    force: bool,
+) -> Result<(), FitSpheresError> {
+    let robot = crate::kinematics::Robot::from_file(robot_file)
+        .map_err(|e| FitSpheresError::Collision(e.into()))?;
+    let q = match q_text {
+        Some(text) => super::args::parse_joints("--q", text, &robot, deg)?,
+        None => vec![0.0; robot.dof()],
+    };
+    let text = robot_svg(robot_file, robot, &q, package_paths)?;
+    crate::dataset::output::write_file_atomic(svg, text.as_bytes(), force).map_err(|source| {
+        FitSpheresError::Output {
+            path: svg.to_path_buf(),
+            source,
+        }
+    })
 }
 
 /// The SVG of `tandem robot show --svg`: the robot file's arm at `q` (base at the

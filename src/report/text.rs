@@ -685,3 +685,41 @@ pub fn spheres_text(w: &crate::pipeline::SpheresWritten) -> String {
     );
     t
 }
+
+/// `tandem robot spheres`: [`spheres_text`], or everything as pretty JSON.
+pub fn spheres_output(w: &crate::pipeline::SpheresWritten, json: bool) -> String {
+    if json {
+        format!("{:#}\n", serde_json::to_value(w).unwrap_or_default())
+    } else {
+        spheres_text(w)
+    }
+}
+
+/// `tandem robot show`: the robot as tables, or as pretty JSON (with a newline).
+pub fn robot_show(robot: &Robot, json: bool) -> String {
+    if json {
+        format!("{:#}\n", robot_json(robot))
+    } else {
+        robot_description(robot)
+    }
+}
+
+/// `tandem robot fk`: the arm at `q` (base at the origin) as tables, or as pretty JSON.
+pub fn fk_report(
+    robot: Robot,
+    q: &[f64],
+    json: bool,
+) -> Result<String, crate::kinematics::KinematicsError> {
+    let arm = crate::kinematics::Arm::new(
+        robot.name.clone(),
+        std::sync::Arc::new(robot),
+        nalgebra::IsometryMatrix3::identity(),
+    );
+    let mut state = arm.new_state();
+    arm.forward_checked(q, &mut state)?;
+    Ok(if json {
+        format!("{:#}\n", fk_json(&arm.robot, q, &state))
+    } else {
+        fk_text(&arm.robot, &state)
+    })
+}

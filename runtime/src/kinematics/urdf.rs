@@ -345,7 +345,7 @@ fn add_branches(
                         format!("mimics joint `{}`, which does not exist", m.joint),
                     )
                 })?;
-                if on_chain.iter().any(|l| *l == master.child.link) {
+                if on_chain.contains(&master.child.link) {
                     return Err(KinematicsError::invalid(
                         path,
                         format!("joint `{}`.mimic", j.name),
