@@ -194,3 +194,33 @@ fn robot_show_svg_draws_every_sphere_and_link_outline_in_two_views() {
     forced.push("--force");
     common::ok(&forced);
 }
+
+#[test]
+fn a_refit_of_the_spheres_makes_the_sampling_stage_stale() {
+    use tandem::pipeline::{stamp::stage_key, Job, SampleScaJob};
+    let tmp = tempfile::tempdir().unwrap();
+    let k = tmp.path().join("k");
+    let tree = "example-robot-data/robots/panda_description";
+    let urdf = k.join(tree).join("urdf/panda.urdf");
+    std::fs::create_dir_all(urdf.parent().unwrap()).unwrap();
+    std::fs::copy(
+        root().join("kinematics").join(tree).join("urdf/panda.urdf"),
+        urdf,
+    )
+    .unwrap();
+    for f in ["dual-panda.toml", "panda.toml", "panda.spheres.toml"] {
+        std::fs::copy(root().join("kinematics").join(f), k.join(f)).unwrap();
+    }
+    let job = Job::SampleSca(SampleScaJob::new(
+        k.join("dual-panda.toml"),
+        tmp.path().join("o"),
+    ));
+    let inputs = job.inputs();
+    assert_eq!(inputs.len(), 4, "{inputs:?}"); // setup, URDF, sidecar, robot file
+    let before = stage_key(&job).unwrap();
+    assert_eq!(before, stage_key(&job).unwrap());
+    let sidecar = k.join("panda.spheres.toml");
+    let text = std::fs::read_to_string(&sidecar).unwrap();
+    std::fs::write(&sidecar, text + "# refitted\n").unwrap();
+    assert_ne!(before, stage_key(&job).unwrap());
+}

@@ -169,8 +169,8 @@ impl Job {
     /// The files and directories the job reads (a stamp digests their contents).
     pub fn inputs(&self) -> Vec<PathBuf> {
         match self {
-            Job::SampleSca(j) => vec![j.setup.clone()],
-            Job::SampleWorkspace(j) => vec![j.setup.clone()],
+            Job::SampleSca(j) => setup_inputs(&j.setup),
+            Job::SampleWorkspace(j) => setup_inputs(&j.setup),
             Job::Split(j) => vec![j.dataset.clone()],
             Job::Subsample(j) => vec![j.dataset.clone()],
             Job::TrainBoundary(j) => j.data.clone(),
@@ -187,7 +187,7 @@ impl Job {
             }
             Job::Evaluate(j) => vec![j.model.clone(), j.data.clone()],
             Job::Verify(j) => {
-                let mut v = vec![j.setup.clone()];
+                let mut v = setup_inputs(&j.setup);
                 v.extend(j.models.iter().cloned());
                 v
             }
@@ -264,3 +264,28 @@ display_as_command!(
     VerifyJob,
     ExportJob,
 );
+
+/// A setup file and what it makes a stage read besides: its robot files and, for URDF
+/// robots, the URDF and the spheres sidecar (a refit of the spheres must redo the
+/// sampling). Only the setup when it does not load (the stage then fails on its own).
+fn setup_inputs(setup: &std::path::Path) -> Vec<PathBuf> {
+    let mut v = vec![setup.to_path_buf()];
+    if let Ok(s) = crate::kinematics::Setup::from_file(setup) {
+        let dir = setup.parent().unwrap_or(std::path::Path::new(""));
+        for arm in &s.arms {
+            let robot = dir.join(&arm.robot_file);
+            let mut files = Vec::new();
+            if let Ok(src) = crate::kinematics::urdf_robot_source(&robot) {
+                files.push(src.urdf);
+                files.extend(src.spheres);
+            }
+            files.push(robot);
+            for f in files {
+                if !v.contains(&f) {
+                    v.push(f);
+                }
+            }
+        }
+    }
+    v
+}
