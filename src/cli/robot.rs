@@ -1,26 +1,20 @@
-//! `tandem robot show|fk`: inspect a robot description and evaluate its kinematics.
+//! `tandem robot show|fk|spheres`: inspect a robot description, evaluate its kinematics,
+//! fit its collision spheres.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use clap::Subcommand;
-use nalgebra::IsometryMatrix3;
-use tandem::kinematics::{Arm, JointKind, Robot};
-use tandem::report::text::{fk_json, fk_text, robot_description, robot_json};
+use tandem::kinematics::Robot;
+use tandem::pipeline::{spheres, FitSpheresJob};
+use tandem::report::text::{fk_report, robot_show, spheres_output};
 
-use super::{parse_list, GlobalArgs, Outcome};
+use super::{parse_joints, GlobalArgs, Outcome};
 
 #[derive(Debug, Subcommand)]
 pub enum RobotCommand {
-    /// Joints, limits, tool and collision points as tables.
-    Show {
-        /// Robot description (TOML).
-        file: PathBuf,
-        /// Print a JSON object instead of tables.
-        #[arg(long)]
-        json: bool,
-    },
+    /// Joints, limits, tool and collision points as tables; with --svg, a drawing.
+    Show(ShowArgs),
     /// Forward kinematics: frame origins, collision points and end effector at q.
     Fk {
         /// Robot description (TOML).
@@ -35,12 +29,76 @@ pub enum RobotCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Fit collision spheres to the URDF's collision geometry, into the robot's sidecar.
+    Spheres(SpheresArgs),
 }
 
-pub fn run(cmd: RobotCommand, _global: &GlobalArgs) -> Result<Outcome> {
+#[derive(Debug, clap::Args)]
+pub struct ShowArgs {
+    file: PathBuf,
+    /// Print a JSON object instead of tables.
+    #[arg(long)]
+    json: bool,
+    /// Draw the arm at --q (rad, deg with --deg; default 0) into FILE: spheres over
+    /// the collision-mesh outlines, front and side views.
+    #[arg(long, value_name = "FILE")]
+    svg: Option<PathBuf>,
+    #[arg(long, allow_hyphen_values = true, value_name = "Q1,Q2,...")]
+    q: Option<String>,
+    #[arg(long)]
+    deg: bool,
+    /// Where `package://` meshes are looked for after the URDF's tree (repeatable).
+    #[arg(long = "package-path", value_name = "DIR")]
+    package_paths: Vec<PathBuf>,
+    /// Replace an existing output file.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct SpheresArgs {
+    file: PathBuf,
+    /// Spheres for the whole arm (at least one per link with geometry).
+    #[arg(long)]
+    budget: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Where `package://` meshes are looked for after the URDF's tree (repeatable).
+    #[arg(long = "package-path", value_name = "DIR")]
+    package_paths: Vec<PathBuf>,
+    /// Replace an existing sidecar.
+    #[arg(long)]
+    force: bool,
+    /// Print the spheres and the per-link checks as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(cmd: RobotCommand, global: &GlobalArgs) -> Result<Outcome> {
     match cmd {
-        RobotCommand::Show { file, json } => show(&file, json),
+        RobotCommand::Show(a) => match &a.svg {
+            None => {
+                out!("{}", robot_show(&load(&a.file)?, a.json));
+                Ok(Outcome::Success)
+            }
+            Some(svg) => {
+                let (q, paths) = (a.q.as_deref(), &a.package_paths);
+                spheres::write_robot_svg(&a.file, q, a.deg, paths, svg, a.force)?;
+                if !global.quiet {
+                    outln!("wrote {}", svg.display());
+                }
+                Ok(Outcome::Success)
+            }
+        },
         RobotCommand::Fk { file, q, deg, json } => fk(&file, &q, deg, json),
+        RobotCommand::Spheres(a) => {
+            let job = FitSpheresJob::new(a.file, a.budget, a.seed, a.package_paths, a.force);
+            let written = job.run(&mut super::Progress::new(global.quiet || a.json))?;
+            if a.json || !global.quiet {
+                out!("{}", spheres_output(&written, a.json));
+            }
+            Ok(Outcome::Success)
+        }
     }
 }
 
@@ -48,53 +106,10 @@ fn load(file: &Path) -> Result<Robot> {
     Ok(Robot::from_file(file)?)
 }
 
-fn show(file: &Path, as_json: bool) -> Result<Outcome> {
-    let robot = load(file)?;
-    if as_json {
-        outln!("{}", serde_json::to_string_pretty(&robot_json(&robot))?);
-        return Ok(Outcome::Success);
-    }
-    out!("{}", robot_description(&robot));
-    Ok(Outcome::Success)
-}
-
-/// Joint values from `--q` text (revolute joints in degrees with `deg`), in SI units.
-pub fn parse_joints(
-    flag: &str,
-    text: &str,
-    robot: &tandem::kinematics::Robot,
-    deg: bool,
-) -> Result<Vec<f64>> {
-    let mut q = parse_list(flag, text)?;
-    if deg {
-        for (v, j) in q.iter_mut().zip(robot.joints()) {
-            if j.kind == JointKind::Revolute {
-                *v = v.to_radians();
-            }
-        }
-    }
-    Ok(q)
-}
-
-fn fk(file: &Path, q_text: &str, deg: bool, as_json: bool) -> Result<Outcome> {
+fn fk(file: &Path, q_text: &str, deg: bool, json: bool) -> Result<Outcome> {
     let robot = load(file)?;
     let q = parse_joints("--q", q_text, &robot, deg)?;
-    let arm = Arm::new(
-        robot.name.clone(),
-        Arc::new(robot),
-        IsometryMatrix3::identity(),
-    );
-    let mut state = arm.new_state();
-    arm.forward_checked(&q, &mut state)
-        .with_context(|| format!("--q ({})", file.display()))?;
-    let robot = &arm.robot;
-    if as_json {
-        outln!(
-            "{}",
-            serde_json::to_string_pretty(&fk_json(robot, &q, &state))?
-        );
-        return Ok(Outcome::Success);
-    }
-    out!("{}", fk_text(robot, &state));
+    let text = fk_report(robot, &q, json).with_context(|| format!("--q ({})", file.display()))?;
+    out!("{text}");
     Ok(Outcome::Success)
 }

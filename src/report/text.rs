@@ -113,7 +113,7 @@ pub fn setup_summary(setup: &Setup, summary: &GridSummary) -> String {
     let b = setup.labels.boundary;
     let _ = writeln!(
         t,
-        "\nlabels: rule {:?}, collided below {}, boundary band [{}, {}] m",
+        "\nlabels: rule {:?}, collided below {}, boundary band [{}, {}] m{}",
         setup.labels.rule,
         setup
             .labels
@@ -121,7 +121,12 @@ pub fn setup_summary(setup: &Setup, summary: &GridSummary) -> String {
             .map(|d| format!("{d} m"))
             .unwrap_or_else(|| "the closest pair's radii sum".into()),
         b[0],
-        b[1]
+        b[1],
+        if setup.labels.band.is_centre() {
+            ""
+        } else {
+            " of surface distance (centre distance minus the pair's radii)"
+        }
     );
     t
 }
@@ -659,4 +664,86 @@ pub fn sample_summary(w: &WrittenDataset) -> String {
         s.seconds,
         w.path.display()
     )
+}
+
+/// `tandem robot spheres`: per link the sphere count, mesh and union volumes, the
+/// overshoot (union minus mesh) and the largest gap of the cover check.
+pub fn spheres_text(w: &crate::pipeline::SpheresWritten) -> String {
+    let rows: Vec<Vec<String>> = w
+        .fit
+        .reports
+        .iter()
+        .map(|r| {
+            vec![
+                r.link.clone(),
+                r.spheres.to_string(),
+                format!("{:.3}", r.mesh_volume * 1e3),
+                format!("{:.3}", r.union_volume * 1e3),
+                format!("{:.3}", r.overshoot_volume * 1e3),
+                format!("{:.2e}", r.largest_gap),
+                r.points_checked.to_string(),
+            ]
+        })
+        .collect();
+    let mut t = table(
+        &[
+            "link",
+            "spheres",
+            "mesh (l)",
+            "union (l)",
+            "overshoot (l)",
+            "largest gap (m)",
+            "points checked",
+        ],
+        &rows,
+    );
+    let total: usize = w.fit.reports.iter().map(|r| r.spheres).sum();
+    let over: f64 = w.fit.reports.iter().map(|r| r.overshoot_volume).sum();
+    let _ = writeln!(
+        t,
+        "{total} spheres, overshoot {:.3} l in all; fit {:.3} s, checks {:.3} s; wrote {}",
+        over * 1e3,
+        w.fit_seconds,
+        w.check_seconds,
+        w.path.display()
+    );
+    t
+}
+
+/// `tandem robot spheres`: [`spheres_text`], or everything as pretty JSON.
+pub fn spheres_output(w: &crate::pipeline::SpheresWritten, json: bool) -> String {
+    if json {
+        format!("{:#}\n", serde_json::to_value(w).unwrap_or_default())
+    } else {
+        spheres_text(w)
+    }
+}
+
+/// `tandem robot show`: the robot as tables, or as pretty JSON (with a newline).
+pub fn robot_show(robot: &Robot, json: bool) -> String {
+    if json {
+        format!("{:#}\n", robot_json(robot))
+    } else {
+        robot_description(robot)
+    }
+}
+
+/// `tandem robot fk`: the arm at `q` (base at the origin) as tables, or as pretty JSON.
+pub fn fk_report(
+    robot: Robot,
+    q: &[f64],
+    json: bool,
+) -> Result<String, crate::kinematics::KinematicsError> {
+    let arm = crate::kinematics::Arm::new(
+        robot.name.clone(),
+        std::sync::Arc::new(robot),
+        nalgebra::IsometryMatrix3::identity(),
+    );
+    let mut state = arm.new_state();
+    arm.forward_checked(q, &mut state)?;
+    Ok(if json {
+        format!("{:#}\n", fk_json(&arm.robot, q, &state))
+    } else {
+        fk_text(&arm.robot, &state)
+    })
 }

@@ -19,10 +19,12 @@ pub mod setup;
 pub mod units;
 #[cfg(feature = "setup")]
 pub mod urdf;
+#[cfg(feature = "setup")]
+pub use robot_file::{urdf_robot_source, UrdfRobotSource};
 
 pub use arm::{Arm, ArmPair, ArmState, PointJacobians};
 pub use chain::{Anchor, Chain, ChainJoint, JointKind, JointLimits, PointPlacement};
 pub use error::KinematicsError;
 pub use robot::{CollisionPoint, Robot};
 #[cfg(feature = "setup")]
-pub use setup::{GridAxisSpec, HalfSpace, LabelRule, LabelSpec, Setup, SetupArm};
+pub use setup::{BandMeasure, GridAxisSpec, HalfSpace, LabelRule, LabelSpec, Setup, SetupArm};
