@@ -514,8 +514,10 @@ fn run_without_the_fig14_case_and_the_ds() {
             "60",
             "--max-per-label",
             "300",
+            // The 60 deg grid's test half has 80 free rows: 120 basis vectors keep the
+            // loose 50 % TPR gate clear of a toy boundary's noise (30 gave 48-53 %).
             "--kmax",
-            "30",
+            "120",
             "--random-pairs",
             "200000",
             "--random-train-points",
