@@ -542,46 +542,37 @@ fn dot_f32(a: &[f32], b: &[f32]) -> f32 {
     acc.iter().sum::<f32>() + tail
 }
 
-/// ||a - b||^2 with four independent accumulators: the pre-image sums call this for every
-/// plane member at every fixed-point step, and one serial chain of 36 additions made them
-/// latency-bound.
-fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+/// sum_i term(a_i, b_i) over the shorter of a and b with four independent accumulators: a
+/// plain `.sum()` is one serial chain of additions (floating point is not reassociated), which
+/// made the pre-image distances and the Cholesky solves latency-bound.
+#[inline(always)]
+fn sum4(a: &[f64], b: &[f64], term: impl Fn(f64, f64) -> f64) -> f64 {
+    let n = a.len().min(b.len());
+    let (ca, cb) = (a[..n].chunks_exact(4), b[..n].chunks_exact(4));
     let tail: f64 = ca
         .remainder()
         .iter()
         .zip(cb.remainder())
-        .map(|(x, y)| (x - y) * (x - y))
+        .map(|(&x, &y)| term(x, y))
         .sum();
+    let mut acc = [0.0f64; 4];
     for (xa, xb) in ca.zip(cb) {
         for l in 0..4 {
-            let t = xa[l] - xb[l];
-            acc[l] += t * t;
+            acc[l] += term(xa[l], xb[l]);
         }
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
-/// f64 dot product with four independent accumulators: the Cholesky solves (k^2 / 2 terms per
-/// new basis vector, plane and pre-image) were one serial chain of additions, latency-bound.
+/// ||a - b||^2 (the pre-image sums call this for every plane member at every fixed-point step).
+fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
+    sum4(a, b, |x, y| (x - y) * (x - y))
+}
+
+/// f64 dot product (k^2 / 2 terms in the Cholesky solves per new basis vector, plane and
+/// pre-image).
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (xa, xb) in ca.zip(cb) {
-        for l in 0..4 {
-            acc[l] += xa[l] * xb[l];
-        }
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    sum4(a, b, |x, y| x * y)
 }
 
 /// Solves L x = b for the row-stored lower-triangular L (only the first len(L) entries of b).
