@@ -7,14 +7,19 @@
 //! `feature_gamma_grad_3000_f64` / `_f32` are the feature-space kernels alone (at the
 //! features of the same configuration).
 //!
+//! `fig8/pair_gamma_grad_{f64,f32}/N` redoes the paper's Fig. 8: the same pair cost
+//! against the basis size N from 500 to 5000, including the sizes of the published Fender
+//! models (1697, 2769 and 4713 support vectors of the exact ones, 3000 of the CPSP ones).
+//!
 //! The machine this runs on is shared, so times are the benchmark thread's CPU time
 //! (`tandem::verify::thread_cpu_seconds`: `clock_gettime(CLOCK_THREAD_CPUTIME_ID)` on
 //! Linux, wall time elsewhere): time spent waiting for a core is not counted.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::hint::black_box;
+use std::time::Duration;
 use tandem::kinematics::Setup;
 use tandem::model::{BasisPrecision, PairBoundaryEvaluator, PairOptions, RbfBoundary};
 
@@ -79,5 +84,45 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// Basis sizes of the Fig. 8 sweep.
+const FIG8_SIZES: [usize; 9] = [500, 1000, 1697, 2000, 2769, 3000, 4000, 4713, 5000];
+
+fn fig8(c: &mut Criterion) {
+    let setup = Setup::embedded_default().expect("embedded setup");
+    let pair = setup.arm_pair(0);
+    let d = pair.feature_dim();
+    let mut group = c.benchmark_group("fig8");
+    group.measurement_time(Duration::from_secs(2));
+    group.warm_up_time(Duration::from_millis(500));
+    for precision in [BasisPrecision::F64, BasisPrecision::F32] {
+        let name = format!("pair_gamma_grad_{precision:?}").to_lowercase();
+        for k in FIG8_SIZES {
+            let mut rng = ChaCha8Rng::seed_from_u64(k as u64);
+            let random_q =
+                |rng: &mut ChaCha8Rng, arm: &tandem::kinematics::Arm| random_q(rng, arm, 1.0);
+            let (basis, weights) = synthetic_basis(&pair, k, &mut rng, random_q);
+            let b = RbfBoundary::new(d, 0.7333, 0.0, basis, weights)
+                .and_then(|b| b.with_precision(precision))
+                .expect("valid boundary");
+            let qi = random_q(&mut rng, &pair.first);
+            let qj = random_q(&mut rng, &pair.second);
+            let mut eval = PairBoundaryEvaluator::new(pair.clone(), b, PairOptions::default())
+                .expect("matching dimension");
+            let (mut gi, mut gj) = ([0.0; 7], [0.0; 7]);
+            group.bench_with_input(BenchmarkId::new(&name, k), &k, |bench, _| {
+                bench.iter_custom(|iters| {
+                    cpu_time(iters, || {
+                        black_box(
+                            eval.gamma_gradient(black_box(&qi), black_box(&qj), &mut gi, &mut gj)
+                                .expect("finite input"),
+                        );
+                    })
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, fig8);
 criterion_main!(benches);

@@ -79,3 +79,21 @@ pub fn split_dataset(ds: &Path, prefix: &Path, fraction: &str, seed: &str) -> [P
         name.into()
     })
 }
+
+/// The authors' published Fender boundaries and test points (`../shared/published/
+/// svmgrad-fender`, or `TANDEM_PUBLISHED_FENDER`), or `None` with a message when this
+/// machine has no copy: a user's clone does not carry them.
+pub fn published_fender(test: &str) -> Option<PathBuf> {
+    let dir = std::env::var_os("TANDEM_PUBLISHED_FENDER")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("../shared/published/svmgrad-fender"));
+    if dir.join("36D-540k-CPSP-Model-Fender.txt").is_file() {
+        Some(dir)
+    } else {
+        eprintln!(
+            "skipping {test}: the published Fender models are not at {} (set TANDEM_PUBLISHED_FENDER)",
+            dir.display()
+        );
+        None
+    }
+}
