@@ -346,7 +346,7 @@ fn first_order_recovers_a_known_stable_system() {
     // (swapping A_1 and A_2 gives ~0.9).
     assert!(err < 0.05, "relative Frobenius error {err}");
     assert!(fitted.model.certificate() <= -params.eps + 1e-6);
-    assert_eq!(fitted.model.constraint(), ConstraintKind::O1);
+    assert_eq!(fitted.model.constraint(), ConstraintKind::Pqlf);
     let metrics = fitted.report.metrics.as_ref().unwrap();
     assert!(metrics.all_converged, "{metrics:?}");
     // On noisy data RMSE and e_dot are dominated by differentiated noise near the
@@ -744,4 +744,57 @@ fn second_order_unstable_data_is_fitted_under_the_shared_p() {
         history.windows(2).all(|w| w[1] <= w[0] * (1.0 + 1e-6)),
         "{history:?}"
     );
+}
+
+/// The P search of P-QLF starts from the better of the estimated P and the identity and
+/// keeps its best point: its objective is no worse than either fit's, and it stays
+/// certified. Data of the stable `A = [[-1, 6], [0, -1]]`, which no A with
+/// `A + A^T < 0` matches: the searched P must fit it far better than O1.
+#[test]
+fn pqlf_search_is_no_worse_than_the_estimate_or_o1() {
+    let single = GaussianMixture::new(
+        arr1(&[1.0]).view(),
+        arr2(&[[0.0, 0.0]]).view(),
+        Array3::from_shape_vec((1, 2, 2), vec![4.0, 0.0, 0.0, 4.0])
+            .unwrap()
+            .view(),
+    )
+    .unwrap();
+    let shear = LpvDs::new(
+        Order::First,
+        single.clone(),
+        vec![-1.0, 6.0, 0.0, -1.0],
+        vec![1.0, 0.0, 0.0, 1.0],
+        vec![0.0, 0.0],
+        1e-3,
+        ConstraintKind::Unconstrained,
+    )
+    .unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let demos: Vec<Demonstration> = [[0.5, 0.5], [-0.4, 0.3], [0.2, -0.5]]
+        .iter()
+        .map(|s| {
+            let r = Recorded::PositionsVelocities;
+            synthetic::simulate(&shear, s, 0.01, 400, 0.0, &mut rng, r).unwrap()
+        })
+        .collect();
+    let base = LpvDsParams {
+        target: Some(vec![0.0, 0.0]),
+        ..LpvDsParams::first_order()
+            .scheduling(single)
+            .reproduce(false)
+    };
+    let objective = |p: LpvDsParams| {
+        let f = fit(&demos, &p, |_| {}).unwrap();
+        assert!(f.model.certificate() < 0.0);
+        f.report.objective
+    };
+    let o1 = objective(base.clone());
+    let mut no_search = base.clone().constraint(Constraint::Pqlf);
+    no_search.pqlf_search_evals = 0;
+    let estimate = objective(no_search);
+    let searched = objective(base.clone().constraint(Constraint::Pqlf));
+    println!("objectives: o1 {o1:.6e}, estimated P {estimate:.6e}, searched P {searched:.6e}");
+    assert!(searched <= o1 * (1.0 + 1e-9) && searched <= estimate * (1.0 + 1e-9));
+    assert!(searched < 0.2 * o1, "{searched} vs O1 {o1}");
 }

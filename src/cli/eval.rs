@@ -57,7 +57,6 @@ pub struct EvalArgs {
     /// demonstrations' units).
     #[arg(long, value_name = "X", help_heading = "LPV-DS")]
     pub max_final_error: Option<f64>,
-    /// Write the metrics as JSON to FILE, or to stdout without FILE.
     /// LPV-DS: do not fail when a reproduction stalls short of the target (by default
     /// every reproduction must converge).
     #[arg(long, help_heading = "LPV-DS")]
@@ -66,6 +65,7 @@ pub struct EvalArgs {
     /// model was trained on (compared by the setup file's sha256).
     #[arg(long, help_heading = "Boundary")]
     pub allow_other_setup: bool,
+    /// Write the metrics as JSON to FILE, or to stdout without FILE.
     #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "-")]
     pub json: Option<PathBuf>,
     /// Write a markdown report (for a CI job summary).

@@ -26,7 +26,7 @@ pub struct LpvdsArgs {
     /// Order of the dynamical system.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
     pub order: u8,
-    /// Stability constraint (default: o1 for order 1, alternating shared P for order 2).
+    /// Stability constraint (default: pqlf for order 1, alternating shared P for order 2).
     #[arg(long, value_enum)]
     pub constraint: Option<ConstraintArg>,
     /// The given P for `--constraint p` (readMatrix text: one row per line).
@@ -56,7 +56,7 @@ pub struct LpvdsArgs {
 pub enum ConstraintArg {
     /// `A_k + A_k^T < -eps I` (first order).
     O1,
-    /// `A_k^T P + P A_k < -eps I` with P estimated from the data (first order).
+    /// `A_k^T P + P A_k < -eps I` with P learned from the data (first order; default).
     Pqlf,
     /// `A_k^T P + P A_k < -eps I` with the P of `--p-file`.
     P,

@@ -24,9 +24,11 @@ use super::demos::{
 use super::error::LpvDsError;
 use super::metrics::{evaluate, median_sample_interval, Metrics, ReproductionOptions};
 use super::model::LpvDs;
-use super::params::{ComponentCount, Constraint, LpvDsParams, Order};
+use super::params::{Constraint, LpvDsParams, Order};
+use super::psearch::{nelder_mead, p_from_params, params_from_p};
+use super::schedule::scheduling_gmm;
 use super::sdp::{svec_index, svec_len, Affine, ConicProgram};
-use crate::gmm::{select_components, Criterion, GaussianMixture, GmmParams, SelectionRow};
+use crate::gmm::{GaussianMixture, SelectionRow};
 
 /// Soft-margin weight of the P estimation: an upper bound on the fraction of samples
 /// allowed inside the margin (nu-SVM style), so a few noisy samples near the target
@@ -173,7 +175,7 @@ pub fn fit_prepared(
     };
 
     progress(Stage::Gmm);
-    let (gmm, gmm_selection) = scheduling_gmm(states.view(), params)?;
+    let (gmm, gmm_selection) = scheduling_gmm(states.view(), v.view(), params)?;
     let theta = posteriors(&gmm, states.view())?;
     let regression = Regression::new(states.view(), outputs.view(), theta.view())?;
     let unconstrained = regression.unconstrained()?;
@@ -211,7 +213,12 @@ pub fn fit_prepared(
                 estimate_pqlf(prepared, params.pqlf_max_points, params.pqlf_min_distance)?;
             p_margin = Some(margin);
             progress(Stage::Sdp);
-            let (b, obj) = regression.solve_a_step(order, d, &p, params.eps)?;
+            let (b, obj, p) = if params.pqlf_search_evals > 0 && order == Order::First {
+                search_p(&regression, d, &p, params.eps, params.pqlf_search_evals)?
+            } else {
+                let (b, obj) = regression.solve_a_step(order, d, &p, params.eps)?;
+                (b, obj, p)
+            };
             objective_history.push(obj);
             (b, p)
         }
@@ -327,46 +334,38 @@ pub fn fit_prepared(
     })
 }
 
-fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
-    m.transpose().as_slice().to_vec()
+/// The A rows, their objective and P of a searched P-QLF fit.
+type SearchedFit = (Vec<DMatrix<f64>>, f64, DMatrix<f64>);
+
+/// The P-QLF fit with P searched ([`super::psearch`]) from the better of `p0` and the
+/// identity; returns the A rows, their objective and P.
+fn search_p(
+    regression: &Regression,
+    d: usize,
+    p0: &DMatrix<f64>,
+    eps: f64,
+    max_evals: usize,
+) -> Result<SearchedFit, LpvDsError> {
+    let objective = |p: &DMatrix<f64>| {
+        regression
+            .solve_a_step(Order::First, d, p, eps)
+            .map_or(f64::INFINITY, |(_, obj)| obj)
+    };
+    let eye = DMatrix::identity(d, d) / d as f64;
+    let start = [p0.clone(), eye]
+        .into_iter()
+        .filter_map(|p| params_from_p(&p).map(|t| (objective(&p), t)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, t)| t)
+        .unwrap_or_else(|| vec![0.0; d * (d + 1) / 2 - 1]);
+    let (theta, _) = nelder_mead(|t| objective(&p_from_params(t, d)), &start, 0.3, max_evals);
+    let p = p_from_params(&theta, d);
+    let (b, obj) = regression.solve_a_step(Order::First, d, &p, eps)?;
+    Ok((b, obj, p))
 }
 
-/// The scheduling GMM: given (dimension checked), fixed K, or K by BIC.
-fn scheduling_gmm(
-    states: ArrayView2<f64>,
-    params: &LpvDsParams,
-) -> Result<(GaussianMixture, Vec<SelectionRow>), LpvDsError> {
-    if let Some(gmm) = &params.scheduling {
-        if gmm.dim() != states.ncols() {
-            return Err(LpvDsError::InvalidParameter {
-                name: "scheduling",
-                expected: "a GMM over the state (d for order 1, 2d for order 2)",
-                got: format!(
-                    "dimension {} for state dimension {}",
-                    gmm.dim(),
-                    states.ncols()
-                ),
-            });
-        }
-        return Ok((gmm.clone(), Vec::new()));
-    }
-    let mean_variance = states.var_axis(Axis(0), 0.0).mean().unwrap_or(1.0);
-    let scale = if mean_variance > 0.0 {
-        mean_variance
-    } else {
-        1.0
-    };
-    let base = GmmParams::new(1)
-        .reg(params.gmm_reg_relative * scale)
-        .n_restarts(params.gmm_restarts)
-        .seed(params.seed);
-    match params.components {
-        ComponentCount::Fixed(k) => Ok((base.n_components(k).fit(states)?.model, Vec::new())),
-        ComponentCount::Auto { min, max } => {
-            let selection = select_components(states, min..=max, &base, Criterion::Bic)?;
-            Ok((selection.best_model().clone(), selection.rows.clone()))
-        }
-    }
+fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
+    m.transpose().as_slice().to_vec()
 }
 
 /// `n x K` posteriors of every state row.

@@ -19,7 +19,9 @@ pub mod fit;
 pub mod metrics;
 pub mod model;
 pub mod params;
+pub mod psearch;
 pub mod savgol;
+pub mod schedule;
 pub mod sdp;
 pub mod synthetic;
 

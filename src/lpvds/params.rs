@@ -54,7 +54,8 @@ pub enum Constraint {
     /// First order: `A_k + A_k^T <= -eps I` (P = I).
     O1,
     /// First order: `A_k^T P + P A_k <= -eps I` with P estimated first from the data
-    /// (see [`crate::lpvds::fit::estimate_pqlf`]).
+    /// (see [`crate::lpvds::fit::estimate_pqlf`]), then searched for the lowest velocity
+    /// error (`pqlf_search_evals`, [`crate::lpvds::psearch`]).
     Pqlf,
     /// Second order: one shared P, estimated by alternating between the SDP in the
     /// `A_k` (P fixed) and the maximum-margin SDP in P (`A_k` fixed).
@@ -116,6 +117,12 @@ pub struct LpvDsParams {
     pub scheduling: Option<GaussianMixture>,
     /// EM restarts per K.
     pub gmm_restarts: usize,
+    /// First order: weight of the unit velocity directions in the scheduling GMM's data,
+    /// relative to the positions' RMS spread (0: positions only). The GMM is fitted on
+    /// `[x, w s v/|v|]` and marginalised to `x`, so its components follow the motion's
+    /// local directions (see [`crate::lpvds::schedule`]). Ignored for order 2 (whose
+    /// state holds the velocity already).
+    pub direction_weight: f64,
     /// Covariance regulariser relative to the mean per-column variance of the GMM data
     /// (finite, >= 0): keeps components on thin trajectory tubes positive definite
     /// whatever the units.
@@ -147,20 +154,27 @@ pub struct LpvDsParams {
     pub time_limit_factor: f64,
     /// P estimation (Pqlf) uses at most this many samples, evenly strided.
     pub pqlf_max_points: usize,
+    /// Pqlf, first order: Nelder-Mead evaluations (constrained least-squares solves)
+    /// spent searching P for the lowest velocity error from the estimated P
+    /// ([`crate::lpvds::psearch`]); 0 keeps the estimate.
+    pub pqlf_search_evals: usize,
     /// P estimation skips samples closer to the target than this fraction of their
     /// demonstration's initial distance (velocity directions there are mostly noise).
     pub pqlf_min_distance: f64,
 }
 
 impl LpvDsParams {
-    /// First-order defaults: O1 constraint, K by BIC over 1..=6, eps 1e-3.
+    /// First-order defaults: P-QLF constraint with P searched for the fit (never worse
+    /// than O1 on the training objective, better on LASA: BENCHMARKS.md), K by BIC over
+    /// 1..=6, eps 1e-3.
     pub fn first_order() -> Self {
         LpvDsParams {
             order: Order::First,
-            constraint: Constraint::O1,
+            constraint: Constraint::Pqlf,
             components: ComponentCount::Auto { min: 1, max: 6 },
             scheduling: None,
             gmm_restarts: 3,
+            direction_weight: 0.0,
             gmm_reg_relative: 1e-4,
             eps: DEFAULT_EPS_FIRST_ORDER,
             seed: 0,
@@ -176,6 +190,7 @@ impl LpvDsParams {
             time_limit_factor: 3.0,
             pqlf_max_points: 2000,
             pqlf_min_distance: 0.05,
+            pqlf_search_evals: 40,
         }
     }
 
@@ -204,6 +219,12 @@ impl LpvDsParams {
     /// Uses a given scheduling GMM.
     pub fn scheduling(mut self, gmm: GaussianMixture) -> Self {
         self.scheduling = Some(gmm);
+        self
+    }
+
+    /// Sets the weight of velocity directions in the scheduling GMM (first order).
+    pub fn direction_weight(mut self, weight: f64) -> Self {
+        self.direction_weight = weight;
         self
     }
 
@@ -300,6 +321,13 @@ impl LpvDsParams {
                 "gmm_reg_relative",
                 "a finite value >= 0",
                 self.gmm_reg_relative.to_string(),
+            ));
+        }
+        if !(self.direction_weight.is_finite() && self.direction_weight >= 0.0) {
+            return Err(invalid(
+                "direction_weight",
+                "a finite value >= 0",
+                self.direction_weight.to_string(),
             ));
         }
         if !(self.eps.is_finite() && self.eps > 0.0) {

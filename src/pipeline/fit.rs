@@ -20,7 +20,7 @@ use crate::model::{read_matrix, LpvDsModel, Model, ModelFile};
 pub enum DsConstraint {
     /// `A_k + A_k^T < -eps I` (first order).
     O1,
-    /// `A_k^T P + P A_k < -eps I` with P estimated from the data (first order).
+    /// `A_k^T P + P A_k < -eps I` with P learned from the data (first order).
     Pqlf,
     /// `A_k^T P + P A_k < -eps I` with a given P.
     P,
@@ -47,7 +47,7 @@ pub struct FitDsJob {
     pub output: PathBuf,
     /// 1 or 2.
     pub order: u8,
-    /// Default: o1 for order 1, alternating for order 2.
+    /// Default: pqlf for order 1, alternating for order 2.
     pub constraint: Option<DsConstraint>,
     /// The given P for [`DsConstraint::P`] (readMatrix text).
     pub p_file: Option<PathBuf>,
@@ -123,7 +123,7 @@ impl FitDsJob {
 
     fn constraint(&self) -> DsConstraint {
         self.constraint.unwrap_or(match self.order() {
-            Order::First => DsConstraint::O1,
+            Order::First => DsConstraint::Pqlf,
             Order::Second => DsConstraint::Alternating,
         })
     }
