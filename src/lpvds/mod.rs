@@ -7,13 +7,16 @@
 //! accelerations (second order, SESODS, `A_k = [[0, I], [A1_k, A2_k]]`) under the
 //! stability LMIs `A_k^T P + P A_k <= -eps I`, solved with Clarabel's PSD cones
 //! ([`fit`], [`sdp`]); the certificate `max_k lambda_max(A_k^T P + P A_k)` and the model
-//! type ([`model`]); and reproduction metrics ([`metrics`]). [`synthetic`] holds known
-//! stable systems for tests and the shipped demonstrations.
+//! type ([`model`]); and reproduction metrics ([`metrics`]; the ds-opt evaluation's
+//! own definitions, for comparisons with published figures, in [`dsopt`]). The
+//! scheduling GMM is [`schedule`]'s, the P search of P-QLF [`psearch`]'s.
+//! [`synthetic`] holds known stable systems for tests and the shipped demonstrations.
 //!
 //! Clarabel's `sdp` feature needs BLAS/LAPACK: the crate links the system OpenBLAS
 //! (Debian `libopenblas-dev`).
 
 pub mod demos;
+pub mod dsopt;
 pub mod error;
 pub mod fit;
 pub mod metrics;
