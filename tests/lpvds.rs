@@ -390,6 +390,7 @@ fn first_order_recovers_a_known_stable_system() {
         vec![
             Stage::Smoothing,
             Stage::Gmm,
+            Stage::PEstimation,
             Stage::Sdp,
             Stage::Certificate,
             Stage::Reproduction
@@ -789,7 +790,7 @@ fn pqlf_search_is_no_worse_than_the_estimate_or_o1() {
         assert!(f.model.certificate() < 0.0);
         f.report.objective
     };
-    let o1 = objective(base.clone());
+    let o1 = objective(base.clone().constraint(Constraint::O1));
     let mut no_search = base.clone().constraint(Constraint::Pqlf);
     no_search.pqlf_search_evals = 0;
     let estimate = objective(no_search);
