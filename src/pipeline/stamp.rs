@@ -18,8 +18,10 @@ use crate::dataset::write_file_atomic;
 /// of the earlier tandem are not current (2: `sample sca` writes one row per distinct
 /// feature vector, and splits group rows by their features; 3: stamps digest the job's
 /// serialised form instead of its command line; 4: CPSP cuts between the previous best point
-/// and the working-set solution in one pass, and fills the basis faster once converged).
-pub const STAGE_OUTPUTS_VERSION: &str = "4";
+/// and the working-set solution in one pass, and fills the basis faster once converged; 5:
+/// `fit lpvds` defaults to the P-QLF constraint with a searched P, which its job does not
+/// name).
+pub const STAGE_OUTPUTS_VERSION: &str = "5";
 
 /// A stamp as read back: whether the stage's gate failed and how long it took.
 #[derive(Debug, Clone, Copy, PartialEq)]
