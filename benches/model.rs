@@ -24,7 +24,7 @@ use tandem::kinematics::Setup;
 use tandem::model::{BasisPrecision, PairBoundaryEvaluator, PairOptions, RbfBoundary};
 
 mod common;
-use common::{cpu_time, random_q, synthetic_basis};
+use common::{cpu_time, pair_gamma_grad_time, random_q, synthetic_basis};
 
 fn bench(c: &mut Criterion) {
     let setup = Setup::embedded_default().expect("embedded setup");
@@ -46,17 +46,9 @@ fn bench(c: &mut Criterion) {
             .expect("fits f32");
         let mut eval = PairBoundaryEvaluator::new(pair.clone(), b, PairOptions::default())
             .expect("matching dimension");
-        let (mut gi, mut gj) = ([0.0; 7], [0.0; 7]);
         let name = format!("pair_gamma_grad_3000_{precision:?}").to_lowercase();
         group.bench_function(name, |bench| {
-            bench.iter_custom(|iters| {
-                cpu_time(iters, || {
-                    black_box(
-                        eval.gamma_gradient(black_box(&qi), black_box(&qj), &mut gi, &mut gj)
-                            .expect("finite input"),
-                    );
-                })
-            })
+            bench.iter_custom(|iters| pair_gamma_grad_time(iters, &mut eval, &qi, &qj))
         });
     }
     // A feature vector of a random configuration, as the pair benchmark evaluates.
@@ -108,16 +100,8 @@ fn fig8(c: &mut Criterion) {
             let qj = random_q(&mut rng, &pair.second);
             let mut eval = PairBoundaryEvaluator::new(pair.clone(), b, PairOptions::default())
                 .expect("matching dimension");
-            let (mut gi, mut gj) = ([0.0; 7], [0.0; 7]);
             group.bench_with_input(BenchmarkId::new(&name, k), &k, |bench, _| {
-                bench.iter_custom(|iters| {
-                    cpu_time(iters, || {
-                        black_box(
-                            eval.gamma_gradient(black_box(&qi), black_box(&qj), &mut gi, &mut gj)
-                                .expect("finite input"),
-                        );
-                    })
-                })
+                bench.iter_custom(|iters| pair_gamma_grad_time(iters, &mut eval, &qi, &qj))
             });
         }
     }

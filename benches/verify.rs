@@ -22,7 +22,7 @@ use tandem::model::{PairBoundaryEvaluator, PairOptions, RbfBoundary};
 use tandem::verify::{Controller, GammaMode, VerifyParams};
 
 mod common;
-use common::{cpu_time, synthetic_basis};
+use common::{cpu_time, pair_gamma_grad_time, synthetic_basis};
 
 /// Configurations inside 80 % of the joint ranges, away from the limits.
 fn random_q(rng: &mut ChaCha8Rng, arm: &Arm) -> Vec<f64> {
@@ -80,14 +80,7 @@ fn bench(c: &mut Criterion) {
         });
     }
     group.bench_function("gamma_grad_3000", |bench| {
-        bench.iter_custom(|iters| {
-            cpu_time(iters, || {
-                black_box(
-                    eval.gamma_gradient(black_box(&qi), black_box(&qj), &mut gi, &mut gj)
-                        .expect("finite input"),
-                );
-            })
-        })
+        bench.iter_custom(|iters| pair_gamma_grad_time(iters, &mut eval, &qi, &qj))
     });
     group.finish();
 }

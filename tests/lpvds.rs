@@ -18,6 +18,18 @@ use tandem::lpvds::{
     SavitzkyGolay, Stage,
 };
 
+/// One component at the origin with covariance 4 I: the scheduling of a single linear DS.
+fn one_wide_component() -> GaussianMixture {
+    GaussianMixture::new(
+        arr1(&[1.0]).view(),
+        arr2(&[[0.0, 0.0]]).view(),
+        Array3::from_shape_vec((1, 2, 2), vec![4.0, 0.0, 0.0, 4.0])
+            .unwrap()
+            .view(),
+    )
+    .unwrap()
+}
+
 fn shipped_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/demos/synthetic-2d")
 }
@@ -406,14 +418,7 @@ fn first_order_recovers_a_known_stable_system() {
 /// `allow_unstable`.
 #[test]
 fn unstable_data_is_fitted_under_the_constraint() {
-    let single = GaussianMixture::new(
-        arr1(&[1.0]).view(),
-        arr2(&[[0.0, 0.0]]).view(),
-        Array3::from_shape_vec((1, 2, 2), vec![4.0, 0.0, 0.0, 4.0])
-            .unwrap()
-            .view(),
-    )
-    .unwrap();
+    let single = one_wide_component();
     let spiral = LpvDs::new(
         Order::First,
         single.clone(),
@@ -753,14 +758,7 @@ fn second_order_unstable_data_is_fitted_under_the_shared_p() {
 /// `A + A^T < 0` matches: the searched P must fit it far better than O1.
 #[test]
 fn pqlf_search_is_no_worse_than_the_estimate_or_o1() {
-    let single = GaussianMixture::new(
-        arr1(&[1.0]).view(),
-        arr2(&[[0.0, 0.0]]).view(),
-        Array3::from_shape_vec((1, 2, 2), vec![4.0, 0.0, 0.0, 4.0])
-            .unwrap()
-            .view(),
-    )
-    .unwrap();
+    let single = one_wide_component();
     let shear = LpvDs::new(
         Order::First,
         single.clone(),

@@ -6,7 +6,9 @@ use std::time::{Duration, Instant};
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use std::hint::black_box;
 use tandem::kinematics::{Arm, ArmPair};
+use tandem::model::PairBoundaryEvaluator;
 use tandem::verify::thread_cpu_seconds;
 
 /// Time of `iters` calls of `f`: the benchmark thread's CPU time where available (the
@@ -52,4 +54,21 @@ pub fn synthetic_basis(
     }
     let weights = (0..k).map(|_| rng.random_range(-10.0..10.0)).collect();
     (basis, weights)
+}
+
+/// CPU time of `iters` evaluations of Gamma and dGamma/dq (FK of both arms, the kernel and
+/// the pull-back) at `(qi, qj)`, for `Bencher::iter_custom`.
+pub fn pair_gamma_grad_time(
+    iters: u64,
+    eval: &mut PairBoundaryEvaluator,
+    qi: &[f64],
+    qj: &[f64],
+) -> Duration {
+    let (mut gi, mut gj) = (vec![0.0; qi.len()], vec![0.0; qj.len()]);
+    cpu_time(iters, || {
+        black_box(
+            eval.gamma_gradient(black_box(qi), black_box(qj), &mut gi, &mut gj)
+                .expect("finite input"),
+        );
+    })
 }
