@@ -22,7 +22,11 @@ threads=()
 
 export SOURCE_DATE_EPOCH=0
 status=0
-/usr/bin/env time -f '%e %M' -o "$run.time" "$tandem" "${threads[@]}" run --setup "$setup" \
+# GNU time records wall seconds and peak memory for the card, when it is installed.
+timer=()
+[ -x /usr/bin/time ] && timer=(/usr/bin/time -f '%e %M' -o "$run.time")
+rm -f "$run.time"
+"${timer[@]}" "$tandem" "${threads[@]}" run --setup "$setup" \
     --out "$run" --seed 0 --quiet --json > "$run.json" || status=$?
 if [ "$status" -ne 0 ]; then
     echo "ship-models: tandem run exited $status; $run/report.md says why" >&2
