@@ -34,7 +34,7 @@ def tandem(*args):
 
 def dataset_rows(path):
     info = json.loads(tandem("dataset", "info", path, "--json"))
-    counts = info.get("counts") or info.get("rows_per_label") or {}
+    counts = info["counts"]
     return {"rows": info.get("rows"), "counts": counts}
 
 

@@ -83,10 +83,7 @@ def training_rows(tandem_bin, model):
     except (OSError, subprocess.CalledProcessError, json.JSONDecodeError):
         return None
     params = dict(info.get("meta", {}).get("params", []))
-    for key in ("n_points", "train_rows", "rows"):
-        if key in params:
-            return int(float(params[key]))
-    return None
+    return int(params["n_points"]) if "n_points" in params else None
 
 
 def published_size(name):

@@ -42,6 +42,13 @@ fn shipped() -> Vec<(PathBuf, Value)> {
         .collect()
 }
 
+/// `tandem eval MODEL DATA --json EXTRA...` (which must succeed), parsed.
+fn eval_json(model: &Path, data: &Path, extra: &[&str]) -> Value {
+    let mut args = vec!["-q", "eval", s(model), s(data), "--json"];
+    args.extend(extra);
+    serde_json::from_slice(&ok(&args).stdout).unwrap()
+}
+
 /// A sampled rate may differ from the card's by four binomial standard deviations of the
 /// fresh sample (at the card's rate, at least one pair's worth) and 0.2 points.
 fn assert_close(what: &str, fresh: f64, card: f64, n: f64) {
@@ -64,8 +71,11 @@ fn shipped_files_match_their_cards_and_setups() {
             setup.display()
         );
         let files = c["files"].as_object().unwrap();
-        let mut listed: Vec<&String> = files.keys().collect();
-        listed.sort();
+        assert!(
+            !files.is_empty(),
+            "{}: the card lists no files",
+            dir.display()
+        );
         for (name, hash) in files {
             assert_eq!(
                 sha256(&dir.join(name)),
@@ -104,7 +114,6 @@ fn shipped_files_match_their_cards_and_setups() {
             (g1 - g2).abs() < 1e-4 * (1.0 + g1.abs()),
             "Gamma {g1} vs {g2}"
         );
-        assert!(!listed.is_empty());
     }
 }
 
@@ -128,8 +137,7 @@ fn shipped_boundaries_meet_their_cards_on_fresh_off_grid_pairs() {
             s(&data),
         ]);
         let boundary = dir.join("boundary.tndm");
-        let out = ok(&["-q", "eval", s(&boundary), s(&data), "--json"]);
-        let fresh: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let fresh = eval_json(&boundary, &data, &[]);
         let want = &c["boundary"]["offgrid_test"];
         let conf = &fresh["confusion"];
         let collided = (conf["fp"].as_u64().unwrap() + conf["tn"].as_u64().unwrap()) as f64;
@@ -186,16 +194,7 @@ fn shipped_workspace_models_give_their_cards_figures_on_regenerated_grids() {
                     "-o",
                     s(&data),
                 ]);
-                let out = ok(&[
-                    "-q",
-                    "eval",
-                    s(&model),
-                    s(&data),
-                    "--json",
-                    "--min-reachable-above",
-                    "0",
-                ]);
-                let fresh: Value = serde_json::from_slice(&out.stdout).unwrap();
+                let fresh = eval_json(&model, &data, &["--min-reachable-above", "0"]);
                 let share = &fresh["reachable_above"];
                 let what = format!("{} {arm}, {values} values per joint", dir.display());
                 assert_eq!(share["count"], card["count"], "{what}");
