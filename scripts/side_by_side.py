@@ -13,13 +13,13 @@ evaluated here, in float64, on the authors' own test points with the authors' la
 """
 
 import json
-import math
 import os
 import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from pyensure import ensure  # noqa: E402
+from svgplot import panels  # noqa: E402
 
 np = ensure("numpy", "numpy")
 
@@ -94,74 +94,23 @@ def published_size(name):
 def svg_fig9(rows, path):
     """Two panels, FPR and TPR (off-grid test half, tandem's labels) against training
     size on a log axis; the basis size is written next to each point."""
-    width, height, pad = 760, 330, 55
-    panel_w = (width - 3 * pad) / 2
-    xs = [r["train"] for r in rows if r["train"]]
-    lo, hi = math.log10(min(xs) / 1.5), math.log10(max(xs) * 1.5)
-
-    def px(v, x0):
-        return x0 + (math.log10(v) - lo) / (hi - lo) * panel_w
-
-    parts = [
-        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
-        'font-family="sans-serif" font-size="11">',
-        f'<rect width="{width}" height="{height}" fill="white"/>',
+    kinds = [
+        ("tandem", "tandem (default plan)", "#d62728", "triangle"),
+        ("CPSP", "published CPSP", "#1f77b4", "circle"),
+        ("Optimal", "published exact", "#2ca02c", "square"),
     ]
-    colours = {"tandem": "#d62728", "CPSP": "#1f77b4", "Optimal": "#2ca02c"}
-    for k, (key, title) in enumerate([("fpr", "FPR (%)"), ("tpr", "TPR (%)")]):
-        x0 = pad + k * (panel_w + pad)
-        vals = [r["random"][key] for r in rows if r["train"]]
-        ylo, yhi = min(vals), max(vals)
-        span = max(yhi - ylo, 0.5)
-        ylo, yhi = ylo - 0.15 * span, yhi + 0.15 * span
-        top, bottom = 30, height - 45
-
-        def py(v):
-            return bottom - (v - ylo) / (yhi - ylo) * (bottom - top)
-
-        parts.append(
-            f'<rect x="{x0}" y="{top}" width="{panel_w}" height="{bottom - top}" '
-            'fill="none" stroke="#444"/>'
-        )
-        parts.append(f'<text x="{x0 + panel_w / 2}" y="18" text-anchor="middle">{title}, off-grid test half</text>')
-        for t in range(int(math.floor(lo)), int(math.ceil(hi)) + 1):
-            for m in (1, 2, 5):
-                v = m * 10**t
-                if lo <= math.log10(v) <= hi:
-                    x = px(v, x0)
-                    parts.append(f'<line x1="{x}" y1="{bottom}" x2="{x}" y2="{bottom + 4}" stroke="#444"/>')
-                    parts.append(f'<text x="{x}" y="{bottom + 16}" text-anchor="middle">{v // 1000:g}k</text>')
-        for i in range(5):
-            v = ylo + (yhi - ylo) * i / 4
-            y = py(v)
-            parts.append(f'<line x1="{x0 - 4}" y1="{y}" x2="{x0}" y2="{y}" stroke="#444"/>')
-            parts.append(f'<text x="{x0 - 6}" y="{y + 4}" text-anchor="end">{v:.2f}</text>')
-        parts.append(
-            f'<text x="{x0 + panel_w / 2}" y="{height - 12}" text-anchor="middle">training pairs (log)</text>'
-        )
-        for r in rows:
-            if not r["train"]:
-                continue
-            kind = "tandem" if r["name"] == "tandem" else r["name"].split("-")[-1]
-            x, y = px(r["train"], x0), py(r["random"][key])
-            c = colours.get(kind, "#000")
-            if kind == "Optimal":
-                parts.append(f'<rect x="{x - 4}" y="{y - 4}" width="8" height="8" fill="{c}"/>')
-            elif kind == "tandem":
-                parts.append(f'<path d="M{x},{y - 6} L{x + 5},{y + 4} L{x - 5},{y + 4} Z" fill="{c}"/>')
-            else:
-                parts.append(f'<circle cx="{x}" cy="{y}" r="4" fill="{c}"/>')
-            parts.append(f'<text x="{x + 6}" y="{y - 5}" fill="{c}">{r["n_sv"]}</text>')
-    legend = [("tandem", "tandem (default plan)"), ("CPSP", "published CPSP"), ("Optimal", "published exact")]
-    for i, (kind, text) in enumerate(legend):
-        x = pad + i * 170
-        parts.append(f'<circle cx="{x}" cy="{height - 28}" r="4" fill="{colours[kind]}"/>')
-        parts.append(f'<text x="{x + 8}" y="{height - 24}">{text} (label: basis size)</text>')
-    parts.append("</svg>")
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        f.write("\n".join(parts) + "\n")
-    os.replace(tmp, path)
+    series = []
+    for kind, label, colour, marker in kinds:
+        pts = [
+            (r["train"], r["random"], r["n_sv"])
+            for r in rows
+            if r["train"] and ("tandem" if r["name"] == "tandem" else r["name"].split("-")[-1]) == kind
+        ]
+        if pts:
+            series.append({"label": f"{label} (label: basis size)", "colour": colour, "marker": marker,
+                           "line": False, "points": pts})
+    panels(path, [("fpr", "FPR (%)"), ("tpr", "TPR (%)")], series, "training pairs (log)",
+           title_suffix=", off-grid test half")
 
 
 def main():
