@@ -36,13 +36,14 @@ s = json.load(open(sys.argv[1]))["summary"]
 if s["failures"] != s["scenarios"]:
     sys.exit("verify --no-gamma: %d of %d scenarios collided, expected all" % (s["failures"], s["scenarios"]))' \
     "$out/verify-no-gamma.json"
-# Workspace: train on 6 values per joint, hold out the 7-value grid. A grid this coarse
-# leaves wide gaps between nodes (97.5% of the held-out points above delta), so the
-# reachable gate is lowered from the default 0.98; the probe gate keeps its 0.99.
+# Workspace: train on 6 values per joint, hold out 20,000 random configurations. A grid
+# this coarse leaves wide gaps between nodes (95.3% of the held-out points above delta,
+# K = 8, measured), so the reachable gate is lowered from the default 0.98; the probe
+# gate keeps its 0.99.
 $t -q sample workspace kinematics/dual-iiwa.toml --arm left --values-per-joint 6 -o "$out/ws6"
-$t -q sample workspace kinematics/dual-iiwa.toml --arm left --values-per-joint 7 -o "$out/ws7"
+$t -q sample workspace kinematics/dual-iiwa.toml --arm left --random 20000 --seed 13 -o "$out/ws-random"
 $t -q train gmm "$out/ws6" --k 1..8 --restarts 2 --seed 4 -o "$out/ws.tndm"
-$t eval "$out/ws.tndm" "$out/ws7" --min-reachable-above 0.96 --seed 5 \
+$t eval "$out/ws.tndm" "$out/ws-random" --min-reachable-above 0.94 --seed 5 \
     --markdown "$out/workspace.md" --plots "$out/plots" --json "$out/workspace.json"
 $t -q fit lpvds datasets/demos/synthetic-2d -o "$out/ds.tndm"
 $t eval "$out/ds.tndm" datasets/demos/synthetic-2d --max-rmse 0.5 --max-final-error 0.05 \

@@ -38,17 +38,19 @@ def dataset_rows(path):
     return {"rows": info.get("rows"), "counts": counts}
 
 
-def unseen_grid(setup, arm, model):
-    """Reachable points of a grid the GMM never met (7 values per joint; training used 9,
-    the held-out evaluation 8) above its threshold, with no gate."""
+# A random set no stage of the run drew (the held-out set is the run's seed 13 stream).
+UNSEEN = {"count": 200_000, "seed": 424242}
+
+
+def unseen_random(setup, arm, model):
+    """Reachable points of configurations the GMM never met (drawn at random, another seed
+    than the held-out evaluation's) above its threshold, with no gate."""
     with tempfile.TemporaryDirectory() as tmp:
-        data = os.path.join(tmp, "grid")
-        tandem("-q", "sample", "workspace", setup, "--arm", arm, "--values-per-joint", str(UNSEEN_VALUES), "-o", data)
+        data = os.path.join(tmp, "random")
+        tandem("-q", "sample", "workspace", setup, "--arm", arm, "--random", str(UNSEEN["count"]),
+               "--seed", str(UNSEEN["seed"]), "-o", data)
         e = json.loads(tandem("-q", "eval", model, data, "--json", "--min-reachable-above", "0"))
-    return {"values_per_joint": UNSEEN_VALUES, "reachable_above": e["reachable_above"]}
-
-
-UNSEEN_VALUES = 7
+    return {**UNSEEN, "reachable_above": e["reachable_above"]}
 
 
 def rates(section):
@@ -83,7 +85,15 @@ def main():
         if f.startswith("workspace-") and f.endswith(".tndm"):
             arm = f[len("workspace-") : -len(".tndm")]
             section = load(os.path.join(report, f"workspace-{arm}.json"))
-            workspaces[arm] = {"file": f, "evaluation": section, "unseen_grid": unseen_grid(setup, arm, os.path.join(dest, f))}
+            heldout = load(os.path.join(run_dir, "datasets", f"workspace-{arm}-heldout", "meta.json"))
+            training = load(os.path.join(run_dir, "datasets", f"workspace-{arm}", "meta.json"))
+            workspaces[arm] = {
+                "file": f,
+                "values_per_joint": [len(v) for v in training["grid"]],
+                "heldout": heldout["params"]["random"],
+                "evaluation": section,
+                "unseen": unseen_random(setup, arm, os.path.join(dest, f)),
+            }
     ds_section = os.path.join(report, "ds.json")
     card = {
         "setup": name,
@@ -151,11 +161,12 @@ def main():
     for arm, w in workspaces.items():
         e = w["evaluation"]
         figures = (
-            f"K = {e['n_components']}, held-out reachable points above the threshold"
+            f"grid {'x'.join(map(str, w['values_per_joint']))} values per joint, K = {e['n_components']},"
+            f" held-out reachable points ({w['heldout']['count']:,} random configurations) above the threshold"
             f" {100 * e['reachable_above']['fraction']:.2f} % ({e['reachable_above']['count']:,}),"
             f" unreachable probes below it {100 * e['unreachable_below']['fraction']:.2f} %;"
-            f" on a grid it never met ({w['unseen_grid']['values_per_joint']} values per joint)"
-            f" {100 * w['unseen_grid']['reachable_above']['fraction']:.2f} % above"
+            f" on {w['unseen']['count']:,} other random configurations (seed {w['unseen']['seed']})"
+            f" {100 * w['unseen']['reachable_above']['fraction']:.2f} % above"
         )
         lines.append(f"| workspace GMM `{arm}` | `{w['file']}`, `workspace-{arm}/` | {figures} |")
     if card["ds"]:

@@ -163,14 +163,18 @@ fn run_makes_every_model_and_skips_current_stages() {
                 "3",
                 "--workspace-values",
                 "3",
+                "--workspace-heldout",
+                "20000",
                 "--gmm-k",
                 "1..2",
                 "--max-fpr",
                 gates[0],
                 "--min-tpr",
                 gates[1],
+                // A 3-value grid holds about 11 % of random held-out configurations
+                // above delta (K = 2, measured): the gate is checked, not the model.
                 "--min-reachable-above",
-                "0.5",
+                "0.05",
                 "--out",
             ])
             .arg(&out_arg)
@@ -530,6 +534,8 @@ fn run_without_the_fig14_case_and_the_ds() {
             "--no-ds",
             "--workspace-values",
             "3",
+            "--workspace-heldout",
+            "20000",
             "--gmm-k",
             "1..2",
             "--max-fpr",
@@ -537,7 +543,7 @@ fn run_without_the_fig14_case_and_the_ds() {
             "--min-tpr",
             "0.5",
             "--min-reachable-above",
-            "0.5",
+            "0.05",
             "--out",
         ])
         .arg(&out_arg)

@@ -70,14 +70,17 @@ fn run_and_rerun_by_hand(extra: &[&str]) -> serde_json::Value {
         "2",
         "--workspace-values",
         "3",
+        "--workspace-heldout",
+        "20000",
         "--gmm-k",
         "1..2",
         "--max-fpr",
         "0.9",
         "--min-tpr",
         "0.1",
+        // A 3-value grid holds about 11 % of random held-out configurations above delta.
         "--min-reachable-above",
-        "0.5",
+        "0.05",
     ];
     let mut args: Vec<String> = ["run", "--json", "--threads", "2"]
         .map(String::from)

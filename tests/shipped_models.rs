@@ -3,7 +3,7 @@
 //! the setup file shipped today (sha256), its SVMGrad export is the same function, and
 //! on a freshly sampled off-grid set (a seed no run uses) the boundary meets the figures on
 //! its card within sampling error; each workspace GMM gives its card's figures on its
-//! held-out grid and on a grid it never met, both made again.
+//! held-out set and on random configurations it never met, both drawn again.
 
 mod common;
 
@@ -164,24 +164,21 @@ fn shipped_boundaries_meet_their_cards_on_fresh_off_grid_pairs() {
 }
 
 #[test]
-fn shipped_workspace_models_give_their_cards_figures_on_regenerated_grids() {
+fn shipped_workspace_models_give_their_cards_figures_on_regenerated_sets() {
     for (dir, c) in shipped() {
         let setup = c["setup_file"].as_str().unwrap();
         for (arm, w) in c["workspace"].as_object().unwrap() {
             let model = dir.join(w["file"].as_str().unwrap());
-            // The held-out grid (8 values per joint) and the grid the model never met (7),
-            // made again: the card's counts exactly. The card, not this test, says whether
-            // they clear `tandem eval`'s 98 % floor (fender's iiwa 7 does not on 7 values).
-            let unseen = &w["unseen_grid"];
-            for (values, card) in [
-                ("8", &w["evaluation"]["reachable_above"]),
-                (
-                    unseen["values_per_joint"].to_string().as_str(),
-                    &unseen["reachable_above"],
-                ),
+            // The held-out set and a set the model never met (random configurations of
+            // two seeds), drawn again: the card's counts exactly. The card, not this test,
+            // says whether they clear `tandem eval`'s 98 % floor.
+            for (draws, card) in [
+                (&w["heldout"], &w["evaluation"]["reachable_above"]),
+                (&w["unseen"], &w["unseen"]["reachable_above"]),
             ] {
                 let t = tempfile::tempdir().unwrap();
-                let data = t.path().join("grid");
+                let data = t.path().join("random");
+                let (count, seed) = (draws["count"].to_string(), draws["seed"].to_string());
                 ok(&[
                     "-q",
                     "sample",
@@ -189,14 +186,19 @@ fn shipped_workspace_models_give_their_cards_figures_on_regenerated_grids() {
                     setup,
                     "--arm",
                     arm,
-                    "--values-per-joint",
-                    values,
+                    "--random",
+                    &count,
+                    "--seed",
+                    &seed,
                     "-o",
                     s(&data),
                 ]);
                 let fresh = eval_json(&model, &data, &["--min-reachable-above", "0"]);
                 let share = &fresh["reachable_above"];
-                let what = format!("{} {arm}, {values} values per joint", dir.display());
+                let what = format!(
+                    "{} {arm}, {count} configurations, seed {seed}",
+                    dir.display()
+                );
                 assert_eq!(share["count"], card["count"], "{what}");
                 assert_eq!(share["expected_side"], card["expected_side"], "{what}");
             }

@@ -455,3 +455,101 @@ fn reuse_fit_equals_a_fresh_fit_and_only_when_everything_matches() {
         "--reuse-fit",
     );
 }
+
+/// Points of a workspace dataset, each as the bits of its three coordinates.
+fn point_bits(dir: &Path) -> Vec<[u64; 3]> {
+    let p = load_points(dir).unwrap().points;
+    p.rows()
+        .into_iter()
+        .map(|r| [r[0].to_bits(), r[1].to_bits(), r[2].to_bits()])
+        .collect()
+}
+
+#[test]
+fn joints_that_never_move_the_point_get_one_value_and_random_sets_are_off_the_grid() {
+    let t = tempfile::tempdir().unwrap();
+    let values = |setup: &str, arm: &str, out: &Path| -> Vec<u64> {
+        let v = json(&[
+            "sample",
+            "workspace",
+            setup,
+            "--arm",
+            arm,
+            "--values-per-joint",
+            "5",
+            "-o",
+            s(out),
+            "--json",
+        ]);
+        v["values_per_joint"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|n| n.as_u64().unwrap())
+            .collect()
+    };
+    // Fender's arms end at the wrist centre: q5..q7 do not move it. The iiwa 7 of the
+    // default setup ends at its flange, which q5 and q6 move.
+    let wrist = t.path().join("wrist");
+    assert_eq!(
+        values("kinematics/fender.toml", "iiwa7", &wrist),
+        [5, 5, 5, 5, 1, 1, 1]
+    );
+    let flange = t.path().join("flange");
+    assert_eq!(values(SETUP, "left", &flange), [5, 5, 5, 5, 5, 5, 1]);
+
+    // Random draws: the same bytes at any thread count, another seed other points, and
+    // not one of them a grid point.
+    let draw = |threads: &str, seed: &str| -> PathBuf {
+        let out = t.path().join(format!("random-{threads}-{seed}"));
+        ok(&[
+            "--threads",
+            threads,
+            "-q",
+            "sample",
+            "workspace",
+            SETUP,
+            "--arm",
+            "left",
+            "--random",
+            "5000",
+            "--seed",
+            seed,
+            "-o",
+            s(&out),
+        ]);
+        out
+    };
+    let (one, two, other) = (draw("1", "3"), draw("2", "3"), draw("1", "4"));
+    let read = |d: &Path| std::fs::read(d.join("points.npy")).unwrap();
+    assert_eq!(read(&one), read(&two), "random draws depend on threads");
+    assert_ne!(read(&one), read(&other), "the seed changes nothing");
+    let drawn = point_bits(&one);
+    assert!(drawn.len() > 3000, "{} of 5000 draws kept", drawn.len());
+    let grid: std::collections::HashSet<[u64; 3]> = point_bits(&flange).into_iter().collect();
+    assert!(
+        drawn.iter().all(|p| !grid.contains(p)),
+        "a random point is a grid point"
+    );
+    let meta: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(one.join("meta.json")).unwrap()).unwrap();
+    assert_eq!(
+        meta["params"]["random"],
+        serde_json::json!({"count": 5000, "seed": 3})
+    );
+
+    fails_with_one_line(
+        &[
+            "sample",
+            "workspace",
+            SETUP,
+            "--arm",
+            "left",
+            "--random",
+            "0",
+            "-o",
+            s(&t.path().join("zero")),
+        ],
+        "random configurations: expected at least 1",
+    );
+}

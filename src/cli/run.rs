@@ -76,8 +76,11 @@ pub struct RunArgs {
     /// Workspace grid: values per joint (default 9, the reference's; quick 6).
     #[arg(long, value_name = "N")]
     workspace_values: Option<usize>,
+    /// Held-out workspace set: random configurations per arm (default 200000; quick 20000).
+    #[arg(long, value_name = "N")]
+    workspace_heldout: Option<u64>,
     /// Gate: share of held-out reachable points above each workspace threshold
-    /// (default: `tandem eval`'s 0.98; quick 0.96).
+    /// (default: `tandem eval`'s 0.98; quick 0.94).
     #[arg(long, value_name = "F")]
     min_reachable_above: Option<f64>,
     /// Component counts tried for each workspace GMM (default 1..20; quick 1..6).
@@ -122,6 +125,7 @@ impl RunArgs {
             max_failures: self.max_failures,
             no_fig14: self.no_fig14,
             workspace_values: self.workspace_values,
+            workspace_heldout: self.workspace_heldout,
             min_reachable_above: self.min_reachable_above,
             gmm_k: self.gmm_k.clone(),
             demos: self.demos.clone(),

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Subcommand;
-use tandem::dataset::workspace::{DEFAULT_MIN_Z, DEFAULT_VALUES_PER_JOINT};
+use tandem::dataset::workspace::{RandomDraws, DEFAULT_MIN_Z, DEFAULT_VALUES_PER_JOINT};
 use tandem::model::{export_workspace_gmm, WORKSPACE_FILES};
 use tandem::pipeline::SampleWorkspaceJob;
 
@@ -42,6 +42,13 @@ pub struct SampleWorkspaceArgs {
     /// Also store the joint values (`joints.npy`).
     #[arg(long)]
     pub keep_joints: bool,
+    /// Instead of the grid, N configurations drawn uniformly over its joint spans (an
+    /// off-grid set, to hold out from a grid's fit).
+    #[arg(long, value_name = "N")]
+    pub random: Option<u64>,
+    /// Seed of the `--random` draws.
+    #[arg(long, default_value_t = 0, requires = "random")]
+    pub seed: u64,
     /// Output dataset directory.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -62,6 +69,10 @@ pub fn sample(args: SampleWorkspaceArgs, global: &GlobalArgs) -> Result<Outcome>
         min_z: (!args.no_filter).then_some(args.min_z),
         tool_length: args.tool_length,
         keep_joints: args.keep_joints,
+        random: args.random.map(|count| RandomDraws {
+            count,
+            seed: args.seed,
+        }),
         force: args.force,
     };
     let w = job.run(&mut Progress::new(global.quiet || args.json))?;
@@ -81,21 +92,7 @@ pub fn print_workspace_sample(
             serde_json::to_string_pretty(&SampleWorkspaceJob::summary_json(w))?
         );
     } else if !quiet {
-        let m = &w.meta;
-        outln!(
-            "{}: {} configurations ({} values per joint), kept {} points, rejected {} in {:.2} s -> {}",
-            m.arm,
-            m.configurations,
-            m.grid
-                .iter()
-                .map(|a| a.len().to_string())
-                .collect::<Vec<_>>()
-                .join("x"),
-            m.rows,
-            m.rejected,
-            w.seconds,
-            w.path.display()
-        );
+        outln!("{}", SampleWorkspaceJob::summary_line(w));
     }
     Ok(())
 }

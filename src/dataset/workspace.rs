@@ -12,17 +12,24 @@
 //! evenly spaced values over the full limits of every joint but the last, which is
 //! fixed at 0 (clamped into its limits) since it does not move the flange position;
 //! a revolute joint with more than a turn of range (the UR5) gets one turn about the
-//! middle of its range, end point excluded.
+//! middle of its range, end point excluded. Any other joint that never moves the point
+//! (the wrist joints of an arm whose end effector is its wrist centre) is fixed the same
+//! way: a grid over it would repeat every point, and the repeats would weigh as evidence
+//! in the GMM's model selection while costing fitting time.
 //! The reference pipeline is the default: 9 values per joint over q1..q6, q7 = 0, and
-//! only positions with base-frame z > 0.17 kept. Enumeration runs in parallel over
-//! fixed chunks concatenated in grid order, so the output is byte-identical for any
-//! thread count.
+//! only positions with base-frame z > 0.17 kept. With [`RandomDraws`] the same joint
+//! spans are drawn uniformly instead: an off-grid set, which shares no point with any
+//! grid, for a held-out evaluation. Enumeration and draws run in parallel over fixed
+//! chunks concatenated in order (draw chunk `c` from ChaCha8 stream `c`), so the output
+//! is byte-identical for any thread count.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use nalgebra::{IsometryMatrix3, Point3};
 use ndarray::Array2;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -60,6 +67,18 @@ pub struct WorkspaceGridParams {
     pub tool_length: f64,
     /// Also store the joint values of every kept point (`joints.npy`).
     pub keep_joints: bool,
+    /// Instead of the grid, draw this many configurations uniformly over the same
+    /// joint spans (`values_per_joint` is then unused).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub random: Option<RandomDraws>,
+}
+
+/// Configurations drawn uniformly within the workspace grid's joint spans.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RandomDraws {
+    pub count: u64,
+    pub seed: u64,
 }
 
 impl Default for WorkspaceGridParams {
@@ -69,6 +88,7 @@ impl Default for WorkspaceGridParams {
             min_z: Some(DEFAULT_MIN_Z),
             tool_length: 0.0,
             keep_joints: false,
+            random: None,
         }
     }
 }
@@ -78,6 +98,9 @@ impl WorkspaceGridParams {
         let usage = |m: String| Err(DatasetError::Usage(m));
         if self.values_per_joint < 1 {
             return usage("values per joint: expected at least 1, got 0".into());
+        }
+        if self.random.is_some_and(|r| r.count == 0) {
+            return usage("random configurations: expected at least 1, got 0".into());
         }
         if let Some(z) = self.min_z {
             if !z.is_finite() {
@@ -102,10 +125,139 @@ pub struct WorkspacePoints {
     pub points: Array2<f64>,
     /// n x dof joint values, when `keep_joints`.
     pub joints: Option<Array2<f64>>,
-    /// The values of every joint on the grid (rad or m).
+    /// The values of every joint on the grid (rad or m); for random draws, each joint's
+    /// span (its two ends, or its one value when fixed).
     pub grid: Vec<Vec<f64>>,
     /// Grid configurations visited (kept + rejected).
     pub configurations: u64,
+}
+
+/// How one joint of the workspace set is sampled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum JointSpan {
+    /// One value: the last joint, and joints that never move the point.
+    Fixed(f64),
+    /// The joint's limits, both ends included.
+    Range(f64, f64),
+    /// One turn from this start, its end excluded (a revolute joint of over a turn).
+    Turn(f64),
+}
+
+impl JointSpan {
+    fn values(self, m: usize) -> Vec<f64> {
+        match self {
+            JointSpan::Fixed(v) => vec![v],
+            JointSpan::Range(lo, hi) if m == 1 => vec![0.5 * (lo + hi)],
+            JointSpan::Range(lo, hi) => (0..m)
+                .map(|k| lo + (hi - lo) * k as f64 / (m - 1) as f64)
+                .collect(),
+            JointSpan::Turn(start) if m == 1 => vec![start + std::f64::consts::PI],
+            JointSpan::Turn(start) => (0..m)
+                .map(|k| start + std::f64::consts::TAU * k as f64 / m as f64)
+                .collect(),
+        }
+    }
+
+    /// The span's ends (one value when fixed), as a random set's metadata records it.
+    fn bounds(self) -> Vec<f64> {
+        match self {
+            JointSpan::Fixed(v) => vec![v],
+            JointSpan::Range(lo, hi) => vec![lo, hi],
+            JointSpan::Turn(start) => vec![start, start + std::f64::consts::TAU],
+        }
+    }
+
+    fn draw(self, rng: &mut ChaCha8Rng) -> f64 {
+        match self {
+            JointSpan::Fixed(v) => v,
+            JointSpan::Range(lo, hi) if lo < hi => rng.random_range(lo..=hi),
+            JointSpan::Range(lo, _) => lo,
+            JointSpan::Turn(start) => start + rng.random_range(0.0..std::f64::consts::TAU),
+        }
+    }
+}
+
+/// Tolerance (m) below which moving a joint counts as not moving the point.
+const MOTIONLESS: f64 = 1e-9;
+
+/// The spans of every joint of `arm` (base frame: the base pose does not matter): see
+/// the module documentation. A joint "never moves the point" when setting it to either
+/// end or the middle of its span leaves the point within [`MOTIONLESS`] in 32 fixed
+/// random configurations: its axis passes through the point.
+fn joint_spans(arm: &Arm, tool: &Point3<f64>) -> Vec<JointSpan> {
+    let joints = arm.robot.joints();
+    let n = joints.len();
+    let rest = |lo: f64, hi: f64| JointSpan::Fixed(0f64.clamp(lo, hi));
+    let mut spans: Vec<JointSpan> = joints
+        .iter()
+        .enumerate()
+        .map(|(j, joint)| {
+            let (lo, hi) = (joint.limits.lower, joint.limits.upper);
+            let (lo, hi) = (lo.min(hi), hi.max(lo));
+            if j + 1 == n {
+                rest(lo, hi)
+            } else if joint.kind == crate::kinematics::JointKind::Revolute
+                && hi - lo > std::f64::consts::TAU
+            {
+                // More than a turn (the UR5's +-360 deg): one turn about the middle
+                // of the range holds every pose, without the duplicate end point.
+                JointSpan::Turn(0.5 * (lo + hi) - std::f64::consts::PI)
+            } else {
+                JointSpan::Range(lo, hi)
+            }
+        })
+        .collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let draws: Vec<Vec<f64>> = (0..32)
+        .map(|_| spans.iter().map(|s| s.draw(&mut rng)).collect())
+        .collect();
+    let mut state = arm.new_state();
+    let mut position = |q: &[f64]| {
+        arm.forward(q, &mut state);
+        state.chain.end_effector * tool
+    };
+    for j in 0..n.saturating_sub(1) {
+        let probes = match spans[j] {
+            JointSpan::Fixed(_) => continue,
+            JointSpan::Range(lo, hi) => [lo, 0.5 * (lo + hi), hi],
+            JointSpan::Turn(s) => [s, s + 2.0, s + 4.0],
+        };
+        let still = draws.iter().all(|d| {
+            let mut q = d.clone();
+            let p0 = position(&q);
+            probes.iter().all(|&v| {
+                q[j] = v;
+                (position(&q) - p0).norm() < MOTIONLESS
+            })
+        });
+        if still {
+            let (lo, hi) = (joints[j].limits.lower, joints[j].limits.upper);
+            spans[j] = rest(lo.min(hi), hi.max(lo));
+        }
+    }
+    spans
+}
+
+/// The arm with its base at the origin and no filters: positions in the base frame.
+fn base_frame_arm(src: &SetupArm) -> SetupArm {
+    let mut local: SetupArm = src.clone();
+    local.arm = Arm::new(
+        src.arm.name.clone(),
+        src.arm.robot.clone(),
+        IsometryMatrix3::identity(),
+    );
+    local.filters.clear();
+    local
+}
+
+/// How many joints move the end-effector point of `arm` (a tool of `tool_length` m
+/// included): the workspace grid's axes with more than one value.
+pub fn moving_joints(arm: &SetupArm, tool_length: f64) -> usize {
+    let tool = Point3::new(0.0, 0.0, tool_length);
+    joint_spans(&base_frame_arm(arm).arm, &tool)
+        .iter()
+        .filter(|s| !matches!(s, JointSpan::Fixed(_)))
+        .count()
 }
 
 /// The workspace grid of `arm`: see the module documentation.
@@ -114,34 +266,10 @@ pub fn workspace_grid(
     params: &WorkspaceGridParams,
 ) -> Result<JointGrid, DatasetError> {
     params.check()?;
-    let joints = arm.arm.robot.joints();
-    let n = joints.len();
-    let axes: Vec<Vec<f64>> = joints
-        .iter()
-        .enumerate()
-        .map(|(j, joint)| {
-            let (lo, hi) = (joint.limits.lower, joint.limits.upper);
-            if j + 1 == n {
-                vec![0f64.clamp(lo.min(hi), hi.max(lo))]
-            } else if params.values_per_joint == 1 {
-                vec![0.5 * (lo + hi)]
-            } else if joint.kind == crate::kinematics::JointKind::Revolute
-                && hi - lo > 2.0 * std::f64::consts::PI
-            {
-                // More than a turn (the UR5's +-360 deg): one turn about the middle
-                // of the range holds every pose, without the duplicate end point.
-                let m = params.values_per_joint;
-                let start = 0.5 * (lo + hi) - std::f64::consts::PI;
-                (0..m)
-                    .map(|k| start + 2.0 * std::f64::consts::PI * k as f64 / m as f64)
-                    .collect()
-            } else {
-                let m = params.values_per_joint;
-                (0..m)
-                    .map(|k| lo + (hi - lo) * k as f64 / (m - 1) as f64)
-                    .collect()
-            }
-        })
+    let tool = Point3::new(0.0, 0.0, params.tool_length);
+    let axes: Vec<Vec<f64>> = joint_spans(&base_frame_arm(arm).arm, &tool)
+        .into_iter()
+        .map(|s| s.values(params.values_per_joint))
         .collect();
     JointGrid::from_axes(axes).map_err(|e| DatasetError::Usage(e.to_string()))
 }
@@ -165,8 +293,8 @@ pub fn find_arm(setup: &Setup, name_or_index: &str) -> Result<usize, DatasetErro
     )))
 }
 
-/// Samples the workspace of arm `arm` (0-based) of `setup` in memory.
-/// `progress(done, total)` is called with configuration counts.
+/// Samples the workspace of arm `arm` (0-based) of `setup` in memory: the grid, or
+/// `params.random`'s draws. `progress(done, total)` is called with configuration counts.
 pub fn sample_workspace(
     setup: &Setup,
     arm: usize,
@@ -179,22 +307,23 @@ pub fn sample_workspace(
             setup.arms.len()
         ))
     })?;
-    let grid = workspace_grid(src, params)?;
-    // The same arm with its base at the origin: positions come out in the base frame.
-    let mut local: SetupArm = src.clone();
-    local.arm = Arm::new(
-        src.arm.name.clone(),
-        src.arm.robot.clone(),
-        IsometryMatrix3::identity(),
-    );
-    local.filters.clear();
+    params.check()?;
+    let local = base_frame_arm(src);
+    let tool = Point3::new(0.0, 0.0, params.tool_length);
+    let spans = joint_spans(&local.arm, &tool);
+    let grid = JointGrid::from_axes(
+        spans
+            .iter()
+            .map(|s| s.values(params.values_per_joint))
+            .collect(),
+    )
+    .map_err(|e| DatasetError::Usage(e.to_string()))?;
     let walker = ArmGrid {
         arm: &local,
         grid: grid.clone(),
     };
-    let total = grid.len();
+    let total = params.random.map_or(grid.len(), |r| r.count);
     let dof = grid.dof();
-    let tool = Point3::new(0.0, 0.0, params.tool_length);
     let chunks = total.div_ceil(CHUNK);
     let mut points: Vec<f64> = Vec::new();
     let mut joints: Vec<f64> = Vec::new();
@@ -208,15 +337,32 @@ pub fn sample_workspace(
                 let mut p = Vec::new();
                 let mut q = Vec::new();
                 let end = ((c + 1) * CHUNK).min(total);
-                walker.walk(c * CHUNK..end, |_, qs, state| {
-                    let x = state.chain.end_effector * tool;
+                let mut keep = |qs: &[f64], x: Point3<f64>| {
                     if params.min_z.is_none_or(|z| x.z > z) {
                         p.extend_from_slice(&[x.x, x.y, x.z]);
                         if params.keep_joints {
                             q.extend_from_slice(qs);
                         }
                     }
-                });
+                };
+                match params.random {
+                    None => walker.walk(c * CHUNK..end, |_, qs, state| {
+                        keep(qs, state.chain.end_effector * tool)
+                    }),
+                    Some(r) => {
+                        let mut rng = ChaCha8Rng::seed_from_u64(r.seed);
+                        rng.set_stream(c);
+                        let mut state = local.arm.new_state();
+                        let mut qs = vec![0.0; dof];
+                        for _ in c * CHUNK..end {
+                            for (v, s) in qs.iter_mut().zip(&spans) {
+                                *v = s.draw(&mut rng);
+                            }
+                            local.arm.forward(&qs, &mut state);
+                            keep(&qs, state.chain.end_effector * tool);
+                        }
+                    }
+                }
                 (p, q)
             })
             .collect();
@@ -236,7 +382,10 @@ pub fn sample_workspace(
         arm: src.arm.name.clone(),
         points,
         joints,
-        grid: grid.axes().to_vec(),
+        grid: match params.random {
+            None => grid.axes().to_vec(),
+            Some(_) => spans.iter().map(|s| s.bounds()).collect(),
+        },
         configurations: total,
     })
 }
@@ -258,7 +407,8 @@ pub struct WorkspaceMeta {
     /// Element type of `points.npy` (`"f64"`).
     pub dtype: String,
     pub joint_names: Vec<String>,
-    /// Values of every joint on the grid (rad for revolute, m for prismatic joints).
+    /// Values of every joint on the grid (rad for revolute, m for prismatic joints); for
+    /// random draws (`params.random`), each joint's span: its two ends, or its one value.
     pub grid: Vec<Vec<f64>>,
     pub params: WorkspaceGridParams,
     pub configurations: u64,
@@ -269,6 +419,20 @@ pub struct WorkspaceMeta {
     /// sha256 of `points.npy`.
     pub points_sha256: String,
     pub has_joints: bool,
+}
+
+impl WorkspaceMeta {
+    /// How the configurations were chosen: "9x9x9x9x9x9x1 values per joint", or "random,
+    /// seed 13".
+    pub fn sampling(&self) -> String {
+        match self.params.random {
+            Some(r) => format!("random, seed {}", r.seed),
+            None => {
+                let values: Vec<String> = self.grid.iter().map(|a| a.len().to_string()).collect();
+                format!("{} values per joint", values.join("x"))
+            }
+        }
+    }
 }
 
 /// A written workspace dataset.

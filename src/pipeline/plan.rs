@@ -38,6 +38,7 @@ pub struct RunOptions {
     pub max_failures: Option<usize>,
     pub no_fig14: bool,
     pub workspace_values: Option<usize>,
+    pub workspace_heldout: Option<u64>,
     pub min_reachable_above: Option<f64>,
     pub gmm_k: Option<String>,
     /// Demonstrations of the DS stage (default: the shipped synthetic set).
@@ -68,9 +69,15 @@ pub struct RunPlan {
     pub max_failures: usize,
     pub fig14: bool,
     pub workspace_values: usize,
-    /// Values per joint of the held-out workspace grid: a different grid, so its points
-    /// are not the training points.
-    pub workspace_heldout_values: usize,
+    /// Values per joint for an arm whose end-effector point moves with four joints or
+    /// fewer (an arm described to its wrist centre, as the Fender setup's): its grid has
+    /// far fewer points, and 9 values leave 97.95% of held-out points above delta on the
+    /// Fender iiwa 7, 13 values 99.58% (measured; BENCHMARKS.md).
+    pub workspace_values_few_joints: usize,
+    /// Configurations of the held-out workspace set, drawn at random over the grid's
+    /// joint spans: off the grid, so no held-out point is a training point, and the
+    /// figure is the one a controller meets between the nodes.
+    pub workspace_heldout_points: u64,
     pub gmm_k: String,
     pub gmm_restarts: usize,
     /// Workspace gate: share of held-out reachable points above the threshold (None:
@@ -109,15 +116,21 @@ impl RunPlan {
             max_failures: a.max_failures.unwrap_or(if q { 5 } else { 0 }),
             fig14: !a.no_fig14,
             workspace_values,
-            workspace_heldout_values: workspace_values.saturating_sub(1),
+            workspace_values_few_joints: a.workspace_values.unwrap_or(if q { 9 } else { 13 }),
+            workspace_heldout_points: a.workspace_heldout.unwrap_or(if q {
+                20_000
+            } else {
+                200_000
+            }),
             gmm_k: a
                 .gmm_k
                 .clone()
                 .unwrap_or_else(|| if q { "1..6" } else { "1..20" }.to_string()),
             gmm_restarts: if q { 2 } else { 5 },
-            // A 6-value grid leaves wide gaps between its nodes: about 97.5% of a
-            // held-out grid's points lie above delta (measured), not 98%.
-            min_reachable_above: a.min_reachable_above.or(q.then_some(0.96)),
+            // A 6-value grid leaves wide gaps between its nodes: 95.06 / 94.94 / 94.92%
+            // of 20,000 random held-out configurations lie above delta (K = 6, seeds 13,
+            // 5, 7; dual-iiwa left arm, measured), not 98%.
+            min_reachable_above: a.min_reachable_above.or(q.then_some(0.94)),
             ds: !a.no_ds,
         }
     }
@@ -131,6 +144,9 @@ impl RunPlan {
         }
         if self.workspace_values < 3 {
             invalid!("--workspace-values: expected at least 3");
+        }
+        if self.workspace_heldout_points == 0 {
+            invalid!("--workspace-heldout: expected at least 1 configuration");
         }
         for (flag, v) in [("--max-fpr", self.max_fpr), ("--min-tpr", self.min_tpr)] {
             if !(0.0..=1.0).contains(&v) {

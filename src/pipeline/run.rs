@@ -27,6 +27,7 @@ use super::{
     RunOptions, RunPlan, SampleScaJob, SampleWorkspaceJob, SplitJob, SubsampleJob,
     TrainBoundaryJob, TrainWorkspaceJob, VerifyJob,
 };
+use crate::dataset::workspace::{moving_joints, RandomDraws};
 use crate::dataset::{write_file_atomic, ScaDataset};
 use crate::kinematics::Setup;
 use crate::sca::{grid_summary, GridSummary};
@@ -471,15 +472,22 @@ pub fn run(
 
     // Reachable workspace, one GMM per arm.
     let mut workspace_models: Vec<PathBuf> = Vec::new();
-    for name in &arms {
+    for (name, arm) in arms.iter().zip(&setup.arms) {
+        let values = if moving_joints(arm, 0.0) <= 4 {
+            plan.workspace_values_few_joints
+        } else {
+            plan.workspace_values
+        };
         let ws = data.join(format!("workspace-{name}"));
         let heldout = data.join(format!("workspace-{name}-heldout"));
-        for (stage, dir, values) in [
-            ("dataset", &ws, plan.workspace_values),
-            ("heldout", &heldout, plan.workspace_heldout_values),
-        ] {
+        let draws = RandomDraws {
+            count: plan.workspace_heldout_points,
+            seed: seed(13),
+        };
+        for (stage, dir, random) in [("dataset", &ws, None), ("heldout", &heldout, Some(draws))] {
             let mut job = SampleWorkspaceJob::new(&setup_path, name, dir);
             job.values_per_joint = values;
+            job.random = random;
             job.force = true;
             r.stage(
                 &format!("workspace-{name}-{stage}"),
@@ -606,7 +614,8 @@ fn assemble_report(
         t,
         "SCA grid {} deg and {} random off-grid pairs drawn, boundary k_max {}, gates \
          FPR <= {} and TPR >= {}; closed loop: {} random scenarios{}, at most {} \
-         failing; workspace grid {} values per joint, K in {}.\n",
+         failing; workspace grid {} values per joint ({} where at most four joints move \
+         the end effector), {} random held-out configurations, K in {}.\n",
         plan.step,
         plan.random_pairs,
         plan.kmax,
@@ -616,6 +625,8 @@ fn assemble_report(
         if plan.fig14 { " + Fig. 14" } else { "" },
         plan.max_failures,
         plan.workspace_values,
+        plan.workspace_values_few_joints,
+        plan.workspace_heldout_points,
         plan.gmm_k
     );
     let _ = writeln!(

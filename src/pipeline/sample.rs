@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use super::{invalid, CommandLine, Context, PipelineError, Progress};
-use crate::dataset::workspace::{find_arm, DEFAULT_MIN_Z, DEFAULT_VALUES_PER_JOINT};
+use crate::dataset::workspace::{find_arm, RandomDraws, DEFAULT_MIN_Z, DEFAULT_VALUES_PER_JOINT};
 use crate::dataset::{
     sample_grid_to_dir, sample_random_to_dir, sample_workspace_to_dir, WorkspaceGridParams,
     WrittenDataset, WrittenWorkspace,
@@ -197,7 +197,7 @@ impl SampleScaJob {
 }
 
 /// `tandem sample workspace`: one arm's end-effector positions in its base frame over a
-/// joint grid.
+/// joint grid, or at configurations drawn at random over the same joint spans.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SampleWorkspaceJob {
     pub setup: PathBuf,
@@ -209,6 +209,9 @@ pub struct SampleWorkspaceJob {
     pub min_z: Option<f64>,
     pub tool_length: f64,
     pub keep_joints: bool,
+    /// Draws instead of the grid (an off-grid, held-out set).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub random: Option<RandomDraws>,
     pub force: bool,
 }
 
@@ -227,6 +230,7 @@ impl SampleWorkspaceJob {
             min_z: Some(DEFAULT_MIN_Z),
             tool_length: 0.0,
             keep_joints: false,
+            random: None,
             force: false,
         }
     }
@@ -245,6 +249,7 @@ impl SampleWorkspaceJob {
             min_z: self.min_z,
             tool_length: self.tool_length,
             keep_joints: self.keep_joints,
+            random: self.random,
         };
         progress.start("configurations");
         let written = sample_workspace_to_dir(
@@ -258,6 +263,21 @@ impl SampleWorkspaceJob {
         .with_context(|| format!("sampling the workspace of {}", self.setup.display()));
         progress.finish();
         written
+    }
+
+    /// What was written, as one line for people.
+    pub fn summary_line(w: &WrittenWorkspace) -> String {
+        let m = &w.meta;
+        format!(
+            "{}: {} configurations ({}), kept {} points, rejected {} in {:.2} s -> {}",
+            m.arm,
+            m.configurations,
+            m.sampling(),
+            m.rows,
+            m.rejected,
+            w.seconds,
+            w.path.display()
+        )
     }
 
     /// What was written, as `tandem sample workspace --json` prints it.
@@ -281,6 +301,8 @@ impl SampleWorkspaceJob {
         CommandLine::new(&["sample", "workspace"])
             .path(&self.setup)
             .opt("--arm", &self.arm)
+            .opt_some("--random", self.random.map(|r| r.count))
+            .opt_some("--seed", self.random.map(|r| r.seed))
             .opt("--values-per-joint", self.values_per_joint)
             .opt_some("--min-z", self.min_z.filter(|_| !default_z))
             .flag("--no-filter", self.min_z.is_none())

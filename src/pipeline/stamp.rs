@@ -20,8 +20,18 @@ use crate::dataset::write_file_atomic;
 /// serialised form instead of its command line; 4: CPSP cuts between the previous best point
 /// and the working-set solution in one pass, and fills the basis faster once converged; 5:
 /// `fit lpvds` defaults to the P-QLF constraint with a searched P, which its job does not
-/// name).
+/// name). A change to one kind of job bumps [`kind_outputs_version`] instead, so that
+/// the stages of other kinds stay current.
 pub const STAGE_OUTPUTS_VERSION: &str = "5";
+
+/// Per-kind counterpart of [`STAGE_OUTPUTS_VERSION`] (`sample workspace` 2: every joint
+/// that never moves the end effector gets one value, as the last joint did).
+pub fn kind_outputs_version(job: &Job) -> Option<&'static str> {
+    match job {
+        Job::SampleWorkspace(_) => Some("sample-workspace 2"),
+        _ => None,
+    }
+}
 
 /// A stamp as read back: whether the stage's gate failed and how long it took.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,6 +106,10 @@ pub fn stage_key(job: &Job) -> Result<String, PipelineError> {
     h.update(STAGE_OUTPUTS_VERSION.as_bytes());
     h.update(b"\0");
     h.update(serde_json::to_string(job)?.as_bytes());
+    if let Some(v) = kind_outputs_version(job) {
+        h.update(b"\x02");
+        h.update(v.as_bytes());
+    }
     for p in job.inputs() {
         h.update(b"\x01");
         digest_path(&mut h, &p)?;
