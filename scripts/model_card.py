@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Writes the model card of a shipped model set (scripts/ship-models.sh calls it):
-DEST/card.json, which tests/shipped_models.rs reads, and DEST/README.md for people.
+DEST/card.json, which tests/it/shipped_models.rs reads, and DEST/README.md for people.
 
     python3 scripts/model_card.py RUN_DIR RUN_JSON RUN_TIME SETUP DEST
 
@@ -136,7 +136,7 @@ def main():
         "",
         f"Trained by `scripts/ship-models.sh {name}` (`SOURCE_DATE_EPOCH=0 tandem run --setup {setup} --seed 0`,"
         f" {card['tool_version']}) on setup sha256 `{setup_hash[:16]}...`; `card.json` has every figure below"
-        " and each file's sha256. `tests/shipped_models.rs` checks the setup hash and re-evaluates"
+        " and each file's sha256. `tests/it/shipped_models.rs` checks the setup hash and re-evaluates"
         " the boundary and workspace models on freshly sampled data against this card.",
         "",
         "| model | file | figures |",

@@ -1,8 +1,8 @@
 //! `tandem verify sca`: input errors (exit 2, one line), the gate (exit 1 when spheres
 //! overlap), JSON, markdown and SVG reports.
 
-mod common;
-use common::{assert_input_error, s, tandem};
+use crate::common;
+use crate::common::{assert_input_error, s, tandem};
 
 use std::path::Path;
 

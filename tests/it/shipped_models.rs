@@ -5,11 +5,11 @@
 //! its card within sampling error; each workspace GMM gives its card's figures on its
 //! held-out grid and on a grid it never met, both made again.
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 
-use common::{ok, s};
+use crate::common::{ok, s};
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 use tandem::model::{read_svmgrad, ModelFile, ModelKind};

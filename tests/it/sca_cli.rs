@@ -2,8 +2,8 @@
 //! across modes, shards and threads; split/subsample/export invariants; numpy reads the
 //! files; bad input is refused with one line and exit code 2.
 
-mod common;
-use common::{assert_input_error, ok, root, s, tandem, tandem_with_env};
+use crate::common;
+use crate::common::{assert_input_error, ok, root, s, tandem, tandem_with_env};
 
 use std::path::Path;
 use std::process::Command;

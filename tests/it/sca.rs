@@ -157,7 +157,7 @@ fn counts_at_30_deg_match_reference() {
     assert_eq!(s.labelled, [3_097_536, 3_334_464]);
 }
 
-/// Slow (brute force labels 7.8e8 pairs): `cargo test --release --test sca -- --ignored`.
+/// Slow (brute force labels 7.8e8 pairs): `cargo test --release --test it sca:: -- --ignored`.
 #[test]
 #[ignore]
 fn pruned_equals_brute_force_at_30_deg() {

@@ -1,8 +1,7 @@
 //! The `tandem` binary end to end: fixtures through the CLI, and bad input giving one
 //! line that names the file and field, exit code 2, never a panic.
 
-mod common;
-use common::{assert_input_error, root, tandem};
+use crate::common::{assert_input_error, root, tandem};
 
 use std::path::Path;
 use std::process::Command;

@@ -2,8 +2,8 @@
 //! to end: a small grid, K = 1..4, reload, thread-count independence, readMatrix
 //! export, and bad input refused with one line and exit code 2.
 
-mod common;
-use common::s;
+use crate::common;
+use crate::common::s;
 
 use std::path::{Path, PathBuf};
 use std::process::Output;

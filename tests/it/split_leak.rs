@@ -3,8 +3,7 @@
 //! even on a dataset that repeats feature vectors (`sample sca --all-rows`, where the
 //! grid's symmetries repeat most rows) and for off-grid random pairs.
 
-mod common;
-use common::{ok, s, sample_sca, split_dataset};
+use crate::common::{ok, s, sample_sca, split_dataset};
 
 use std::collections::HashSet;
 use std::path::Path;

@@ -3,8 +3,7 @@
 //! this build with a baseline binary of main (TANDEM_BASELINE, default
 //! /work/baseline/tandem-new); skips with a message when there is none.
 
-mod common;
-use common::{root, s, tandem};
+use crate::common::{root, s, tandem};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -2,8 +2,8 @@
 //! on the dataset's features of that pair, the label with the dataset's, and dGamma/dq
 //! with finite differences of Gamma through the command itself.
 
-mod common;
-use common::{ok, s, sample_sca, tandem};
+use crate::common;
+use crate::common::{ok, s, sample_sca, tandem};
 
 use tandem::model::{Model, ModelFile};
 

@@ -370,7 +370,7 @@ fn existing_files_are_kept_unless_forced() {
 /// to load. Such models are refused on construction now.
 #[test]
 fn overflowing_lyapunov_certificates_are_refused() {
-    let bytes = include_bytes!("fixtures/fuzz-lpv-certificate-overflow.tndm");
+    let bytes = include_bytes!("../fixtures/fuzz-lpv-certificate-overflow.tndm");
     let e = load(bytes).unwrap_err();
     assert!(matches!(e, ModelError::Invalid { .. }), "{e}");
     assert!(e.to_string().contains("lyapunov.certificate"), "{e}");

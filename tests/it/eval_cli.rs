@@ -1,8 +1,8 @@
 //! `tandem eval` and `tandem report compare` on a small dataset with hand-made
 //! boundaries: metrics, gates and exit codes, JSON, markdown, SVG that parses.
 
-mod common;
-use common::{assert_input_error, s, sample_sca, tandem, tandem_with_env};
+use crate::common;
+use crate::common::{assert_input_error, s, sample_sca, tandem, tandem_with_env};
 
 use std::path::{Path, PathBuf};
 use std::process::Output;

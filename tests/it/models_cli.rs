@@ -1,8 +1,7 @@
 //! Model commands through the binary: fit lpvds, model info, export, import svmgrad,
 //! check svmgrad-data, and bad input (exit 2, one line naming the file).
 
-mod common;
-use common::tandem;
+use crate::common::tandem;
 
 use std::path::{Path, PathBuf};
 use std::process::Output;

@@ -2,8 +2,7 @@
 //! file each, in any order) and assembled (`--cv-rows DIR`): the same table and the same
 //! model file bytes as the in-process `--cv`; incomplete or foreign rows are refused.
 
-mod common;
-use common::{assert_input_error, s, sample_sca, tandem_with_env};
+use crate::common::{assert_input_error, s, sample_sca, tandem_with_env};
 
 use std::path::Path;
 use std::process::Output;

@@ -1,10 +1,9 @@
-//! Bad collision geometry, in the style of tests/bad_inputs.rs: a missing, unreadable
+//! Bad collision geometry, in the style of tests/it/bad_inputs.rs: a missing, unreadable
 //! or empty mesh, an unsupported format, a non-serial chain, a `package://` that
 //! resolves nowhere. Each must end with exit code 2 in one line on stderr that names
 //! the file and the link (or joint) at fault, without a panic, and write no sidecar.
 
-mod common;
-use common::{root, s};
+use crate::common::{root, s};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

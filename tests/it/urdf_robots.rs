@@ -2,8 +2,8 @@
 //! kinematics against independent published DH tables at 100 random configurations,
 //! and the fitted spheres covering every collision-mesh vertex at 100 more.
 
-mod common;
-use common::root;
+use crate::common;
+use crate::common::root;
 
 use std::sync::Arc;
 

@@ -3,8 +3,7 @@
 //! isotropic Gaussian centred at the iiwa's shoulder; the linear DS x_dot = -(x - x*)
 //! with exact demonstrations), gates and exit codes, SVG that parses, wrong pairings.
 
-mod common;
-use common::{assert_input_error, ok, root, s, tandem};
+use crate::common::{assert_input_error, ok, root, s, tandem};
 
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};

@@ -3,8 +3,8 @@
 //! or flag and the field at fault, without a panic, and must leave the working directory
 //! exactly as it was (no partial output, no temporary, nothing deleted).
 
-mod common;
-use common::{root, s};
+use crate::common;
+use crate::common::{root, s};
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -3,7 +3,7 @@
 //! constant P0 and P1, the sixth point at the wrist centre), and every published test
 //! point is a configuration of tandem's 20 deg grid that passes the setup's filters.
 
-mod common;
+use crate::common;
 
 use std::collections::HashMap;
 
