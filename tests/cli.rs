@@ -573,3 +573,134 @@ fn run_without_the_fig14_case_and_the_ds() {
     assert!(!out_arg.join("models/ds.tndm").exists());
     assert_eq!(v["passed"], true, "{v}");
 }
+
+/// `tandem run --from-models DIR`: another run's models, given to a run of the same plan,
+/// are taken (the same boundary and mixtures, byte-identical exports); a changed fit
+/// parameter retrains, saying why; a corrupt model, or a directory holding none, is
+/// exit 2 on one line naming it, before anything is created.
+#[test]
+fn a_run_takes_given_models_only_when_they_are_its_fits() {
+    use tandem::model::ModelFile;
+    let dir = tempfile::tempdir().unwrap();
+    // Tiny budgets, no off-grid pairs, closed loop or DS: a run takes about a second.
+    let run_kmax = |out: &Path, kmax: &str, extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--json",
+            "--threads",
+            "1",
+            "--step",
+            "60",
+            "--max-per-label",
+            "300",
+            "--random-pairs",
+            "0",
+            "--scenarios",
+            "0",
+            "--no-ds",
+            "--workspace-values",
+            "3",
+            "--gmm-k",
+            "1..2",
+            "--max-fpr",
+            "1",
+            "--min-tpr",
+            "0",
+            "--min-reachable-above",
+            "0",
+            "--kmax",
+            kmax,
+            "--out",
+        ];
+        args.push(out.to_str().unwrap());
+        args.extend(extra);
+        tandem(&args)
+    };
+    let run = |out: &Path, extra: &[&str]| run_kmax(out, "20", extra);
+    let json = |out: &std::process::Output| -> serde_json::Value {
+        serde_json::from_slice(&out.stdout)
+            .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)))
+    };
+    let fit = |v: &serde_json::Value, stage: &str| -> String {
+        let s = v["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["name"] == stage);
+        let s = s.unwrap_or_else(|| panic!("no stage {stage}: {v}"));
+        s["fit"]
+            .as_str()
+            .unwrap_or_else(|| panic!("{s}"))
+            .to_string()
+    };
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let va = json(&run(&a, &[]));
+    let models = a.join("models");
+    let from = models.to_str().unwrap();
+    assert_eq!(fit(&va, "boundary"), "trained", "{va}");
+    assert!(
+        fit(&va, "workspace-right-gmm").starts_with("reused from "),
+        "{va}"
+    );
+
+    let vb = json(&run(&b, &["--from-models", from]));
+    for (stage, model) in [
+        ("boundary", "boundary"),
+        ("workspace-left-gmm", "workspace-left"),
+        ("workspace-right-gmm", "workspace-right"),
+    ] {
+        let note = fit(&vb, stage);
+        let given = models.join(format!("{model}.tndm"));
+        assert!(
+            note.starts_with(&format!("reused from {} (sha256:", given.display())),
+            "{note}"
+        );
+        let load = |d: &Path| ModelFile::load(&d.join(format!("models/{model}.tndm"))).unwrap();
+        assert_eq!(load(&a).model, load(&b).model, "{model}");
+        assert!(load(&b)
+            .meta
+            .param("data")
+            .unwrap()
+            .contains(b.to_str().unwrap()));
+    }
+    for f in [
+        "export/boundary-svmgrad.txt",
+        "export/workspace-left/Sigma.txt",
+    ] {
+        let read = |d: &Path| std::fs::read(d.join(f)).unwrap();
+        assert!(read(&a) == read(&b), "{f} differs");
+    }
+    let report = std::fs::read_to_string(b.join("report.md")).unwrap();
+    assert!(
+        report.contains("| boundary | ran; reused from "),
+        "{report}"
+    );
+
+    // Another budget: the boundary is retrained, saying why; the GMMs stay current.
+    let vc = json(&run_kmax(&b, "21", &["--from-models", from]));
+    let note = fit(&vc, "boundary");
+    assert!(
+        note.starts_with("trained; not reusing ") && note.ends_with("(its kmax is 20, not 21)"),
+        "{note}"
+    );
+    assert!(
+        fit(&vc, "workspace-left-gmm").starts_with("reused from "),
+        "{vc}"
+    );
+
+    let bad = dir.path().join("bad");
+    std::fs::create_dir(&bad).unwrap();
+    let never = dir.path().join("never");
+    assert_input_error(
+        &run(&never, &["--from-models", bad.to_str().unwrap()]),
+        &["--from-models", "holds none of boundary.tndm"],
+    );
+    let bytes = std::fs::read(models.join("boundary.tndm")).unwrap();
+    std::fs::write(bad.join("boundary.tndm"), &bytes[..bytes.len() / 2]).unwrap();
+    let corrupt = bad.join("boundary.tndm");
+    assert_input_error(
+        &run(&never, &["--from-models", bad.to_str().unwrap()]),
+        &["--from-models: ", corrupt.to_str().unwrap(), "truncated"],
+    );
+    assert!(!never.exists(), "a refused run created its directory");
+}

@@ -97,6 +97,10 @@ pub struct RunArgs {
     /// Redo every stage, even those that are current.
     #[arg(long)]
     force: bool,
+    /// Take DIR's boundary.tndm and workspace-ARM.tndm (e.g. models/fender) instead of
+    /// training where each is provably the run's fit (same data, parameters, version).
+    #[arg(long, value_name = "DIR")]
+    from_models: Option<PathBuf>,
     /// Print a JSON summary.
     #[arg(long)]
     json: bool,
@@ -128,6 +132,7 @@ impl RunArgs {
             no_ds: self.no_ds,
             seed: self.seed,
             force: self.force,
+            from_models: self.from_models.clone(),
         }
     }
 }

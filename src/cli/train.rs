@@ -36,9 +36,9 @@ pub struct GmmArgs {
     /// Range of component counts LO..HI (inclusive), or one K.
     #[arg(long, value_name = "LO..HI", default_value = "1..20")]
     pub k: String,
-    /// Criterion that picks K.
-    #[arg(long, value_enum, default_value_t = SelectArg::Bic)]
-    pub select: SelectArg,
+    /// Criterion that picks K: bic or aic.
+    #[arg(long, value_name = "CRITERION", default_value = "bic")]
+    pub select: Criterion,
     /// Independent restarts per K (the reference pipeline: 5).
     #[arg(long, value_name = "R", default_value_t = 5)]
     pub restarts: usize,
@@ -77,12 +77,6 @@ pub struct GmmArgs {
     pub json: bool,
 }
 
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum SelectArg {
-    Bic,
-    Aic,
-}
-
 pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
     let args = match cmd {
         TrainCommand::Gmm(a) => a,
@@ -92,10 +86,7 @@ pub fn run(cmd: TrainCommand, global: &GlobalArgs) -> Result<Outcome> {
         data: args.data,
         output: args.output,
         k: args.k,
-        criterion: match args.select {
-            SelectArg::Bic => Criterion::Bic,
-            SelectArg::Aic => Criterion::Aic,
-        },
+        criterion: args.select,
         restarts: args.restarts,
         reg: args.reg,
         tol: args.tol,
@@ -140,7 +131,7 @@ pub fn print_workspace_fit(out: &TrainWorkspaceOutput, json: bool, quiet: bool) 
         return Ok(());
     };
     if let Some(why) = not_reused {
-        outln!("{why}");
+        outln!("{why}; retraining");
     }
     out!(
         "{}",

@@ -34,8 +34,9 @@ pub struct SvmArgs {
         allow_negative_numbers = true
     )]
     pub gamma_offset: f64,
-    #[arg(long, value_enum, default_value_t = MethodArg::Cpsp)]
-    pub method: MethodArg,
+    /// Solver: cpsp (cutting planes, basis budget) or exact (every support vector).
+    #[arg(long, default_value = "cpsp")]
+    pub method: BoundaryMethod,
     /// Basis budget of CPSP (the paper: 3000).
     #[arg(long, default_value_t = 3000)]
     pub kmax: usize,
@@ -93,15 +94,13 @@ pub struct SvmArgs {
     pub seed: u64,
     #[arg(long)]
     pub force: bool,
+    /// Take this boundary model instead of training when it is the same fit (same data
+    /// hash, parameters and stage-outputs version); otherwise train, saying why.
+    #[arg(long, value_name = "MODEL")]
+    pub reuse_fit: Option<PathBuf>,
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
-}
-
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum MethodArg {
-    Cpsp,
-    Exact,
 }
 
 pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
@@ -113,10 +112,7 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
     let job = TrainBoundaryJob {
         data: args.data,
         output: args.output,
-        method: match args.method {
-            MethodArg::Cpsp => BoundaryMethod::Cpsp,
-            MethodArg::Exact => BoundaryMethod::Exact,
-        },
+        method: args.method,
         kmax: args.kmax,
         c: args.c,
         sigma,
@@ -136,6 +132,7 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
         cv_rows: args.cv_rows,
         seed: args.seed,
         force: args.force,
+        reuse_fit: args.reuse_fit,
     };
     if let Some(task) = args.cv_task {
         let task = CvTaskJob { train: job, task };
@@ -158,6 +155,11 @@ pub fn print_boundary(out: &TrainBoundaryOutput, json: bool, quiet: bool) -> Res
     }
     if quiet {
         return Ok(());
+    }
+    match (&out.reused_fit, &out.not_reused) {
+        (Some(p), _) => outln!("reused the fit of {} (the same fit)", p.display()),
+        (None, Some(why)) => outln!("{why}; retraining"),
+        (None, None) => {}
     }
     if let Some(t) = &out.cv {
         out!("{}", tandem::report::text::cv_table(t));

@@ -36,3 +36,29 @@ pub fn parse_joints(
     }
     Ok(q)
 }
+
+impl std::str::FromStr for super::BoundaryMethod {
+    type Err = String;
+
+    /// `cpsp` or `exact` (`--method`).
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "cpsp" => Ok(super::BoundaryMethod::Cpsp),
+            "exact" => Ok(super::BoundaryMethod::Exact),
+            _ => Err("expected cpsp or exact".into()),
+        }
+    }
+}
+
+impl std::str::FromStr for crate::gmm::Criterion {
+    type Err = String;
+
+    /// `bic` or `aic` (`--select`), as [`super::train::criterion_name`] spells them.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "bic" => Ok(crate::gmm::Criterion::Bic),
+            "aic" => Ok(crate::gmm::Criterion::Aic),
+            _ => Err("expected bic or aic".into()),
+        }
+    }
+}

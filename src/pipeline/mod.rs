@@ -44,6 +44,7 @@ pub mod meta;
 pub mod plan;
 pub mod progress;
 pub mod query;
+pub mod reuse;
 pub mod run;
 mod run_dir;
 pub mod sample;
@@ -175,7 +176,11 @@ impl Job {
             Job::SampleWorkspace(j) => setup_inputs(&j.setup),
             Job::Split(j) => vec![j.dataset.clone()],
             Job::Subsample(j) => vec![j.dataset.clone()],
-            Job::TrainBoundary(j) => j.data.clone(),
+            Job::TrainBoundary(j) => {
+                let mut v = j.data.clone();
+                v.extend(j.reuse_fit.clone());
+                v
+            }
             Job::TrainWorkspace(j) => {
                 let mut v = vec![j.data.clone()];
                 v.extend(j.init_centres.clone());

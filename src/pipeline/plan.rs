@@ -48,6 +48,10 @@ pub struct RunOptions {
     pub seed: u64,
     /// Redo every stage, even those that are current.
     pub force: bool,
+    /// Take the boundary and workspace models of this directory (`boundary.tndm`,
+    /// `workspace-<arm>.tndm`) where each is provably the fit the run would make.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from_models: Option<PathBuf>,
 }
 
 /// What the run makes, after `--quick` and the overrides are applied.

@@ -20,7 +20,8 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::run_dir::{check_run_dir, resolve_demos, resolve_setup};
+use super::reuse::{fit_note, FromModels};
+use super::run_dir::{check_run_dir, default_setup, resolve_demos, resolve_setup};
 use super::stamp::{stage_key, Stamp, Stamps};
 use super::{
     EvaluateJob, ExportFormat, ExportJob, FitDsJob, Job, JobOutput, PipelineError, Progress,
@@ -41,6 +42,10 @@ pub struct StageRecord {
     /// How long the stage took (when skipped: when it last ran).
     pub seconds: f64,
     pub gate_failed: bool,
+    /// A training stage's model: `trained` (and why a `--from-models` model was not
+    /// taken) or `reused from PATH`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fit: Option<String>,
 }
 
 /// Where a run is, for whoever shows it (the command line prints; tests may record).
@@ -160,6 +165,11 @@ impl PairNames {
     }
 }
 
+/// The arms' names, in the setup's order.
+fn arm_names(setup: &Setup) -> Vec<String> {
+    setup.arms.iter().map(|a| a.arm.name.clone()).collect()
+}
+
 /// Every pair's suffix of stage and section names, in pair order.
 fn pair_suffixes(setup: &Setup) -> Vec<String> {
     (0..setup.pairs.len())
@@ -217,6 +227,7 @@ impl Runner<'_> {
                 skipped: true,
                 seconds: stamp.seconds,
                 gate_failed: stamp.gate_failed,
+                fit: fit_note(&job, None),
             });
             return Ok(None);
         }
@@ -242,6 +253,7 @@ impl Runner<'_> {
             skipped: false,
             seconds: stamp.seconds,
             gate_failed: stamp.gate_failed,
+            fit: fit_note(&job, Some(&output)),
         });
         Ok(Some(output))
     }
@@ -257,6 +269,7 @@ impl Runner<'_> {
             skipped: true,
             seconds: 0.0,
             gate_failed: false,
+            fit: None,
         });
         Ok(())
     }
@@ -325,10 +338,17 @@ pub fn run(
     let plan = RunPlan::new(options);
     plan.check()?;
     let out = options.out.clone();
-    // A given setup is read before anything is created, so a typo leaves nothing behind.
-    if let Some(p) = &options.setup {
-        Setup::from_file(p)?;
-    }
+    // A given setup (and the --from-models directory's models for it) is read before
+    // anything is created, so a typo leaves nothing behind.
+    let from_models = |setup: &Setup| match &options.from_models {
+        Some(dir) => FromModels::open(dir, &pair_suffixes(setup), &arm_names(setup)).map(Some),
+        None => Ok(None),
+    };
+    let from = match (&options.setup, &options.from_models) {
+        (Some(p), _) => from_models(&Setup::from_file(p)?)?,
+        (None, Some(_)) => from_models(&default_setup()?)?,
+        (None, None) => None,
+    };
     check_run_dir(&out)?;
     // The stamps directory first: it marks the directory as a run's, to resume.
     let stamps = Stamps::new(&out);
@@ -336,6 +356,7 @@ pub fn run(
 
     let setup_path = resolve_setup(options.setup.as_deref(), &out)?;
     let setup = Setup::from_file(&setup_path)?;
+    let reusable = |name: String| from.as_ref().and_then(|f| f.model(&name));
     let grid =
         grid_summary(&setup, Some(plan.step.to_radians())).map_err(|e| PipelineError::Context {
             context: "grid".into(),
@@ -350,7 +371,7 @@ pub fn run(
     } else {
         None
     };
-    let arms: Vec<String> = setup.arms.iter().map(|a| a.arm.name.clone()).collect();
+    let arms = arm_names(&setup);
     let started = Instant::now();
     let mut r = Runner {
         stamps,
@@ -424,6 +445,7 @@ pub fn run(
         train_job.gamma_offset = plan.gamma_offset;
         train_job.seed = seed(5);
         train_job.force = true;
+        train_job.reuse_fit = reusable(format!("boundary{}.tndm", p.suffix));
         r.stage(&p.stage("boundary"), Job::TrainBoundary(train_job))?;
         let boundary_eval = |data: &Path, section: &str| {
             let mut job = EvaluateJob::new(&boundary, data).with_section(&report, section);
@@ -492,9 +514,11 @@ pub fn run(
         fit.restarts = plan.gmm_restarts;
         fit.seed = seed(6);
         fit.force = true;
-        // Identical arms on identical grids have bit-identical base-frame points: the
-        // first arm's fit serves (the job checks the points and parameters).
-        fit.reuse_fit = workspace_models.first().cloned();
+        // The --from-models fit, else (identical arms on identical grids have
+        // bit-identical base-frame points) the first arm's: the job checks the points and
+        // parameters.
+        fit.reuse_fit = reusable(format!("workspace-{name}.tndm"))
+            .or_else(|| workspace_models.first().cloned());
         r.stage(&format!("workspace-{name}-gmm"), Job::TrainWorkspace(fit))?;
         let mut eval =
             EvaluateJob::new(&model, &heldout).with_section(&report, &format!("workspace-{name}"));
@@ -627,6 +651,10 @@ fn assemble_report(
             (_, true) => "gate failed",
             (true, false) => "current",
             (false, false) => "ran",
+        };
+        let status = match &s.fit {
+            Some(fit) => format!("{status}; {fit}"),
+            None => status.to_string(),
         };
         let _ = writeln!(
             t,

@@ -34,6 +34,16 @@ pub(super) fn check_run_dir(out: &Path) -> Result<(), PipelineError> {
     Ok(())
 }
 
+/// The setup a run without `--setup` reads (see [`resolve_setup`]), without writing it.
+pub(super) fn default_setup() -> Result<Setup, PipelineError> {
+    let local = Path::new(DEFAULT_SETUP_NAME);
+    Ok(if local.is_file() {
+        Setup::from_file(local)?
+    } else {
+        Setup::embedded_default()?
+    })
+}
+
 /// The setup file the stages read: `setup`, `kinematics/dual-iiwa.toml` when run from a
 /// checkout, else the embedded default written into the run directory.
 pub(super) fn resolve_setup(setup: Option<&Path>, out: &Path) -> Result<PathBuf, PipelineError> {

@@ -7,12 +7,13 @@
 //! make it again.
 
 use std::ops::RangeInclusive;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
 use super::meta::model_meta;
+use super::reuse::same_fit;
 use super::{invalid, CommandLine, Context, PipelineError, Progress};
 use crate::dataset::{load_points, LoadedPoints, ScaDataset};
 use crate::gmm::select::{SelectionRow, Threshold};
@@ -97,6 +98,9 @@ pub struct TrainBoundaryJob {
     pub cv_rows: Option<PathBuf>,
     pub seed: u64,
     pub force: bool,
+    /// Take this model's boundary when it is the same fit ([`super::reuse`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reuse_fit: Option<PathBuf>,
 }
 
 /// What a boundary training made (serialised as `tandem train svm --json` prints it).
@@ -116,6 +120,12 @@ pub struct TrainBoundaryOutput {
     /// Where CPSP's training time went (wall seconds; none for the exact SVM).
     pub profile: Option<CpspProfile>,
     pub cv: Option<CvTable>,
+    /// The `--reuse-fit` model whose boundary was taken.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reused_fit: Option<PathBuf>,
+    /// Why the `--reuse-fit` model was not taken (a sentence naming it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub not_reused: Option<String>,
 }
 
 impl TrainBoundaryJob {
@@ -139,6 +149,7 @@ impl TrainBoundaryJob {
             cv_rows: None,
             seed: 0,
             force: false,
+            reuse_fit: None,
         }
     }
 
@@ -185,6 +196,16 @@ impl TrainBoundaryJob {
             .map(|d| ScaDataset::open(d))
             .collect::<Result<Vec<_>, _>>()?;
         let (x, y) = ScaDataset::load_xy_union(&sets)?;
+        let dataset_hash = format!("sha256:{}", ScaDataset::union_identity_hash(&sets)?);
+        let fit_params = self.fit_params();
+        let mut not_reused = None;
+        if let Some(path) = &self.reuse_fit {
+            let kind = ModelKind::Boundary;
+            match same_fit("--reuse-fit", path, kind, &dataset_hash, &fit_params, &[])? {
+                Ok(same) => return self.reuse(t0, x.nrows(), same, path),
+                Err(why) => not_reused = Some(why),
+            }
+        }
         let data = Labelled::new(x.view(), y.view());
         let cpsp = self.cpsp()?;
         let exact = ExactParams::new(self.c, self.sigma);
@@ -240,20 +261,20 @@ impl TrainBoundaryJob {
             .context("converting the model")?;
 
         let mut meta = model_meta(t0);
-        meta.dataset_hash = format!("sha256:{}", ScaDataset::union_identity_hash(&sets)?);
-        let data: Vec<String> = self.data.iter().map(|d| d.display().to_string()).collect();
+        meta.dataset_hash = dataset_hash;
         let mut meta = meta
-            .with_param("data", data.join(", "))
+            .with_param("data", self.data_names())
             .with_param("n_points", x.nrows())
             .with_param("method", self.method.name())
             .with_param("c", c)
-            .with_param("sigma", sigma)
-            .with_param("kmax", self.kmax)
-            .with_param("epsilon", self.epsilon)
-            .with_param("bias", self.bias)
-            .with_param("gamma_offset", self.gamma_offset)
-            .with_param("line_search", self.line_search)
-            .with_param("seed", self.seed)
+            .with_param("sigma", sigma);
+        // The fit parameters besides C and sigma (recorded as chosen), in their order.
+        for (key, value) in &fit_params {
+            if !matches!(*key, "method" | "c" | "sigma") {
+                meta = meta.with_param(*key, value);
+            }
+        }
+        let mut meta = meta
             .with_param("setup", &sets[0].meta.setup_name)
             .with_param("setup_sha256", &sets[0].meta.setup.sha256);
         if let Some(r) = &report {
@@ -280,7 +301,42 @@ impl TrainBoundaryJob {
             seconds: t0.elapsed().as_secs_f64(),
             profile: report.as_ref().map(CpspProfile::from),
             cv,
+            reused_fit: None,
+            not_reused,
         })
+    }
+
+    /// The datasets as the metadata names them.
+    pub(super) fn data_names(&self) -> String {
+        let data: Vec<String> = self.data.iter().map(|d| d.display().to_string()).collect();
+        data.join(", ")
+    }
+
+    /// The parameters that decide the fit, as the model records them: C and sigma as
+    /// given, or the CV's folds, grids and selection that choose them.
+    fn fit_params(&self) -> Vec<(&'static str, String)> {
+        let mut p = vec![
+            ("method", self.method.name().to_string()),
+            ("kmax", self.kmax.to_string()),
+            ("epsilon", self.epsilon.to_string()),
+            ("bias", self.bias.to_string()),
+            ("gamma_offset", self.gamma_offset.to_string()),
+            ("line_search", self.line_search.to_string()),
+            ("seed", self.seed.to_string()),
+            ("max_iter", self.max_iter.to_string()),
+            ("basis_per_iteration", self.basis_per_iteration.to_string()),
+        ];
+        match &self.cv {
+            None => p.extend([("c", self.c.to_string()), ("sigma", self.sigma.to_string())]),
+            Some(cv) => p.extend([
+                ("cv_folds", cv.folds.to_string()),
+                ("c_grid", cv.c_grid.clone()),
+                ("sigma_grid", cv.sigma_grid.clone()),
+                ("select", cv.select.clone()),
+            ]),
+        }
+        p.push(super::reuse::outputs_version());
+        p
     }
 
     pub fn command(&self) -> CommandLine {
@@ -326,6 +382,7 @@ impl TrainBoundaryJob {
         cmd.opt("--seed", self.seed)
             .opt_path("-o", &self.output)
             .flag("--force", self.force)
+            .opt_path_some("--reuse-fit", self.reuse_fit.as_deref())
     }
 }
 
@@ -556,23 +613,26 @@ impl TrainWorkspaceJob {
         if let Some(sha) = &init_sha {
             fit_params.push(("init_centres", sha.clone()));
         }
+        fit_params.push(super::reuse::outputs_version());
         let dataset_hash = format!("sha256:{}", loaded.sha256);
         let mut not_reused = None;
         if let Some(path) = &self.reuse_fit {
-            let earlier = ModelFile::load_kind(path, ModelKind::WorkspaceGmm)
-                .with_context(|| format!("--reuse-fit {}", path.display()))?;
-            let same = earlier
-                .meta
-                .same_fit(&dataset_hash, &fit_params)
-                .and_then(|()| match (earlier.meta.param("init_centres"), &init_sha) {
-                    (Some(c), None) => Err(format!("it started from initial centres {c}")),
-                    _ => Ok(()),
-                });
-            match same {
-                Ok(()) => return self.reuse(t0, &loaded, earlier, &fit_params, path),
-                Err(why) => {
-                    not_reused = Some(format!("not reusing the fit of {}: {why}", path.display()))
-                }
+            let kind = ModelKind::WorkspaceGmm;
+            let absent: &[&str] = if init_sha.is_none() {
+                &["init_centres"]
+            } else {
+                &[]
+            };
+            match same_fit(
+                "--reuse-fit",
+                path,
+                kind,
+                &dataset_hash,
+                &fit_params,
+                absent,
+            )? {
+                Ok(same) => return self.reuse(t0, &loaded, same, &fit_params, path),
+                Err(why) => not_reused = Some(why),
             }
         }
         progress.start("K fitted");
@@ -629,7 +689,7 @@ impl TrainWorkspaceJob {
     /// A workspace model's metadata: this data, the fit parameters (`fit_params`, in
     /// their order), what the fit chose, and the dataset's setup, arm and frame when it
     /// is a tandem dataset.
-    fn meta(
+    pub(super) fn meta(
         &self,
         loaded: &LoadedPoints,
         fit_params: &[(&str, String)],
@@ -658,6 +718,7 @@ impl TrainWorkspaceJob {
             "max_iter",
             "seed",
             "threshold_quantile",
+            super::reuse::OUTPUTS_VERSION_KEY,
         ] {
             meta = meta.with_param(key, fixed(key));
         }
@@ -676,61 +737,6 @@ impl TrainWorkspaceJob {
                 .with_param("frame", &m.frame);
         }
         meta
-    }
-
-    /// Writes `earlier`'s mixture, selection and threshold as this data's model: the
-    /// parameters that decide the fit are equal and the points bit-identical, so a refit
-    /// would give the same mixture. The metadata names this data and records the reuse.
-    fn reuse(
-        &self,
-        t0: Instant,
-        loaded: &LoadedPoints,
-        earlier: ModelFile,
-        fit_params: &[(&str, String)],
-        path: &Path,
-    ) -> Result<TrainWorkspaceOutput, PipelineError> {
-        let copied = |key: &str| {
-            earlier.meta.param(key).map(str::to_owned).ok_or_else(|| {
-                PipelineError::invalid(format!(
-                    "--reuse-fit {}: it records no {key}",
-                    path.display()
-                ))
-            })
-        };
-        let bytes = std::fs::read(path).map_err(|e| PipelineError::Context {
-            context: format!("--reuse-fit {}", path.display()),
-            source: Box::new(PipelineError::Io {
-                path: path.to_path_buf(),
-                source: e,
-            }),
-        })?;
-        let file_sha = crate::dataset::sca::sha256_hex(&bytes);
-        let choice = FitChoice {
-            selected_k: copied("selected_k")?,
-            threshold_pdf: copied("threshold_pdf")?,
-            threshold_log_pdf: copied("threshold_log_pdf")?,
-            selection: copied("selection")?,
-        };
-        let meta = self.meta(loaded, fit_params, &choice, t0).with_param(
-            "reused_fit",
-            format!("{} (sha256:{file_sha})", path.display()),
-        );
-        let selected_k = choice.selected_k.parse::<usize>().map_err(|_| {
-            PipelineError::invalid(format!(
-                "--reuse-fit {}: selected_k `{}` is not a count",
-                path.display(),
-                choice.selected_k
-            ))
-        })?;
-        ModelFile::new(meta, earlier.model).save(&self.output, self.force)?;
-        Ok(TrainWorkspaceOutput {
-            path: self.output.clone(),
-            n_points: loaded.points.nrows(),
-            criterion: self.criterion,
-            selected_k,
-            fit: WorkspaceFitOutcome::Reused(path.to_path_buf()),
-            seconds: t0.elapsed().as_secs_f64(),
-        })
     }
 
     pub fn command(&self) -> CommandLine {
@@ -762,9 +768,9 @@ impl TrainWorkspaceJob {
 }
 
 /// What a fit chose, in the form the model metadata records it.
-struct FitChoice {
-    selected_k: String,
-    threshold_pdf: String,
-    threshold_log_pdf: String,
-    selection: String,
+pub(super) struct FitChoice {
+    pub selected_k: String,
+    pub threshold_pdf: String,
+    pub threshold_log_pdf: String,
+    pub selection: String,
 }
