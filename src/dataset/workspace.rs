@@ -267,11 +267,16 @@ pub fn workspace_grid(
 ) -> Result<JointGrid, DatasetError> {
     params.check()?;
     let tool = Point3::new(0.0, 0.0, params.tool_length);
-    let axes: Vec<Vec<f64>> = joint_spans(&base_frame_arm(arm).arm, &tool)
-        .into_iter()
-        .map(|s| s.values(params.values_per_joint))
-        .collect();
-    JointGrid::from_axes(axes).map_err(|e| DatasetError::Usage(e.to_string()))
+    grid_of(
+        &joint_spans(&base_frame_arm(arm).arm, &tool),
+        params.values_per_joint,
+    )
+}
+
+/// The grid of `m` values over every span (one value for a fixed joint).
+fn grid_of(spans: &[JointSpan], m: usize) -> Result<JointGrid, DatasetError> {
+    JointGrid::from_axes(spans.iter().map(|s| s.values(m)).collect())
+        .map_err(|e| DatasetError::Usage(e.to_string()))
 }
 
 /// Finds an arm by name or 0-based index.
@@ -311,13 +316,7 @@ pub fn sample_workspace(
     let local = base_frame_arm(src);
     let tool = Point3::new(0.0, 0.0, params.tool_length);
     let spans = joint_spans(&local.arm, &tool);
-    let grid = JointGrid::from_axes(
-        spans
-            .iter()
-            .map(|s| s.values(params.values_per_joint))
-            .collect(),
-    )
-    .map_err(|e| DatasetError::Usage(e.to_string()))?;
+    let grid = grid_of(&spans, params.values_per_joint)?;
     let walker = ArmGrid {
         arm: &local,
         grid: grid.clone(),
