@@ -187,15 +187,22 @@ const MOTIONLESS: f64 = 1e-9;
 fn joint_spans(arm: &Arm, tool: &Point3<f64>) -> Vec<JointSpan> {
     let joints = arm.robot.joints();
     let n = joints.len();
-    let rest = |lo: f64, hi: f64| JointSpan::Fixed(0f64.clamp(lo, hi));
+    // Limits in order, and the one value of a fixed joint: 0 clamped into them.
+    let limits = |j: usize| {
+        let (lo, hi) = (joints[j].limits.lower, joints[j].limits.upper);
+        (lo.min(hi), hi.max(lo))
+    };
+    let rest = |j: usize| {
+        let (lo, hi) = limits(j);
+        JointSpan::Fixed(0f64.clamp(lo, hi))
+    };
     let mut spans: Vec<JointSpan> = joints
         .iter()
         .enumerate()
         .map(|(j, joint)| {
-            let (lo, hi) = (joint.limits.lower, joint.limits.upper);
-            let (lo, hi) = (lo.min(hi), hi.max(lo));
+            let (lo, hi) = limits(j);
             if j + 1 == n {
-                rest(lo, hi)
+                rest(j)
             } else if joint.kind == crate::kinematics::JointKind::Revolute
                 && hi - lo > std::f64::consts::TAU
             {
@@ -231,8 +238,7 @@ fn joint_spans(arm: &Arm, tool: &Point3<f64>) -> Vec<JointSpan> {
             })
         });
         if still {
-            let (lo, hi) = (joints[j].limits.lower, joints[j].limits.upper);
-            spans[j] = rest(lo.min(hi), hi.max(lo));
+            spans[j] = rest(j);
         }
     }
     spans

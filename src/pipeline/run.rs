@@ -494,6 +494,10 @@ pub fn run(
 
     // Reachable workspace, one GMM per arm.
     let mut workspace_models: Vec<PathBuf> = Vec::new();
+    let draws = RandomDraws {
+        count: plan.workspace_heldout_points,
+        seed: seed(13),
+    };
     for (name, arm) in arms.iter().zip(&setup.arms) {
         let values = if moving_joints(arm, 0.0) <= 4 {
             plan.workspace_values_few_joints
@@ -502,10 +506,6 @@ pub fn run(
         };
         let ws = data.join(format!("workspace-{name}"));
         let heldout = data.join(format!("workspace-{name}-heldout"));
-        let draws = RandomDraws {
-            count: plan.workspace_heldout_points,
-            seed: seed(13),
-        };
         for (stage, dir, random) in [("dataset", &ws, None), ("heldout", &heldout, Some(draws))] {
             let mut job = SampleWorkspaceJob::new(&setup_path, name, dir);
             job.values_per_joint = values;
