@@ -12,9 +12,11 @@ setup file, DEST the folder the models were copied to. Standard library only.
 import hashlib
 import json
 import os
-import subprocess
 import sys
 import tempfile
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from tandemcli import load, tandem, tandem_json  # noqa: E402
 
 
 def sha256(path):
@@ -22,18 +24,8 @@ def sha256(path):
         return hashlib.sha256(f.read()).hexdigest()
 
 
-def load(path):
-    with open(path) as f:
-        return json.load(f)
-
-
-def tandem(*args):
-    exe = os.environ.get("TANDEM", "target/release/tandem")
-    return subprocess.run([exe, *args], check=True, capture_output=True, text=True).stdout
-
-
 def dataset_rows(path):
-    info = json.loads(tandem("dataset", "info", path, "--json"))
+    info = tandem_json("dataset", "info", path, "--json")
     counts = info["counts"]
     return {"rows": info.get("rows"), "counts": counts}
 
@@ -49,7 +41,7 @@ def unseen_random(setup, arm, model):
         data = os.path.join(tmp, "random")
         tandem("-q", "sample", "workspace", setup, "--arm", arm, "--random", str(UNSEEN["count"]),
                "--seed", str(UNSEEN["seed"]), "-o", data)
-        e = json.loads(tandem("-q", "eval", model, data, "--json", "--min-reachable-above", "0"))
+        e = tandem_json("-q", "eval", model, data, "--json", "--min-reachable-above", "0")
     return {**UNSEEN, "reachable_above": e["reachable_above"]}
 
 
@@ -74,7 +66,7 @@ def main():
     setup_hash = sha256(setup)
     name = os.path.splitext(os.path.basename(setup))[0]
 
-    boundary_info = json.loads(tandem("model", "info", os.path.join(dest, "boundary.tndm"), "--json"))
+    boundary_info = tandem_json("model", "info", os.path.join(dest, "boundary.tndm"), "--json")
     params = dict(boundary_info["meta"]["params"])
     if params.get("setup_sha256") != setup_hash:
         sys.exit(f"model_card: boundary.tndm was trained on setup {params.get('setup_sha256')}, {setup} is {setup_hash}")

@@ -12,33 +12,22 @@ boundary. Before reporting a test figure it checks that no test row's features o
 in the model's training data; a test set that shares rows is reported as "not held out".
 """
 
-import json
 import os
-import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from pyensure import ensure  # noqa: E402
 from svgplot import panels  # noqa: E402
+from tandemcli import load, tandem_json  # noqa: E402
 
 np = ensure("numpy", "numpy")
 
 # The paper's Fig. 21 dataset sizes (paper 001, appendix G), by grid step in degrees.
 PAPER_FIG21_ROWS = {20: "5.4 M", 22: "2.3 M", 25: "870 k", 30: "240 k", 45: "8.9 k"}
-TANDEM_BIN = os.environ.get("TANDEM", "target/release/tandem")
-
-
-def load(path):
-    with open(path) as f:
-        return json.load(f)
 
 
 def model_info(model):
-    info = json.loads(
-        subprocess.run(
-            [TANDEM_BIN, "model", "info", model, "--json"], check=True, capture_output=True, text=True
-        ).stdout
-    )
+    info = tandem_json("model", "info", model, "--json")
     return info["count"], dict(info["meta"]["params"])
 
 
@@ -132,15 +121,7 @@ def main():
     for step in steps:
         r = evaluated(f"{out}/fig21", f"grid-{step}", splits)
         r["step"] = step
-        info = json.loads(
-            subprocess.run(
-                [TANDEM_BIN, "dataset", "info", f"{out}/fig21/grid-{step}", "--json"],
-                check=True,
-                capture_output=True,
-                text=True,
-            ).stdout
-        )
-        r["grid_rows"] = info["rows"]
+        r["grid_rows"] = tandem_json("dataset", "info", f"{out}/fig21/grid-{step}", "--json")["rows"]
         fig21.append(r)
 
     lines = [

@@ -20,6 +20,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from pyensure import ensure  # noqa: E402
 from svgplot import panels  # noqa: E402
+from tandemcli import load, tandem_json  # noqa: E402
 
 np = ensure("numpy", "numpy")
 
@@ -64,22 +65,10 @@ def rates(pred_free, y):
     return 100 * pred_free[collided].mean(), 100 * pred_free[free].mean()
 
 
-def load(path):
-    with open(path) as f:
-        return json.load(f)
-
-
-def training_rows(tandem_bin, model):
+def training_rows(model):
     """Rows the model was trained on, from its metadata (`tandem model info --json`)."""
     try:
-        info = json.loads(
-            subprocess.run(
-                [tandem_bin, "model", "info", model, "--json"],
-                check=True,
-                capture_output=True,
-                text=True,
-            ).stdout
-        )
+        info = tandem_json("model", "info", model, "--json")
     except (OSError, subprocess.CalledProcessError, json.JSONDecodeError):
         return None
     params = dict(info.get("meta", {}).get("params", []))
@@ -115,7 +104,6 @@ def svg_fig9(rows, path):
 
 def main():
     out, pub = sys.argv[1], sys.argv[2]
-    tandem_bin = os.environ.get("TANDEM", "target/release/tandem")
     names = sorted(
         f[: -len("-check.json")] for f in os.listdir(f"{out}/published") if f.endswith("-check.json")
     )
@@ -147,7 +135,7 @@ def main():
         vpath = f"{out}/verify/{name}.json"
         verify = load(vpath)["summary"] if os.path.exists(vpath) else None
         model = f"{out}/run/models/boundary.tndm" if name == "tandem" else f"{out}/published/{name}.tndm"
-        train = training_rows(tandem_bin, model) if name == "tandem" else published_size(name)
+        train = training_rows(model) if name == "tandem" else published_size(name)
         check = None if name == "tandem" else load(f"{out}/published/{name}-check.json")
         rows.append(
             {
