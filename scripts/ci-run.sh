@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job as a new user runs it: `tandem run --quick` from outside the checkout
 # (embedded setup and demonstrations), then the same command again, which must find
-# every stage current. Leaves the run in OUT (default: target/ci-run).
+# every stage current. Leaves the run in OUT/tandem-run and its output in OUT/run.log
+# (default OUT: target/ci-run), which .ci/run compares with the README's.
 #   scripts/ci-run.sh [OUT]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,8 +11,8 @@ cargo build --release -q
 t=$(realpath target/release/tandem)
 rm -rf "$out"
 mkdir -p "$out"
-(cd "$out" && "$t" run --quick --out run)
-(cd "$out" && "$t" run --quick --out run --json) > "$out/rerun.json"
+(cd "$out" && "$t" run --quick) | tee "$out/run.log"
+(cd "$out" && "$t" run --quick --json) > "$out/rerun.json"
 python3 - "$out/rerun.json" <<'PY'
 import json, sys
 v = json.load(open(sys.argv[1]))
@@ -20,4 +21,4 @@ assert not ran, f"stages redone on an unchanged re-run: {ran}"
 assert v["passed"], v["failed_gates"]
 print(f"re-run: all {len(v['stages'])} stages current")
 PY
-if [ -n "${GITHUB_STEP_SUMMARY:-}" ]; then cat "$out/run/report.md" >> "$GITHUB_STEP_SUMMARY"; fi
+if [ -n "${GITHUB_STEP_SUMMARY:-}" ]; then cat "$out/tandem-run/report.md" >> "$GITHUB_STEP_SUMMARY"; fi

@@ -11,6 +11,7 @@ mod bad_inputs;
 mod bad_meshes;
 mod cli;
 mod cv_grid_cli;
+mod doc_commands;
 mod eval_cli;
 mod eval_kinds;
 mod fender_setup;
