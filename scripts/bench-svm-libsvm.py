@@ -3,7 +3,7 @@
 
 Trains SVC(kernel='rbf', C, gamma = 1 / (2 sigma^2)) on TRAIN (a `tandem sample sca` /
 `dataset subsample` directory), prints the wall time and the support-vector count, and
-writes the model as an SVMGrad text file (REFERENCE.md section 4: D, nSV, b, sigma, the
+writes the model as an SVMGrad text file (docs/FORMATS.md section 3: D, nSV, b, sigma, the
 nSV values y*alpha, then the D x nSV support vectors), which `tandem import svmgrad`
 turns into a native boundary so that `tandem eval` scores it exactly like a CPSP model.
 

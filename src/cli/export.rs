@@ -1,4 +1,4 @@
-//! `tandem export`: write a native model in a consumer's format (REFERENCE.md §4).
+//! `tandem export`: write a native model in a consumer's format (docs/FORMATS.md).
 
 use std::path::PathBuf;
 

@@ -1,5 +1,5 @@
 //! Workspace datasets: end-effector positions of one arm, **in that arm's base frame**,
-//! over a joint grid (REFERENCE.md §5), as the training data of a workspace GMM.
+//! over a joint grid (docs/REFERENCE-FACTS.md), as the training data of a workspace GMM.
 //!
 //! A dataset is a directory like an SCA dataset: `points.npy` (n x 3, **f64**: the GMM
 //! is fitted in f64 and f32 positions would round at ~1e-7 m and shift the fitted

@@ -1,6 +1,6 @@
 //! Fitting a reachable-workspace model: a GMM for every K of a range, the BIC / AIC
-//! minimiser, thresholded at a quantile of the training points' density (REFERENCE.md
-//! §5). The result is the runtime crate's [`WorkspaceModel`], which a controller loads.
+//! minimiser, thresholded at a quantile of the training points' density (docs/CONCEPTS.md).
+//! The result is the runtime crate's [`WorkspaceModel`], which a controller loads.
 
 use std::ops::RangeInclusive;
 
@@ -29,7 +29,7 @@ pub struct WorkspaceFit {
 
 /// Fits a GMM for every K in `k_range` (with `base`'s regulariser, tolerance, restarts,
 /// seed), keeps the `criterion` minimiser, and thresholds it at the `quantile` of the
-/// training points' density (REFERENCE.md §5; use [`DEFAULT_THRESHOLD_QUANTILE`]).
+/// training points' density (docs/CONCEPTS.md; use [`DEFAULT_THRESHOLD_QUANTILE`]).
 /// `progress(k_done, k_total)` is called before the first and after every K. The
 /// result is the same as [`select_components`] over the whole range, and bit-identical
 /// for any rayon thread count.

@@ -6,7 +6,7 @@
 //!   [`joint_feasibility`], [`LpvDsModel`]) are the runtime crate's
 //!   (`tandem_runtime::model`, which a controller links without the toolchain), re-exported
 //!   here under the toolchain's paths.
-//! - Exports to the authors' C++ runtimes (REFERENCE.md §4), with strict readers:
+//! - Exports to the authors' C++ runtimes (docs/FORMATS.md), with strict readers:
 //!   SVMGrad model and test data ([`svmgrad`]), `readMatrix` files ([`matrix`]), lpvDS
 //!   YAML ([`yaml`]). These stay here: their API is in `ndarray` arrays.
 //!

@@ -1,4 +1,4 @@
-//! The SVMGrad text formats (REFERENCE.md §4): the model file that `svm_grad.cpp` reads
+//! The SVMGrad text formats (docs/FORMATS.md §3-4): the model file that `svm_grad.cpp` reads
 //! with `>>`, and its test-data file. Writers produce the layout in `docs/FORMATS.md`;
 //! readers, unlike SVMGrad, check every count and name the line at fault.
 //!

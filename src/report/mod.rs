@@ -1,5 +1,5 @@
 //! Evaluation and reports of every model kind, with CI gates: a boundary's confusion
-//! matrix and FPR/TPR/ACC/F1 on an SCA dataset (REFERENCE.md §3, +1 boundary/free as
+//! matrix and FPR/TPR/ACC/F1 on an SCA dataset (docs/CONCEPTS.md, +1 boundary/free as
 //! the positive class; here); a workspace GMM on held-out reachable points and
 //! unreachable probes ([`workspace`]); an LPV-DS on demonstrations ([`lpv`]). Each
 //! kind gives a report [`Section`] (markdown table, verdict, SVG plots from [`plots`]);

@@ -39,7 +39,7 @@ use crate::model::WorkspaceModel;
 /// pdf, so 99% of the training points lie above it; one point of slack for held-out
 /// points between the training grid's nodes (measured on the default left-arm model,
 /// K = 20: 99.00% of its 9-values-per-joint training grid, 98.50% of the 8-value grid,
-/// 98.45% of the 10-value grid, 98.26% of 200,000 random configurations; README).
+/// 98.45% of the 10-value grid, 98.26% of 200,000 random configurations; docs/GUIDE.md).
 pub const DEFAULT_MIN_REACHABLE_ABOVE: f64 = 0.98;
 /// Default `--min-unreachable-below`: the consumer treats accepted points as
 /// reachable, so at most 1% of the unreachable probes may be accepted.

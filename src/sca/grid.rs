@@ -120,7 +120,7 @@ impl JointGrid {
 }
 
 /// `from, from + step, ...` up to `to` inclusive, tolerant of rounding in degree
-/// conversions (REFERENCE.md §8: values start at the lower limit and step up).
+/// conversions (docs/REFERENCE-FACTS.md: values start at the lower limit and step up).
 /// The value count, and the values unless they would exceed [`MAX_AXIS_VALUES`]
 /// (checked before anything is allocated).
 fn range_values(from: f64, to: f64, step: f64) -> (f64, Option<Vec<f64>>) {

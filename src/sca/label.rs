@@ -1,4 +1,4 @@
-//! Labels of configuration pairs from sphere-centre distances (REFERENCE.md §2):
+//! Labels of configuration pairs from sphere-centre distances (docs/CONCEPTS.md):
 //! collided (-1), boundary (+1), or dropped.
 
 use crate::kinematics::{BandMeasure, LabelRule, LabelSpec, Robot};

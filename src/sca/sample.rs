@@ -582,7 +582,7 @@ impl BottomK {
 }
 
 /// The interval a joint's random values are drawn from: the span of its grid axis
-/// (REFERENCE.md's q5 in {-170, 10} deg becomes [-170, 10] deg; a fixed joint stays fixed).
+/// (the reference grid's q5 in {-170, 10} deg becomes [-170, 10] deg; a fixed joint stays fixed).
 pub fn axis_span(axis: &GridAxisSpec) -> (f64, f64) {
     match axis {
         GridAxisSpec::Range { from, to, .. } => (*from, *to),

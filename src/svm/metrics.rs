@@ -1,4 +1,4 @@
-//! Classifier metrics with +1 (boundary, free) as the positive class (REFERENCE.md §3).
+//! Classifier metrics with +1 (boundary, free) as the positive class (docs/CONCEPTS.md).
 //! CV selection here and the report stage both use them.
 
 fn ratio(a: u64, b: u64) -> f64 {

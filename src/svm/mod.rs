@@ -1,4 +1,4 @@
-//! Sparse RBF SVMs for the self-collision boundary Gamma (REFERENCE.md section 3).
+//! Sparse RBF SVMs for the self-collision boundary Gamma (docs/CONCEPTS.md).
 //!
 //! This module owns training and evaluating Gamma(x) = sum_s w_s exp(-||x - b_s||^2 / (2 sigma^2)) + b:
 //! - [`cpsp`]: Cutting-Plane Subspace Pursuit (Joachims & Yu 2009), the 1-slack cutting-plane SVM

@@ -1,5 +1,5 @@
 //! Closed-loop verification of a self-collision boundary (`tandem verify sca`): both
-//! arms are simulated at 500 Hz under the QP of paper 001 eq. (17) (REFERENCE.md §7)
+//! arms are simulated at 500 Hz under the QP of paper 001 eq. (17) (docs/CONCEPTS.md)
 //! with a perfect low-level tracker, on scenarios whose unconstrained motion collides,
 //! and every cycle is measured against the true sphere geometry.
 //!

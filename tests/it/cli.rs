@@ -40,7 +40,7 @@ fn fk_json_matches_reference_fixture() {
         assert_eq!(points.len(), 6);
         assert_eq!(points[5].to_vec(), got);
     }
-    // The six points of the iiwa 7 (REFERENCE.md §2, 4 decimals).
+    // The six points of the iiwa 7 (docs/REFERENCE-FACTS.md, 4 decimals).
     let out = tandem(&[
         "robot",
         "fk",

@@ -18,7 +18,7 @@ use tandem::report::{
     self, evaluate_lpvds, evaluate_workspace, LpvEvalOptions, LpvGates, ProbeParams, WorkspaceGates,
 };
 
-/// The iiwa 7 shoulder (REFERENCE.md §1: d1 = 0.34) and reach d3 + d5 + d7.
+/// The iiwa 7 shoulder (docs/REFERENCE-FACTS.md: d1 = 0.34) and reach d3 + d5 + d7.
 const SHOULDER: [f64; 3] = [0.0, 0.0, 0.34];
 const REACH: f64 = 0.926;
 

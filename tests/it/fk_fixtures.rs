@@ -1,4 +1,4 @@
-//! Forward-kinematics fixtures of REFERENCE.md sections 1-2 (independent numbers).
+//! Forward-kinematics fixtures of docs/REFERENCE-FACTS.md (independent numbers).
 
 use std::path::Path;
 use std::sync::Arc;
@@ -59,7 +59,7 @@ fn iiwa7_reference_configuration() {
         1e-6,
         "ee",
     );
-    // REFERENCE.md gives the six points to 4 decimals.
+    // The reference gives the six points to 4 decimals.
     let want = [
         [0.0, 0.0, 0.17],
         [0.0, 0.0, 0.34],

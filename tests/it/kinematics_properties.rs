@@ -73,7 +73,7 @@ proptest! {
         let dh = robot("kinematics/iiwa14.toml");
         let urdf = robot("kinematics/iiwa14-urdf.toml");
         let q = within_limits(&dh, &u);
-        // REFERENCE.md §1: the DH file's q equals the URDF's with q2, q4, q6 negated.
+        // docs/REFERENCE-FACTS.md: the DH file's q equals the URDF's with q2, q4, q6 negated.
         let signs = &dh.convention.ros_urdf_signs;
         let q_urdf: Vec<f64> = q.iter().zip(signs).map(|(v, s)| v * s).collect();
         let (a, b) = (

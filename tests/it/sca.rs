@@ -1,4 +1,4 @@
-//! SCA sampling against REFERENCE.md §8, and the invariances the dataset relies on:
+//! SCA sampling against docs/REFERENCE-FACTS.md, and the invariances the dataset relies on:
 //! pruned = brute force, shards concatenate to the whole, threads do not matter, and
 //! distinct rows are exactly the brute-force rows deduplicated.
 

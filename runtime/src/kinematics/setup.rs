@@ -18,7 +18,7 @@ use super::error::{KinematicsError, Result};
 use super::robot::Robot;
 use super::units::Units;
 
-/// The default setup shipped with tandem (two iiwa 7 facing each other, REFERENCE.md §8).
+/// The default setup shipped with tandem (two iiwa 7 facing each other, docs/REFERENCE-FACTS.md).
 pub const DEFAULT_SETUP_NAME: &str = "kinematics/dual-iiwa.toml";
 const DEFAULT_SETUP_TEXT: &str = include_str!("../../../kinematics/dual-iiwa.toml");
 const EMBEDDED_ROBOTS: &[(&str, &str)] = &[

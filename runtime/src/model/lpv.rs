@@ -1,4 +1,4 @@
-//! The LPV dynamical system at run time (REFERENCE.md §6): first order
+//! The LPV dynamical system at run time (docs/CONCEPTS.md): first order
 //! `x_dot = sum_k theta_k(x) A_k (x - x*)`, or second order (SESODS) with state
 //! `z = [x - x*; x_dot]`, `z_dot = sum_k theta_k A_k z`, `A_k = [[0, I], [A1_k, A2_k]]`;
 //! `theta_k` the posteriors of a GMM over the absolute state (`x`, or `[x; x_dot]`),

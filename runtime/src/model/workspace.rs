@@ -1,5 +1,5 @@
 //! The workspace model at run time: a GMM over an arm's end-effector positions in its
-//! base frame with the density threshold delta (REFERENCE.md §5), and the joint
+//! base frame with the density threshold delta (docs/CONCEPTS.md), and the joint
 //! feasibility of several arms (product of densities against product of thresholds).
 //! Fitting one is the toolchain's (`tandem::gmm::fit_workspace_model`).
 

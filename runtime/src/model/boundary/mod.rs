@@ -1,5 +1,5 @@
 //! The self-collision boundary at run time: a sparse RBF expansion
-//! `Gamma(x) = sum_s w_s exp(-||x - b_s||^2 / (2 sigma^2)) + bias` (REFERENCE.md §3),
+//! `Gamma(x) = sum_s w_s exp(-||x - b_s||^2 / (2 sigma^2)) + bias` (docs/CONCEPTS.md),
 //! its feature gradient, and its joint-space gradient for an arm pair.
 //!
 //! Evaluation allocates nothing. The basis is stored a second time in blocks of
