@@ -2,6 +2,7 @@
 # robot files, and scripts/tandem-ci.sh copied from tandem. The job installs tandem,
 # runs the pipeline with its FPR/TPR gates and puts the markdown report into the job
 # summary; it fails when a gate fails. TANDEM_GIT: the URL of tandem's repository.
+# The run's flags are the ones docs/TUTORIAL.md found for my-cell.toml: use your cell's.
 name: tandem
 on: [push, pull_request]
 jobs:

@@ -2,7 +2,8 @@
 # and scripts/tandem-ci.sh copied from tandem. The job installs tandem, runs the
 # pipeline with its FPR/TPR gates, prints the markdown report into the job log and keeps
 # it as an artifact shown on merge requests; it fails when a gate fails. TANDEM_GIT: the
-# URL of tandem's repository.
+# URL of tandem's repository. The run's flags are the ones docs/TUTORIAL.md found for
+# my-cell.toml: use your cell's.
 tandem-gates:
   image: rust:1.85
   variables:
