@@ -14,7 +14,7 @@ jobs:
       - uses: actions/checkout@v4
       - run: sudo apt-get update && sudo apt-get install -y libopenblas-dev libssl-dev pkg-config
       - run: cargo install --locked --git "$TANDEM_GIT" tandem
-      - run: scripts/tandem-ci.sh my-cell.toml --quick --no-fig14 --no-ds --gamma-offset 0.5 --random-train-points 24000
+      - run: bash scripts/tandem-ci.sh my-cell.toml --quick --no-fig14 --no-ds --gamma-offset 0.5 --random-train-points 24000
       - uses: actions/upload-artifact@v4
         if: always()
         with:

@@ -12,7 +12,7 @@ tandem-gates:
     - apt-get update && apt-get install -y libopenblas-dev libssl-dev pkg-config
     - cargo install --locked --git "$TANDEM_GIT" tandem
   script:
-    - scripts/tandem-ci.sh my-cell.toml --quick --no-fig14 --no-ds --gamma-offset 0.5 --random-train-points 24000
+    - bash scripts/tandem-ci.sh my-cell.toml --quick --no-fig14 --no-ds --gamma-offset 0.5 --random-train-points 24000
   after_script:
     - cat tandem-run/report.md
   artifacts:
