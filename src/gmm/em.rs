@@ -30,7 +30,7 @@ use super::error::GmmError;
 use super::model::{check_finite, copy_row, GaussianMixture};
 use super::params::GmmParams;
 use super::CHUNK_SIZE;
-use tandem_runtime::gmm::linalg::log_sum_exp;
+use tandem_runtime::gmm::linalg::log_sum_exp_scaled;
 
 /// A component whose responsibility mass `N_k` falls below this (in points) is treated
 /// as empty: its mean and covariance are kept from the previous iteration (so no 0/0
@@ -347,8 +347,36 @@ impl SuffStats {
     }
 
     /// Adds point `shifted` (already `x - c`) with weight `r` to component `k`.
+    ///
+    /// 2-D and 3-D (DS schedules, workspace models) run a copy unrolled at compile time,
+    /// with the same operations in the same order as the generic loop.
     #[inline]
     fn accumulate(&mut self, k: usize, r: f64, shifted: &[f64]) {
+        match self.dim {
+            2 => self.accumulate_fixed::<2>(k, r, shifted),
+            3 => self.accumulate_fixed::<3>(k, r, shifted),
+            _ => self.accumulate_generic(k, r, shifted),
+        }
+    }
+
+    #[inline(always)]
+    fn accumulate_fixed<const D: usize>(&mut self, k: usize, r: f64, shifted: &[f64]) {
+        self.mass[k] += r;
+        let sum = &mut self.sum[k * D..(k + 1) * D];
+        for i in 0..D {
+            sum[i] += r * shifted[i];
+        }
+        let sum_sq = &mut self.sum_sq[k * D * D..(k + 1) * D * D];
+        for i in 0..D {
+            let rxi = r * shifted[i];
+            for j in i..D {
+                sum_sq[i * D + j] += rxi * shifted[j];
+            }
+        }
+    }
+
+    #[inline]
+    fn accumulate_generic(&mut self, k: usize, r: f64, shifted: &[f64]) {
         let d = self.dim;
         self.mass[k] += r;
         let sum = &mut self.sum[k * d..(k + 1) * d];
@@ -400,7 +428,9 @@ fn e_step(data: &ArrayView2<f64>, model: &GaussianMixture, centre: &[f64]) -> Su
         for row in rows {
             copy_row(data, row, &mut x);
             model.weighted_log_terms(&x, &mut terms);
-            let log_pdf = log_sum_exp(terms.iter().copied());
+            // The log-likelihood has the bits of the model's own `log_pdf`; the scaled
+            // terms give the responsibilities without a second exponential each.
+            let (log_pdf, scaled_sum) = log_sum_exp_scaled(&mut terms);
             stats.log_likelihood += log_pdf;
             if log_pdf == f64::NEG_INFINITY {
                 // Every component's density underflowed: the point carries no
@@ -410,8 +440,8 @@ fn e_step(data: &ArrayView2<f64>, model: &GaussianMixture, centre: &[f64]) -> Su
             for ((s, xi), ci) in shifted.iter_mut().zip(&x).zip(centre) {
                 *s = xi - ci;
             }
-            for (c, t) in terms.iter().enumerate() {
-                let r = (t - log_pdf).exp();
+            for (c, e) in terms.iter().enumerate() {
+                let r = e / scaled_sum;
                 if r > 0.0 {
                     stats.accumulate(c, r, &shifted);
                 }
@@ -668,5 +698,33 @@ impl crate::learn::Fit<ArrayView2<'_, f64>> for crate::learn::Checked<GmmParams>
         let fit = GmmParams::fit(self, data.view());
         progress.finish();
         fit
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The unrolled 2-D / 3-D accumulation gives the generic loop's bits.
+    #[test]
+    fn unrolled_accumulation_matches_the_generic_loop() {
+        for d in [2usize, 3] {
+            let (mut fixed, mut generic) = (SuffStats::zeros(3, d), SuffStats::zeros(3, d));
+            for p in 0..200 {
+                let x: Vec<f64> = (0..d).map(|i| (p as f64 * 0.71 + i as f64).cos()).collect();
+                let (k, r) = (p % 3, 0.5 + 0.4 * (p as f64).sin());
+                fixed.accumulate(k, r, &x);
+                generic.accumulate_generic(k, r, &x);
+            }
+            let bits = |s: &SuffStats| -> Vec<u64> {
+                s.mass
+                    .iter()
+                    .chain(&s.sum)
+                    .chain(&s.sum_sq)
+                    .map(|v| v.to_bits())
+                    .collect()
+            };
+            assert_eq!(bits(&fixed), bits(&generic), "d = {d}");
+        }
     }
 }

@@ -55,29 +55,40 @@ pub fn invert_lower(l: &[f64], d: usize, m: &mut [f64]) {
     }
 }
 
-/// `log(sum_k exp(t_k))` in one pass, never overflowing or underflowing to a wrong
-/// answer: the running maximum is factored out as it is found. `-inf` terms contribute
-/// nothing; all terms `-inf` (or none) give `-inf`.
+/// `log(sum_k exp(t_k))`, never overflowing or underflowing to a wrong answer: the
+/// maximum is factored out first (a second pass over `terms`, hence `Clone`). `-inf` terms
+/// contribute nothing; all terms `-inf` (or none) give `-inf`. [`log_sum_exp_scaled`]
+/// computes the same bits and keeps the scaled terms.
 #[inline]
-pub fn log_sum_exp(terms: impl IntoIterator<Item = f64>) -> f64 {
-    let mut max = f64::NEG_INFINITY;
-    let mut scaled_sum = 0.0;
-    for t in terms {
-        if t == f64::NEG_INFINITY {
-            continue;
-        }
-        if t > max {
-            scaled_sum = scaled_sum * (max - t).exp() + 1.0;
-            max = t;
-        } else {
-            scaled_sum += (t - max).exp();
-        }
-    }
+pub fn log_sum_exp<I>(terms: I) -> f64
+where
+    I: IntoIterator<Item = f64>,
+    I::IntoIter: Clone,
+{
+    let terms = terms.into_iter();
+    let max = terms.clone().fold(f64::NEG_INFINITY, f64::max);
     if max == f64::NEG_INFINITY {
-        f64::NEG_INFINITY
-    } else {
-        max + scaled_sum.ln()
+        return f64::NEG_INFINITY;
     }
+    let scaled_sum: f64 = terms.map(|t| (t - max).exp()).sum();
+    max + scaled_sum.ln()
+}
+
+/// [`log_sum_exp`] of `terms` (the same bits), replacing each term by `exp(t_k - max)`;
+/// returns the log-sum-exp and the sum of the scaled terms, so that `exp(t_k - lse)` is
+/// `terms[k] / sum` without a second exponential (EM's responsibilities). With every term
+/// `-inf` (or none) returns `(-inf, 0)` and leaves the terms as they were.
+#[inline]
+pub fn log_sum_exp_scaled(terms: &mut [f64]) -> (f64, f64) {
+    let max = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return (f64::NEG_INFINITY, 0.0);
+    }
+    for t in terms.iter_mut() {
+        *t = (*t - max).exp();
+    }
+    let scaled_sum: f64 = terms.iter().copied().sum();
+    (max + scaled_sum.ln(), scaled_sum)
 }
 
 #[cfg(test)]
@@ -127,5 +138,29 @@ mod tests {
         assert_eq!(log_sum_exp([f64::NEG_INFINITY, -5.0]), -5.0);
         assert_eq!(log_sum_exp([f64::NEG_INFINITY; 3]), f64::NEG_INFINITY);
         assert_eq!(log_sum_exp(std::iter::empty()), f64::NEG_INFINITY);
+    }
+
+    /// The in-place variant returns the bits of the iterator one and terms that sum to it.
+    #[test]
+    fn log_sum_exp_scaled_matches_log_sum_exp() {
+        for case in 0..200 {
+            let mut terms: Vec<f64> = (0..1 + case % 23)
+                .map(|k| -((case * 31 + k * 17) % 97) as f64 * 0.731 - 400.0 * (case % 3) as f64)
+                .collect();
+            if case % 5 == 0 {
+                terms[0] = f64::NEG_INFINITY;
+            }
+            let lse = log_sum_exp(terms.iter().copied());
+            let (scaled_lse, sum) = log_sum_exp_scaled(&mut terms);
+            assert_eq!(lse.to_bits(), scaled_lse.to_bits(), "case {case}");
+            if lse == f64::NEG_INFINITY {
+                assert_eq!(sum, 0.0);
+                continue;
+            }
+            let total: f64 = terms.iter().map(|e| e / sum).sum();
+            assert!((total - 1.0).abs() < 1e-14, "case {case}: {total}");
+        }
+        let mut none = [f64::NEG_INFINITY; 2];
+        assert_eq!(log_sum_exp_scaled(&mut none), (f64::NEG_INFINITY, 0.0));
     }
 }

@@ -200,8 +200,40 @@ impl Gmm {
     }
 
     /// `log N(x; mu_k, Sigma_k)` for a point of the right dimension (unchecked).
+    ///
+    /// Workspace models live in 3-D and LPV-DS schedules in 2-D or 3-D: those dimensions
+    /// run a copy unrolled at compile time (the generic loops over d-long slices spent most
+    /// of an EM iteration on bounds checks and loop control), with the same operations in
+    /// the same order, so the same bits.
     #[inline]
     fn component_log_density(&self, k: usize, x: &[f64]) -> f64 {
+        match self.dim {
+            2 => self.component_log_density_fixed::<2>(k, x),
+            3 => self.component_log_density_fixed::<3>(k, x),
+            _ => self.component_log_density_generic(k, x),
+        }
+    }
+
+    /// [`Self::component_log_density`] for `D == self.dim`, unrolled.
+    #[inline(always)]
+    fn component_log_density_fixed<const D: usize>(&self, k: usize, x: &[f64]) -> f64 {
+        let mean = &self.means[k * D..(k + 1) * D];
+        let inv_l = &self.inv_chol[k * D * D..(k + 1) * D * D];
+        let mut diff = [0.0; D];
+        for j in 0..D {
+            diff[j] = x[j] - mean[j];
+        }
+        let mut mahalanobis_sq = 0.0;
+        for i in 0..D {
+            let z: f64 = (0..=i).map(|j| inv_l[i * D + j] * diff[j]).sum();
+            mahalanobis_sq += z * z;
+        }
+        self.log_norm[k] - 0.5 * mahalanobis_sq
+    }
+
+    /// [`Self::component_log_density`] in any dimension.
+    #[inline]
+    fn component_log_density_generic(&self, k: usize, x: &[f64]) -> f64 {
         let d = self.dim;
         let mean = &self.means[k * d..(k + 1) * d];
         let inv_l = &self.inv_chol[k * d * d..(k + 1) * d * d];
@@ -333,6 +365,41 @@ mod tests {
         assert_eq!(g.most_likely_component(&[0.9]).unwrap(), 1);
         assert!(g.posteriors(&[0.0], &mut [0.0; 3]).is_err());
         assert!(g.log_pdf(&[f64::NAN]).is_err());
+    }
+
+    /// The unrolled 2-D and 3-D densities give the generic loop's bits.
+    #[test]
+    fn unrolled_dimensions_match_the_generic_loop() {
+        for dim in [2usize, 3] {
+            let k = 4;
+            let mut means = Vec::new();
+            let mut covariances = Vec::new();
+            for c in 0..k {
+                means.extend((0..dim).map(|i| 0.3 * c as f64 - 0.1 * i as f64));
+                for i in 0..dim {
+                    for j in 0..dim {
+                        let v = if i == j {
+                            0.5 + 0.1 * c as f64
+                        } else {
+                            0.05 * (i + j) as f64
+                        };
+                        covariances.push(v);
+                    }
+                }
+            }
+            let weights = vec![0.25; k];
+            let g = Gmm::from_flat(dim, weights, means, covariances).unwrap();
+            for p in 0..50 {
+                let x: Vec<f64> = (0..dim)
+                    .map(|i| (p as f64 * 0.37 + i as f64).sin())
+                    .collect();
+                for c in 0..k {
+                    let fixed = g.component_log_density(c, &x);
+                    let generic = g.component_log_density_generic(c, &x);
+                    assert_eq!(fixed.to_bits(), generic.to_bits(), "dim {dim} point {p}");
+                }
+            }
+        }
     }
 
     #[test]
