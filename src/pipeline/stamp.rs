@@ -20,9 +20,10 @@ use crate::dataset::write_file_atomic;
 /// serialised form instead of its command line; 4: CPSP cuts between the previous best point
 /// and the working-set solution in one pass, and fills the basis faster once converged; 5:
 /// `fit lpvds` defaults to the P-QLF constraint with a searched P, which its job does not
-/// name). A change to one kind of job bumps [`kind_outputs_version`] instead, so that
+/// name; 6: CPSP's kernel rows use a vectorised f32 exponential and the transposed data, and
+/// log-sum-exp (every GMM density, EM's responsibilities) takes the maximum first). A change to one kind of job bumps [`kind_outputs_version`] instead, so that
 /// the stages of other kinds stay current.
-pub const STAGE_OUTPUTS_VERSION: &str = "5";
+pub const STAGE_OUTPUTS_VERSION: &str = "6";
 
 /// Per-kind counterpart of [`STAGE_OUTPUTS_VERSION`] (`sample workspace` 2: every joint
 /// that never moves the end effector gets one value, as the last joint did).

@@ -31,6 +31,10 @@ pub(crate) struct Problem<'a> {
     /// ||x||^2 + ||b||^2 - 2 x.b expansion accurate in f32.
     pub mean: Vec<f64>,
     pub centered: Array2<f32>,
+    /// The centred data transposed (d x n, one feature per row): a new basis row K(z, X) is
+    /// then d streaming multiply-adds over the points, eight points per instruction, instead
+    /// of one short dot product and a horizontal sum per point.
+    pub centered_t: Vec<f32>,
     pub norms: Vec<f32>,
     pub chunks: Vec<(usize, usize)>,
 }
@@ -57,6 +61,12 @@ impl<'a> Problem<'a> {
             }
             norms[i] = norm;
         }
+        let mut centered_t = vec![0.0f32; n * d];
+        for (i, row) in centered.outer_iter().enumerate() {
+            for (j, &v) in row.iter().enumerate() {
+                centered_t[j * n + i] = v;
+            }
+        }
         let chunks = (0..n)
             .step_by(CHUNK_COLS)
             .map(|s| (s, (s + CHUNK_COLS).min(n)))
@@ -73,6 +83,7 @@ impl<'a> Problem<'a> {
             gamma,
             mean,
             centered,
+            centered_t,
             norms,
             chunks,
         }
@@ -160,7 +171,7 @@ impl Basis {
             let nb = self.norms[r0 + jr];
             for (&dot, &nx) in row.iter().zip(&problem.norms[s..e]) {
                 let d2 = (nb + nx - 2.0 * dot).max(0.0);
-                out.push((-gamma * d2).exp());
+                out.push(exp_f32(-gamma * d2));
             }
         }
         out
@@ -177,26 +188,28 @@ impl Basis {
         self.kernel_row(problem, r, cols)
     }
 
-    /// K(b_r, X[s..e]) by the same expansion as [`Self::kernel_block`] with plain dot products.
+    /// K(b_r, X[s..e]) by the same expansion as [`Self::kernel_block`], on the transposed data:
+    /// the dot products accumulate feature by feature over the points (vectorised across
+    /// points), then d^2 and [`exp_f32`] per point, also vectorised.
     #[inline(always)]
     fn kernel_row(&self, problem: &Problem, r: usize, cols: (usize, usize)) -> Vec<f32> {
         let (s, e) = cols;
-        let d = problem.d;
+        let (n, d) = (problem.n, problem.d);
         let b = &self.centered[r * d..(r + 1) * d];
+        let mut out = vec![0.0f32; e - s];
+        for (j, &bj) in b.iter().enumerate() {
+            let column = &problem.centered_t[j * n + s..j * n + e];
+            for (o, &x) in out.iter_mut().zip(column) {
+                *o += bj * x;
+            }
+        }
         let nb = self.norms[r];
         let gamma = problem.gamma as f32;
-        let xs = problem
-            .centered
-            .as_slice()
-            .expect("centred data is stored row-major");
-        xs[s * d..e * d]
-            .chunks_exact(d)
-            .zip(&problem.norms[s..e])
-            .map(|(x, &nx)| {
-                let d2 = (nb + nx - 2.0 * dot_f32(b, x)).max(0.0);
-                (-gamma * d2).exp()
-            })
-            .collect()
+        for (o, &nx) in out.iter_mut().zip(&problem.norms[s..e]) {
+            let d2 = (nb + nx - 2.0 * *o).max(0.0);
+            *o = exp_f32(-gamma * d2);
+        }
+        out
     }
 
     /// One fused pass over K(B, X) for the current expansion: f_i = sum_j w_j K(b_j, x_i) + bias,
@@ -300,12 +313,13 @@ impl Basis {
             .map(|chunk| {
                 let (s, e) = problem.chunks[chunk];
                 let row = self.kernel_block(problem, (k, k + 1), (s, e));
+                let mut members = Vec::new();
                 let sums = planes
                     .iter()
-                    .map(|bits| {
-                        set_bits(bits, s, e)
-                            .map(|i| problem.y[i] * row[i - s] as f64)
-                            .sum()
+                    .flat_map(|bits| {
+                        members.clear();
+                        members.extend(set_bits(bits, s, e));
+                        member_sums(problem, &members, s, &[row.as_slice()])
                     })
                     .collect();
                 (if cache_row { row } else { Vec::new() }, sums)
@@ -333,11 +347,88 @@ impl Basis {
         Some((l, products))
     }
 
+    /// The products (1/n) sum_i c_i y_i K(b_j, x_i) of each plane (by its bits) with each basis
+    /// row j in `rows`, `[plane][row]`: the sums [`Self::push`] computes for the planes it is
+    /// given, in the same order, so the same bits. Rows come from the cache or are recomputed
+    /// as `push` computed them; a plane's members in a chunk are found once for all rows.
+    pub(crate) fn plane_products(
+        &self,
+        problem: &Problem,
+        rows: std::ops::Range<usize>,
+        planes: &[&[u64]],
+    ) -> Vec<Vec<f64>> {
+        let count = rows.len();
+        let parts: Vec<Vec<f64>> = (0..problem.chunks.len())
+            .into_par_iter()
+            .map(|chunk| {
+                let (s, e) = problem.chunks[chunk];
+                let chunk_rows: Vec<Vec<f32>> = rows
+                    .clone()
+                    .map(|j| self.chunk_row(problem, chunk, j))
+                    .collect();
+                let rows: Vec<&[f32]> = chunk_rows.iter().map(|r| r.as_slice()).collect();
+                let mut sums = Vec::with_capacity(planes.len() * count);
+                let mut members: Vec<usize> = Vec::new();
+                for bits in planes {
+                    members.clear();
+                    members.extend(set_bits(bits, s, e));
+                    sums.extend(member_sums(problem, &members, s, &rows));
+                }
+                sums
+            })
+            .collect();
+        let inv_n = 1.0 / problem.n as f64;
+        let mut products = vec![0.0; planes.len() * count];
+        for sums in parts {
+            for (p, s) in products.iter_mut().zip(sums) {
+                *p += s;
+            }
+        }
+        products
+            .chunks(count.max(1))
+            .take(planes.len())
+            .map(|row_products| row_products.iter().map(|p| p * inv_n).collect())
+            .collect()
+    }
+
+    /// Row j of K(B, X) on column chunk `chunk`: from the cache, or recomputed exactly as
+    /// [`Self::push`] computed it.
+    fn chunk_row(&self, problem: &Problem, chunk: usize, j: usize) -> Vec<f32> {
+        let (s, e) = problem.chunks[chunk];
+        if j >= self.cached_rows {
+            return self.kernel_block(problem, (j, j + 1), (s, e));
+        }
+        let cache = &self.cache[chunk];
+        let mut row = Vec::with_capacity(e - s);
+        for t0 in (0..e - s).step_by(PASS_TILE) {
+            let width = PASS_TILE.min(e - s - t0);
+            let tile = CacheTile::new(t0 / PASS_TILE, width, self.cache_capacity_rows);
+            row.extend_from_slice(tile.row(cache, j));
+        }
+        row
+    }
+
     /// Basis points as a k x d matrix.
     pub(crate) fn points_matrix(&self, d: usize) -> Array2<f64> {
         Array2::from_shape_vec((self.len(), d), self.points.clone())
             .expect("basis points are stored as k x d")
     }
+}
+
+/// sum over a plane's members i (ascending) of y_i K(b, x_i), for each of `rows` (one chunk of
+/// K(b, X) starting at column s): one pass over the members for all rows, each row's sum its
+/// own chain of additions in member order (the chains of different rows overlap; one row at a
+/// time, each sum waited on the latency of its previous addition). The one implementation
+/// [`Basis::push`] and [`Basis::plane_products`] share, so both give the same bits.
+fn member_sums(problem: &Problem, members: &[usize], s: usize, rows: &[&[f32]]) -> Vec<f64> {
+    let mut sums = vec![-0.0f64; rows.len()];
+    for &i in members {
+        let y = problem.y[i];
+        for (sum, row) in sums.iter_mut().zip(rows) {
+            *sum += y * row[i - s] as f64;
+        }
+    }
+    sums
 }
 
 /// Which plane's products a sweep computes.
@@ -486,6 +577,36 @@ impl SweepChunk<'_> {
     }
 }
 
+/// e^x in f32 for the kernel values of CPSP (x = -gamma d^2 <= 0): Cody-Waite reduction
+/// x = n ln 2 + r and Cephes' degree-6 polynomial for e^r (relative error below 2e-7 on the
+/// range that matters, tested against f64), scaled by 2^n through the exponent bits; below
+/// e^-87 (1.6e-38) it returns 0. Plain arithmetic, so it vectorises (glibc's `expf` is a call
+/// per value: half the cost of a new basis row) and gives the same bits on every platform.
+#[inline(always)]
+pub(crate) fn exp_f32(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let x = x.clamp(-87.0, 88.0);
+    let n = (x * LOG2E + 0.5).floor();
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let z = r * r;
+    let p = (((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2)
+        * r
+        + 1.666_666_5e-1)
+        * r
+        + 0.5)
+        * z
+        + r
+        + 1.0;
+    let scaled = p * f32::from_bits((((n as i32) + 127) as u32) << 23);
+    if x <= -87.0 {
+        0.0
+    } else {
+        scaled
+    }
+}
+
 /// f at the cutting point (1 - mu) w_best + mu w from f at the two points (f is linear in w).
 /// One expression for the sweep and the caller, so both find the same plane members.
 #[inline(always)]
@@ -547,6 +668,27 @@ fn dot_f32(a: &[f32], b: &[f32]) -> f32 {
 /// made the pre-image distances and the Cholesky solves latency-bound.
 #[inline(always)]
 fn sum4(a: &[f64], b: &[f64], term: impl Fn(f64, f64) -> f64) -> f64 {
+    sum4_from([0.0; 4], a, b, term)
+}
+
+/// The four lanes of [`sum4`] over a and b (whose common length is a multiple of 4), to be
+/// continued by [`sum4_from`]: a sum split this way has the bits of one [`sum4`].
+#[inline(always)]
+fn lanes4(a: &[f64], b: &[f64], term: impl Fn(f64, f64) -> f64) -> [f64; 4] {
+    let n = a.len().min(b.len());
+    debug_assert_eq!(n % 4, 0);
+    let mut acc = [0.0f64; 4];
+    for (xa, xb) in a[..n].chunks_exact(4).zip(b[..n].chunks_exact(4)) {
+        for l in 0..4 {
+            acc[l] += term(xa[l], xb[l]);
+        }
+    }
+    acc
+}
+
+/// [`sum4`] continued from lanes `acc` (of a prefix whose length is a multiple of 4).
+#[inline(always)]
+fn sum4_from(mut acc: [f64; 4], a: &[f64], b: &[f64], term: impl Fn(f64, f64) -> f64) -> f64 {
     let n = a.len().min(b.len());
     let (ca, cb) = (a[..n].chunks_exact(4), b[..n].chunks_exact(4));
     let tail: f64 = ca
@@ -555,7 +697,6 @@ fn sum4(a: &[f64], b: &[f64], term: impl Fn(f64, f64) -> f64) -> f64 {
         .zip(cb.remainder())
         .map(|(&x, &y)| term(x, y))
         .sum();
-    let mut acc = [0.0f64; 4];
     for (xa, xb) in ca.zip(cb) {
         for l in 0..4 {
             acc[l] += term(xa[l], xb[l]);
@@ -575,26 +716,81 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     sum4(a, b, |x, y| x * y)
 }
 
+/// Rows per block of the triangular solves (a multiple of 4, see [`forward_solve`]).
+const SOLVE_BLOCK: usize = 256;
+/// Below this many rows the solves stay on the calling thread (the working-set QP's small
+/// factors); above it the work outside the diagonal blocks runs in parallel. Either way the
+/// bits are those of the plain serial solve.
+const PARALLEL_SOLVE_ROWS: usize = 1024;
+
 /// Solves L x = b for the row-stored lower-triangular L (only the first len(L) entries of b).
+///
+/// By blocks of [`SOLVE_BLOCK`] rows: each row's dot with the entries solved before its
+/// block is computed in parallel (the four lanes of [`sum4`], the block start being a multiple
+/// of 4), then continued serially inside the block, so every x_i has the bits of
+/// `(b_i - dot(L_i[..i], x[..i])) / L_ii` at any thread count. k^2 / 2 terms per new basis
+/// vector and plane were a serial part of every CPSP iteration.
 pub(crate) fn forward_solve(chol: &[Vec<f64>], b: &[f64]) -> Vec<f64> {
-    let mut x = Vec::with_capacity(chol.len());
-    for (i, row) in chol.iter().enumerate() {
-        let s = b[i] - dot(&row[..i], &x[..i]);
-        x.push(s / row[i]);
+    let k = chol.len();
+    let mut x: Vec<f64> = Vec::with_capacity(k);
+    let mut i0 = 0;
+    while i0 < k {
+        let i1 = (i0 + SOLVE_BLOCK).min(k);
+        let solved = &x[..i0];
+        let prefix = |i: usize| lanes4(&chol[i][..i0], solved, |p, q| p * q);
+        let partial: Vec<[f64; 4]> = if k >= PARALLEL_SOLVE_ROWS && i0 > 0 {
+            (i0..i1).into_par_iter().map(prefix).collect()
+        } else {
+            (i0..i1).map(prefix).collect()
+        };
+        for (i, acc) in (i0..i1).zip(partial) {
+            let row = &chol[i];
+            let s = b[i] - sum4_from(acc, &row[i0..i], &x[i0..i], |p, q| p * q);
+            x.push(s / row[i]);
+        }
+        i0 = i1;
     }
     x
 }
 
 /// Solves L^T x = b.
+///
+/// By blocks of [`SOLVE_BLOCK`] rows from the bottom: a block is solved serially, then its
+/// updates of every entry above it run in parallel over segments of those entries. Each entry
+/// still receives its subtractions in the serial order (descending row), so the bits are the
+/// plain column-sweep's at any thread count.
 pub(crate) fn backward_solve(chol: &[Vec<f64>], b: &[f64]) -> Vec<f64> {
     let k = chol.len();
     let mut x = b[..k].to_vec();
-    for i in (0..k).rev() {
-        x[i] /= chol[i][i];
-        let xi = x[i];
-        for (j, xj) in x.iter_mut().enumerate().take(i) {
-            *xj -= chol[i][j] * xi;
+    let mut j1 = k;
+    while j1 > 0 {
+        let j0 = j1.saturating_sub(SOLVE_BLOCK);
+        for i in (j0..j1).rev() {
+            x[i] /= chol[i][i];
+            let xi = x[i];
+            for (xj, l) in x[j0..i].iter_mut().zip(&chol[i][j0..i]) {
+                *xj -= l * xi;
+            }
         }
+        let (above, block) = x.split_at_mut(j0);
+        let update = |(segment, xs): (usize, &mut [f64])| {
+            let base = segment * SOLVE_BLOCK;
+            for i in (j0..j1).rev() {
+                let xi = block[i - j0];
+                for (xj, l) in xs.iter_mut().zip(&chol[i][base..]) {
+                    *xj -= l * xi;
+                }
+            }
+        };
+        if k >= PARALLEL_SOLVE_ROWS {
+            above
+                .par_chunks_mut(SOLVE_BLOCK)
+                .enumerate()
+                .for_each(update);
+        } else {
+            above.chunks_mut(SOLVE_BLOCK).enumerate().for_each(update);
+        }
+        j1 = j0;
     }
     x
 }
@@ -618,6 +814,116 @@ mod tests {
             })
             .collect();
         (x, y)
+    }
+
+    /// The plain serial solves the blocked ones replace (row dot with `dot`, column sweep).
+    fn forward_reference(chol: &[Vec<f64>], b: &[f64]) -> Vec<f64> {
+        let mut x = Vec::with_capacity(chol.len());
+        for (i, row) in chol.iter().enumerate() {
+            let s = b[i] - dot(&row[..i], &x[..i]);
+            x.push(s / row[i]);
+        }
+        x
+    }
+
+    fn backward_reference(chol: &[Vec<f64>], b: &[f64]) -> Vec<f64> {
+        let k = chol.len();
+        let mut x = b[..k].to_vec();
+        for i in (0..k).rev() {
+            x[i] /= chol[i][i];
+            let xi = x[i];
+            for (j, xj) in x.iter_mut().enumerate().take(i) {
+                *xj -= chol[i][j] * xi;
+            }
+        }
+        x
+    }
+
+    /// The blocked, parallel triangular solves give the serial solves' bits, on 1 and 2
+    /// threads, for sizes below and above the parallel threshold and off block boundaries.
+    #[test]
+    fn blocked_solves_give_the_serial_bits_at_any_thread_count() {
+        let mut rng = SplitMix64::new(9);
+        let mut uniform = || rng.below(1 << 30) as f64 / (1u64 << 30) as f64;
+        for k in [1, 5, 255, 256, 257, 700, PARALLEL_SOLVE_ROWS + 77] {
+            let chol: Vec<Vec<f64>> = (0..k)
+                .map(|i| {
+                    let mut row: Vec<f64> = (0..i).map(|_| 0.2 * (uniform() - 0.5)).collect();
+                    row.push(0.5 + uniform());
+                    row
+                })
+                .collect();
+            let b: Vec<f64> = (0..k).map(|_| uniform() - 0.5).collect();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let (fwd, bwd) = (forward_reference(&chol, &b), backward_reference(&chol, &b));
+            for threads in [1, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let (f, g) = pool.install(|| (forward_solve(&chol, &b), backward_solve(&chol, &b)));
+                assert_eq!(bits(&f), bits(&fwd), "forward, k {k}, {threads} threads");
+                assert_eq!(bits(&g), bits(&bwd), "backward, k {k}, {threads} threads");
+            }
+        }
+    }
+
+    /// Plane products deferred to one pass ([`Basis::plane_products`]) are the bits `push`
+    /// computes for the planes it is given, for cached and recomputed rows alike.
+    #[test]
+    fn deferred_plane_products_match_push() {
+        let (x, y) = problem_data(4500, 6);
+        let y = ndarray::Array1::from(y);
+        let problem = Problem::new(x.view(), y.view(), 0.6);
+        let mut rng = SplitMix64::new(4);
+        let planes: Vec<Vec<u64>> = (0..3)
+            .map(|p| {
+                (0..4500usize.div_ceil(64))
+                    .map(|_| rng.next_u64() >> p)
+                    .collect()
+            })
+            .collect();
+        let plane_refs: Vec<&[u64]> = planes.iter().map(|p| p.as_slice()).collect();
+        // Capacity 4: the first rows are cached, the later ones recomputed.
+        let mut basis = Basis::new(&problem, 4);
+        let mut pushed = Vec::new();
+        for i in (0..4500).step_by(450) {
+            if let Some((_, products)) = basis.push(&problem, problem.row(i), &plane_refs) {
+                pushed.push(products);
+            }
+        }
+        assert!(basis.len() > 4 && basis.cached_rows == 4);
+        let deferred = basis.plane_products(&problem, 0..basis.len(), &plane_refs);
+        for (p, row_products) in deferred.iter().enumerate() {
+            for (j, &value) in row_products.iter().enumerate() {
+                assert_eq!(
+                    value.to_bits(),
+                    pushed[j][p].to_bits(),
+                    "plane {p}, row {j}"
+                );
+            }
+        }
+    }
+
+    /// exp_f32 against f64 exp over the kernel's range: relative error below 2e-7 where the
+    /// value is a normal f32, 0 below e^-87, exactly 1 at 0.
+    #[test]
+    fn exp_f32_is_accurate_on_the_kernel_range() {
+        assert_eq!(exp_f32(0.0), 1.0);
+        assert_eq!(exp_f32(-100.0), 0.0);
+        assert_eq!(exp_f32(f32::NEG_INFINITY), 0.0);
+        let mut worst = 0.0f64;
+        for i in 0..=870_000 {
+            let x = -(i as f32) * 1e-4;
+            let exact = (x as f64).exp();
+            let got = exp_f32(x) as f64;
+            if x > -87.0 {
+                worst = worst.max((got - exact).abs() / exact);
+            } else {
+                assert_eq!(got, 0.0);
+            }
+        }
+        assert!(worst < 2e-7, "worst relative error {worst}");
     }
 
     /// The one-row path (plain dots) gives the rows the GEMM path gives, to f32 rounding.

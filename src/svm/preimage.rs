@@ -242,6 +242,7 @@ pub(super) fn grow_basis(
     };
     times.preimage += t.elapsed();
     let mut added = 0;
+    let first_new = basis.len();
     while added < wanted && basis.len() < params.k_max {
         let t = Instant::now();
         let beta = backward_solve(&basis.chol, &planes[plane_index].whitened);
@@ -266,22 +267,64 @@ pub(super) fn grow_basis(
             blocked,
         };
         times.preimage += t.elapsed();
-        let grew = add_preimage(params, problem, basis, planes, &residual, rng, times);
+        let grew = add_preimage(
+            params,
+            problem,
+            basis,
+            &mut planes[plane_index],
+            &residual,
+            rng,
+            times,
+        );
         members = residual.members;
         if !grew {
             break;
         }
         added += 1;
     }
+    let t = Instant::now();
+    extend_other_planes(problem, basis, planes, plane_index, first_new);
+    times.basis_row += t.elapsed();
     added
 }
 
-/// Adds one basis vector for `residual`; false if none was independent enough.
+/// Extends every plane but `target` by its whitened coordinates along the basis vectors from
+/// `first_new` on. Only the target's are needed while the basis grows towards it (its next
+/// pre-image); the others' products with the new rows are then summed in one pass over the
+/// training set for all of them, rather than in one pass per new vector, with the same sums
+/// in the same order as [`Basis::push`] would have done (the same bits).
+fn extend_other_planes(
+    problem: &Problem,
+    basis: &Basis,
+    planes: &mut [Plane],
+    target: usize,
+    first_new: usize,
+) {
+    let rows = first_new..basis.len();
+    if rows.is_empty() {
+        return;
+    }
+    let others: Vec<usize> = (0..planes.len()).filter(|&p| p != target).collect();
+    let bits: Vec<&[u64]> = others.iter().map(|&p| planes[p].bits.as_slice()).collect();
+    let products = basis.plane_products(problem, rows.clone(), &bits);
+    for (&p, row_products) in others.iter().zip(products) {
+        let plane = &mut planes[p];
+        for (v, r_new) in rows.clone().zip(row_products) {
+            let l = &basis.chol[v];
+            let u_new = (r_new - dot(&l[..v], &plane.whitened)) / l[v];
+            plane.whitened.push(u_new);
+        }
+    }
+}
+
+/// Adds one basis vector for `residual` (of plane `target`) and extends the target's whitened
+/// coordinates; false if no candidate was independent enough. The other planes are extended
+/// afterwards ([`extend_other_planes`]).
 pub(super) fn add_preimage(
     params: &CpspParams,
     problem: &Problem,
     basis: &mut Basis,
-    planes: &mut [Plane],
+    target: &mut Plane,
     residual: &Residual,
     rng: &mut SplitMix64,
     times: &mut Times,
@@ -336,14 +379,10 @@ pub(super) fn add_preimage(
     let mut added = false;
     for z in proposals {
         debug_assert_eq!(z.len(), d);
-        let plane_bits: Vec<&[u64]> = planes.iter().map(|p| p.bits.as_slice()).collect();
-        if let Some((l, products)) = basis.push(problem, &z, &plane_bits) {
+        if let Some((l, products)) = basis.push(problem, &z, &[target.bits.as_slice()]) {
             let k = l.len() - 1;
-            let diag = l[k];
-            for (plane, r_new) in planes.iter_mut().zip(products) {
-                let u_new = (r_new - dot(&l[..k], &plane.whitened)) / diag;
-                plane.whitened.push(u_new);
-            }
+            let u_new = (products[0] - dot(&l[..k], &target.whitened)) / l[k];
+            target.whitened.push(u_new);
             added = true;
             break;
         }
