@@ -98,6 +98,12 @@ fn sample_train_query_export() {
     // The right arm's base is at z = 0.144 in the world: base-frame points reach below
     // world-frame z = 0.17 + 0.144 (i.e. the base offset was not applied).
     assert!(loaded.points.column(2).iter().any(|z| *z < 0.17 + 0.144));
+    // `dataset info` reads SCA datasets; a workspace set is named as such (it used to be
+    // refused as an unknown field `robot`).
+    fails_with_one_line(
+        &["dataset", "info", s(&data)],
+        "a tandem-workspace-dataset dataset: expected a tandem-sca-dataset one",
+    );
     // The same grid on two threads: byte-identical files.
     let data2 = sample(tmp.path(), "2");
     for f in ["points.npy", "meta.json"] {

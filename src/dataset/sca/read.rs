@@ -47,6 +47,17 @@ impl ScaDataset {
             ));
         }
         let text = std::fs::read_to_string(&meta_path).map_err(io(&meta_path))?;
+        // Another kind of tandem dataset (a workspace set, say) is named as such, not as
+        // an unknown field of this one.
+        let format = serde_json::from_str::<serde_json::Value>(&text)
+            .ok()
+            .and_then(|v| v.get("format")?.as_str().map(str::to_string));
+        if let Some(format) = format.filter(|f| f != FORMAT) {
+            return Err(invalid(
+                &meta_path,
+                format!("a {format} dataset: expected a {FORMAT} one (made by `tandem sample sca`)"),
+            ));
+        }
         let meta: ScaMeta = serde_json::from_str(&text)
             .map_err(|e| invalid(&meta_path, format!("line {}: {e}", e.line())))?;
         if meta.format != FORMAT || meta.format_version != FORMAT_VERSION {
