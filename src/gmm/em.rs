@@ -17,14 +17,25 @@
 //! origin. Densities are always evaluated in the original coordinates with the model's
 //! own evaluation code, so the recorded log-likelihood equals
 //! [`GaussianMixture::mean_log_likelihood`] on the training data to the bit.
+//!
+//! # Speed
+//! 3-D data (workspace models) runs the E-step, Lloyd and the hard assignment in
+//! `fast3`: all K components of a point on f64 vector lanes (AVX2 when the CPU has it),
+//! with the bits of the generic per-point loops here, which every other dimension runs
+//! and which the tests compare it with.
 
 use linfa::traits::Fit;
 use linfa::DatasetBase;
 use ndarray::{ArrayBase, ArrayView2, Data, Ix2};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+
+mod fast3;
+mod kmeans;
+
+use kmeans::{hard_assignment_stats, kmeans_plus_plus, lloyd};
 
 use super::error::GmmError;
 use super::model::{check_finite, copy_row, GaussianMixture};
@@ -419,6 +430,16 @@ where
 
 /// E-step: responsibilities by log-sum-exp, folded straight into sufficient statistics.
 fn e_step(data: &ArrayView2<f64>, model: &GaussianMixture, centre: &[f64]) -> SuffStats {
+    if let (Some(packed), Ok(centre3)) = (model.as_runtime().packed3(), centre.try_into()) {
+        return chunked_stats(data, model.n_components(), |rows, stats| {
+            fast3::e_step_rows(data, rows, &packed, centre3, stats)
+        });
+    }
+    e_step_generic(data, model, centre)
+}
+
+/// [`e_step`] in any dimension, one point and one component at a time.
+fn e_step_generic(data: &ArrayView2<f64>, model: &GaussianMixture, centre: &[f64]) -> SuffStats {
     let k = model.n_components();
     let d = data.ncols();
     chunked_stats(data, k, |rows, stats| {
@@ -546,137 +567,6 @@ fn column_means(data: &ArrayView2<f64>) -> Vec<f64> {
         *m /= n as f64;
     }
     mean
-}
-
-#[inline]
-fn squared_distance(a: &[f64], b: impl IntoIterator<Item = f64>) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
-}
-
-/// k-means++ seeding (Arthur & Vassilvitskii): the first centre uniformly, each next one
-/// with probability proportional to the squared distance to the nearest centre so far.
-/// When every remaining distance is 0 (fewer distinct points than K) the next centre is
-/// drawn uniformly. Returns K x d centres, row-major.
-fn kmeans_plus_plus(data: &ArrayView2<f64>, k: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    let n = data.nrows();
-    let d = data.ncols();
-    let mut centres = Vec::with_capacity(k * d);
-    let first = rng.random_range(0..n);
-    centres.extend(data.row(first).iter().copied());
-    let mut nearest_sq = vec![f64::INFINITY; n];
-    for c in 1..=k {
-        let latest = centres[(c - 1) * d..c * d].to_vec();
-        nearest_sq
-            .par_chunks_mut(CHUNK_SIZE)
-            .enumerate()
-            .for_each(|(chunk, out)| {
-                for (i, o) in out.iter_mut().enumerate() {
-                    let dist =
-                        squared_distance(&latest, data.row(chunk * CHUNK_SIZE + i).iter().copied());
-                    if dist < *o {
-                        *o = dist;
-                    }
-                }
-            });
-        if c == k {
-            break;
-        }
-        let total: f64 = nearest_sq.iter().sum();
-        let next = if total > 0.0 && total.is_finite() {
-            let target = rng.random::<f64>() * total;
-            let mut cumulative = 0.0;
-            // If rounding keeps the running sum from passing `target`, take the last
-            // point with positive weight (never an existing centre).
-            let mut chosen = None;
-            let mut last_positive = 0;
-            for (i, w) in nearest_sq.iter().enumerate() {
-                if *w > 0.0 {
-                    last_positive = i;
-                    cumulative += w;
-                    if cumulative > target {
-                        chosen = Some(i);
-                        break;
-                    }
-                }
-            }
-            chosen.unwrap_or(last_positive)
-        } else {
-            rng.random_range(0..n)
-        };
-        centres.extend(data.row(next).iter().copied());
-    }
-    centres
-}
-
-/// Index of the nearest centre (ties: the lowest index).
-#[inline]
-fn nearest_centre(x: &[f64], centres: &[f64], d: usize) -> usize {
-    let mut best = (0, f64::INFINITY);
-    for (c, centre) in centres.chunks_exact(d).enumerate() {
-        let dist = squared_distance(x, centre.iter().copied());
-        if dist < best.1 {
-            best = (c, dist);
-        }
-    }
-    best.0
-}
-
-/// Up to `iters` Lloyd iterations; stops early once no centre moves. An empty cluster
-/// keeps its centre.
-fn lloyd(data: &ArrayView2<f64>, mut centres: Vec<f64>, k: usize, iters: usize) -> Vec<f64> {
-    let d = data.ncols();
-    for _ in 0..iters {
-        let stats = chunked_stats(data, k, |rows, stats| {
-            let mut x = vec![0.0; d];
-            for row in rows {
-                copy_row(data, row, &mut x);
-                let c = nearest_centre(&x, &centres, d);
-                stats.mass[c] += 1.0;
-                for (s, v) in stats.sum[c * d..(c + 1) * d].iter_mut().zip(&x) {
-                    *s += v;
-                }
-            }
-        });
-        let mut moved = false;
-        for c in 0..k {
-            if stats.mass[c] > 0.0 {
-                for i in 0..d {
-                    let new = stats.sum[c * d + i] / stats.mass[c];
-                    if new != centres[c * d + i] {
-                        moved = true;
-                        centres[c * d + i] = new;
-                    }
-                }
-            }
-        }
-        if !moved {
-            break;
-        }
-    }
-    centres
-}
-
-/// Sufficient statistics of the hard assignment of every point to its nearest centre:
-/// the k-means initialisation of EM.
-fn hard_assignment_stats(
-    data: &ArrayView2<f64>,
-    centres: &[f64],
-    k: usize,
-    centre: &[f64],
-) -> SuffStats {
-    let d = data.ncols();
-    chunked_stats(data, k, |rows, stats| {
-        let mut x = vec![0.0; d];
-        let mut shifted = vec![0.0; d];
-        for row in rows {
-            copy_row(data, row, &mut x);
-            let c = nearest_centre(&x, centres, d);
-            for ((s, xi), ci) in shifted.iter_mut().zip(&x).zip(centre) {
-                *s = xi - ci;
-            }
-            stats.accumulate(c, 1.0, &shifted);
-        }
-    })
 }
 
 impl crate::learn::Fit<ArrayView2<'_, f64>> for crate::learn::Checked<GmmParams> {

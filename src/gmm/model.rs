@@ -7,6 +7,7 @@ use linfa::traits::PredictInplace;
 use ndarray::{Array1, ArrayBase, ArrayView1, ArrayView2, ArrayView3, Data, Ix2};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use tandem_runtime::gmm::linalg::log_sum_exp_scaled;
 use tandem_runtime::gmm::Gmm;
 
 use super::error::GmmError;
@@ -268,12 +269,25 @@ impl GaussianMixture {
     pub fn score_samples(&self, data: ArrayView2<f64>) -> Result<Array1<f64>, GmmError> {
         self.check_data(&data)?;
         let mut scores = Array1::zeros(data.nrows());
+        let packed = self.inner.packed3();
         // A fresh Array1 is contiguous, so `as_slice_mut` is always `Some`.
         if let Some(out) = scores.as_slice_mut() {
             out.par_chunks_mut(CHUNK_SIZE)
                 .enumerate()
                 .for_each(|(c, out_chunk)| {
                     let start = c * CHUNK_SIZE;
+                    if let Some(packed) = &packed {
+                        // 3-D: all components on lanes, the bits of `log_pdf` (tested
+                        // in the runtime).
+                        let mut terms = vec![0.0; packed.padded_len()];
+                        for (i, o) in out_chunk.iter_mut().enumerate() {
+                            let row = start + i;
+                            let x = [data[[row, 0]], data[[row, 1]], data[[row, 2]]];
+                            packed.weighted_log_terms(x, &mut terms);
+                            *o = log_sum_exp_scaled(&mut terms).0;
+                        }
+                        return;
+                    }
                     let mut x = vec![0.0; self.dim()];
                     for (i, o) in out_chunk.iter_mut().enumerate() {
                         copy_row(&data, start + i, &mut x);

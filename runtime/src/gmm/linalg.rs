@@ -3,7 +3,9 @@
 //!
 //! Written out rather than taken from nalgebra so that they run without allocation on
 //! the per-point path, and so that their floating-point operation order (and hence the
-//! bits of a fitted model) is fixed by this file alone.
+//! bits of a fitted model) is fixed by this file (and `exp.rs`) alone.
+
+use super::exp::exp;
 
 /// Cholesky factor `L` (lower triangular, row-major, upper part zeroed) of the symmetric
 /// matrix `a`, so that `a = L L^T`. Only the lower triangle of `a` is read.
@@ -58,7 +60,8 @@ pub fn invert_lower(l: &[f64], d: usize, m: &mut [f64]) {
 /// `log(sum_k exp(t_k))`, never overflowing or underflowing to a wrong answer: the
 /// maximum is factored out first (a second pass over `terms`, hence `Clone`). `-inf` terms
 /// contribute nothing; all terms `-inf` (or none) give `-inf`. [`log_sum_exp_scaled`]
-/// computes the same bits and keeps the scaled terms.
+/// computes the same bits and keeps the scaled terms. The exponential is
+/// [`super::exp::exp`] (pure Rust, the same bits everywhere), the sum runs in term order.
 #[inline]
 pub fn log_sum_exp<I>(terms: I) -> f64
 where
@@ -70,7 +73,7 @@ where
     if max == f64::NEG_INFINITY {
         return f64::NEG_INFINITY;
     }
-    let scaled_sum: f64 = terms.map(|t| (t - max).exp()).sum();
+    let scaled_sum: f64 = terms.map(|t| exp(t - max)).sum();
     max + scaled_sum.ln()
 }
 
@@ -78,14 +81,21 @@ where
 /// returns the log-sum-exp and the sum of the scaled terms, so that `exp(t_k - lse)` is
 /// `terms[k] / sum` without a second exponential (EM's responsibilities). With every term
 /// `-inf` (or none) returns `(-inf, 0)` and leaves the terms as they were.
-#[inline]
+///
+/// Always inlined, so that inside a caller compiled for AVX2 the maximum and the
+/// exponentials run on 4 lanes (the sum stays sequential, in term order).
+#[inline(always)]
 pub fn log_sum_exp_scaled(terms: &mut [f64]) -> (f64, f64) {
-    let max = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    // Exact whatever the association; `if` rather than `f64::max` (no NaN here: the
+    // terms of finite data are finite or -inf) so that it vectorises.
+    let max = terms
+        .iter()
+        .fold(f64::NEG_INFINITY, |m, &t| if t > m { t } else { m });
     if max == f64::NEG_INFINITY {
         return (f64::NEG_INFINITY, 0.0);
     }
     for t in terms.iter_mut() {
-        *t = (*t - max).exp();
+        *t = exp(*t - max);
     }
     let scaled_sum: f64 = terms.iter().copied().sum();
     (max + scaled_sum.ln(), scaled_sum)

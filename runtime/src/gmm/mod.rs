@@ -7,7 +7,9 @@
 //! (`tandem::gmm`), whose `GaussianMixture` wraps a [`Gmm`] and evaluates through it, so
 //! a density computed at training time and one computed by a controller agree to the bit.
 
+pub mod exp;
 pub mod linalg;
+pub mod packed;
 
 use linalg::{cholesky_lower, invert_lower, log_sum_exp};
 
