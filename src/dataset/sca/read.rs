@@ -55,7 +55,9 @@ impl ScaDataset {
         if let Some(format) = format.filter(|f| f != FORMAT) {
             return Err(invalid(
                 &meta_path,
-                format!("a {format} dataset: expected a {FORMAT} one (made by `tandem sample sca`)"),
+                format!(
+                    "a {format} dataset: expected a {FORMAT} one (made by `tandem sample sca`)"
+                ),
             ));
         }
         let meta: ScaMeta = serde_json::from_str(&text)
