@@ -21,7 +21,8 @@ use crate::dataset::write_file_atomic;
 /// and the working-set solution in one pass, and fills the basis faster once converged; 5:
 /// `fit lpvds` defaults to the P-QLF constraint with a searched P, which its job does not
 /// name; 6: CPSP's kernel rows use a vectorised f32 exponential and the transposed data, and
-/// log-sum-exp (every GMM density, EM's responsibilities) takes the maximum first). A change to one kind of job bumps [`kind_outputs_version`] instead, so that
+/// log-sum-exp (every GMM density, EM's responsibilities) takes the maximum first). A
+/// change to one kind of job bumps [`kind_outputs_version`] instead, so that
 /// the stages of other kinds stay current.
 pub const STAGE_OUTPUTS_VERSION: &str = "6";
 

@@ -310,11 +310,18 @@ fn extend_other_planes(
     for (&p, row_products) in others.iter().zip(products) {
         let plane = &mut planes[p];
         for (v, r_new) in rows.clone().zip(row_products) {
-            let l = &basis.chol[v];
-            let u_new = (r_new - dot(&l[..v], &plane.whitened)) / l[v];
-            plane.whitened.push(u_new);
+            extend_whitened(plane, &basis.chol[v], r_new);
         }
     }
+}
+
+/// Appends a plane's whitened coordinate along the basis vector whose Cholesky row is `l`
+/// (k + 1 entries), from the plane's product `r_new` with that vector: the new entry of
+/// L^{-1} r, given the plane's first k entries.
+fn extend_whitened(plane: &mut Plane, l: &[f64], r_new: f64) {
+    let k = l.len() - 1;
+    let u_new = (r_new - dot(&l[..k], &plane.whitened)) / l[k];
+    plane.whitened.push(u_new);
 }
 
 /// Adds one basis vector for `residual` (of plane `target`) and extends the target's whitened
@@ -380,9 +387,7 @@ pub(super) fn add_preimage(
     for z in proposals {
         debug_assert_eq!(z.len(), d);
         if let Some((l, products)) = basis.push(problem, &z, &[target.bits.as_slice()]) {
-            let k = l.len() - 1;
-            let u_new = (products[0] - dot(&l[..k], &target.whitened)) / l[k];
-            target.whitened.push(u_new);
+            extend_whitened(target, &l, products[0]);
             added = true;
             break;
         }
