@@ -8,7 +8,9 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use tandem::pipeline::train::DEFAULT_SIGMA;
-use tandem::pipeline::{BoundaryMethod, CvSpec, CvTaskJob, TrainBoundaryJob, TrainBoundaryOutput};
+use tandem::pipeline::{
+    BoundaryMethod, CvSpec, CvTaskJob, TrainBoundaryJob, TrainBoundaryOutput, TuneSpec,
+};
 use tandem::svm::sigma_from_gamma;
 
 use super::{GlobalArgs, Outcome, Progress};
@@ -83,6 +85,17 @@ pub struct SvmArgs {
     /// How CV picks: fpr-at-tpr:T (lowest FPR with TPR >= T), accuracy or f1.
     #[arg(long, default_value = "fpr-at-tpr:0.97")]
     pub select: String,
+    /// Choose C and sigma by successive halving (5 x 5 settings, sigma scaled by the data's
+    /// median feature distance, 5 folds, Gamma offset applied): the lowest FPR whose TPR
+    /// is at least T.
+    #[arg(long, value_name = "T", conflicts_with = "cv")]
+    pub tune: Option<f64>,
+    /// Points of the last halving round (a subsample when the set is larger).
+    #[arg(long, value_name = "N", default_value_t = 30_000)]
+    pub tune_points: usize,
+    /// Stratified folds of every halving round.
+    #[arg(long, value_name = "FOLDS", default_value_t = 5)]
+    pub tune_folds: usize,
     /// Run only CV task K (1-based: setting (K-1)/FOLDS, fold (K-1)%FOLDS) and write its
     /// row file to -o, for a job array; `--cv-rows` assembles the rows.
     #[arg(long, value_name = "K", requires = "cv", conflicts_with = "cv_rows")]
@@ -129,6 +142,11 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
             sigma_grid: args.sigma_grid,
             select: args.select,
         }),
+        tune: args.tune.map(|tpr_floor| TuneSpec {
+            tpr_floor,
+            max_points: args.tune_points,
+            folds: args.tune_folds,
+        }),
         cv_rows: args.cv_rows,
         seed: args.seed,
         force: args.force,
@@ -163,6 +181,12 @@ pub fn print_boundary(out: &TrainBoundaryOutput, json: bool, quiet: bool) -> Res
     }
     if let Some(t) = &out.cv {
         out!("{}", tandem::report::text::cv_table(t));
+        if !t.floor_met {
+            eprintln!("warning: no setting met the TPR floor; chose the highest TPR");
+        }
+    }
+    if let Some(t) = &out.tune {
+        out!("{}", tandem::report::text::tune_table(t));
         if !t.floor_met {
             eprintln!("warning: no setting met the TPR floor; chose the highest TPR");
         }

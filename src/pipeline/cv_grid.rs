@@ -10,7 +10,8 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::train::{cv_params, BoundaryMethod, TrainBoundaryJob};
+use super::hyper::cv_params;
+use super::train::{BoundaryMethod, TrainBoundaryJob};
 use super::{invalid, CommandLine, Context, PipelineError, Progress};
 use crate::dataset::{check_destination, write_file_atomic, Owned, ScaDataset};
 use crate::svm::cv::{assemble, prepare, run_task, CvParams, CvTable, FoldResult};
@@ -36,6 +37,9 @@ pub struct CvTaskKey {
     pub folds: usize,
     pub c_grid: Vec<f64>,
     pub sigma_grid: Vec<f64>,
+    /// Folds are scored with this offset subtracted (rows of another offset do not mix).
+    #[serde(default)]
+    pub gamma_offset: f64,
 }
 
 /// One task's row file.
@@ -76,6 +80,7 @@ pub(super) fn task_key(
         folds: cv.folds,
         c_grid: cv.c_grid.clone(),
         sigma_grid: cv.sigma_grid.clone(),
+        gamma_offset: cv.gamma_offset,
     })
 }
 
@@ -96,7 +101,7 @@ impl CvTaskJob {
         if self.train.cv_rows.is_some() {
             invalid!("--cv-task and --cv-rows: give one of them");
         }
-        let cv = cv_params(spec, self.train.seed)?;
+        let cv = cv_params(&self.train, spec)?;
         if self.task == 0 || self.task > cv.task_count() {
             invalid!(
                 "--cv-task {}: the grid has tasks 1..={} ({} settings x {} folds)",

@@ -21,6 +21,7 @@ use crate::report::{
     self, BoundaryEvaluation, DataKind, Gates, LpvEvalOptions, LpvEvaluation, LpvGates,
     ProbeParams, Section, Verdict, WorkspaceEvaluation, WorkspaceGates,
 };
+use crate::svm::tune::TuneTable;
 
 /// `tandem eval`. The gate options of one model kind given for another kind's model
 /// are refused.
@@ -319,6 +320,11 @@ impl EvaluateJob {
         file: ModelFile,
         progress: &mut dyn Progress,
     ) -> Result<(Evaluation, serde_json::Value, Section, Verdict), PipelineError> {
+        // The search that chose C and sigma, when the model was tuned.
+        let tune = file
+            .meta
+            .param("tune")
+            .and_then(|t| serde_json::from_str::<TuneTable>(t).ok());
         let e = evaluate_loaded_boundary(
             file,
             &self.model,
@@ -331,7 +337,10 @@ impl EvaluateJob {
             min_tpr: self.boundary.min_tpr,
         };
         let verdict = gates.check(&e);
-        let section = report::boundary_section(&self.model, &self.data, &e, &gates)?;
+        let mut section = report::boundary_section(&self.model, &self.data, &e, &gates)?;
+        if let Some(t) = &tune {
+            section = report::with_tuning(section, t);
+        }
         let json = boundary_metrics_json(&e, &verdict, &gates);
         Ok((Evaluation::Boundary(e), json, section, verdict))
     }

@@ -40,6 +40,7 @@ pub mod error;
 pub mod eval;
 pub mod export;
 pub mod fit;
+pub mod hyper;
 pub mod meta;
 pub mod plan;
 pub mod progress;
@@ -74,7 +75,7 @@ pub use sample::{SampleScaJob, SampleWorkspaceJob};
 pub use spheres::{FitSpheresJob, SpheresWritten};
 pub use train::{
     BoundaryMethod, CvSpec, TrainBoundaryJob, TrainBoundaryOutput, TrainWorkspaceJob,
-    TrainWorkspaceOutput, WorkspaceFitOutcome,
+    TrainWorkspaceOutput, TuneSpec, WorkspaceFitOutcome,
 };
 pub use verify::{VerifyJob, VerifyOutput};
 

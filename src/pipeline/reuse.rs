@@ -204,6 +204,7 @@ impl TrainBoundaryJob {
             seconds: 0.0,
             profile: None,
             cv: None,
+            tune: None,
             reused_fit: Some(path.to_path_buf()),
             not_reused: None,
         };

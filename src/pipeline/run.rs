@@ -443,6 +443,11 @@ pub fn run(
         training.extend(random.as_ref().map(|[t, _]| t.clone()));
         let mut train_job = TrainBoundaryJob::new(training.clone(), &boundary);
         train_job.kmax = plan.kmax;
+        // The cell's own C and sigma when its setup gives them (`[boundary]`), else the
+        // published values of the paper's cell.
+        if let Some(b) = setup.boundary {
+            (train_job.c, train_job.sigma) = (b.c, b.sigma);
+        }
         train_job.gamma_offset = plan.gamma_offset;
         train_job.seed = seed(5);
         train_job.force = true;

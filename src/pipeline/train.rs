@@ -12,6 +12,8 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use super::hyper::cv_params;
+pub use super::hyper::{CvSpec, TuneSpec};
 use super::meta::model_meta;
 use super::reuse::same_fit;
 use super::{invalid, CommandLine, Context, PipelineError, Progress};
@@ -23,7 +25,8 @@ use crate::model::{
     fit_workspace_model, Model, ModelFile, ModelKind, ModelMeta, RbfBoundary,
     DEFAULT_THRESHOLD_QUANTILE,
 };
-use crate::svm::cv::{cross_validate, parse_grid, CvParams, CvTable, Selection};
+use crate::svm::cv::CvTable;
+use crate::svm::tune::TuneTable;
 use crate::svm::{CpspParams, CpspProfile, ExactParams, Labelled, RbfSvmParams};
 
 /// The width of the published 540 k-point CPSP model (paper 001).
@@ -58,18 +61,6 @@ impl BoundaryMethod {
     }
 }
 
-/// C and sigma chosen by stratified k-fold CV over two grids.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CvSpec {
-    pub folds: usize,
-    /// C values: a list (`1,10,100`) or `A:B:N` log-spaced.
-    pub c_grid: String,
-    /// sigma values: a list or `A:B:N` log-spaced.
-    pub sigma_grid: String,
-    /// `fpr-at-tpr:T`, `accuracy` or `f1`.
-    pub select: String,
-}
-
 /// `tandem train svm`: a boundary model from SCA datasets of one arm pair.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainBoundaryJob {
@@ -92,6 +83,10 @@ pub struct TrainBoundaryJob {
     /// Memory for the cached kernel rows, e.g. `8G` or `512M`.
     pub memory: String,
     pub cv: Option<CvSpec>,
+    /// C and sigma chosen by successive halving on this data ([`TuneSpec`]); exclusive
+    /// with `cv`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tune: Option<TuneSpec>,
     /// Take the CV table from the row files of this directory (one per task, written by
     /// [`super::CvTaskJob`]) instead of computing it.
     #[serde(default)]
@@ -120,6 +115,8 @@ pub struct TrainBoundaryOutput {
     /// Where CPSP's training time went (wall seconds; none for the exact SVM).
     pub profile: Option<CpspProfile>,
     pub cv: Option<CvTable>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tune: Option<TuneTable>,
     /// The `--reuse-fit` model whose boundary was taken.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reused_fit: Option<PathBuf>,
@@ -146,6 +143,7 @@ impl TrainBoundaryJob {
             basis_per_iteration: DEFAULT_BASIS_PER_ITERATION,
             memory: "8G".into(),
             cv: None,
+            tune: None,
             cv_rows: None,
             seed: 0,
             force: false,
@@ -168,9 +166,17 @@ impl TrainBoundaryJob {
         }
         parse_bytes(&self.memory)?;
         if let Some(cv) = &self.cv {
-            cv_params(cv, self.seed)?;
+            cv_params(self, cv)?;
+            if self.tune.is_some() {
+                invalid!("train svm: give --cv or --tune, not both");
+            }
         } else if self.cv_rows.is_some() {
             invalid!("--cv-rows: needs --cv FOLDS and the grids the tasks ran");
+        }
+        if let Some(t) = &self.tune {
+            t.params(self.kmax, self.gamma_offset, self.seed)
+                .check()
+                .map_err(|e| PipelineError::invalid(format!("--tune: {e}")))?;
         }
         Ok(())
     }
@@ -209,35 +215,8 @@ impl TrainBoundaryJob {
         let data = Labelled::new(x.view(), y.view());
         let cpsp = self.cpsp()?;
         let exact = ExactParams::new(self.c, self.sigma);
-        let cv = match &self.cv {
-            None => None,
-            Some(spec) => {
-                let cv = cv_params(spec, self.seed)?;
-                progress.message(&format!(
-                    "cross-validating {} settings x {} folds on {} points",
-                    cv.c_grid.len() * cv.sigma_grid.len(),
-                    cv.folds,
-                    x.nrows()
-                ));
-                let table = match (&self.cv_rows, self.method) {
-                    (Some(dir), _) => {
-                        let key = super::cv_grid::task_key(self, &sets, x.nrows(), &cv)?;
-                        super::cv_grid::assemble_rows(dir, &key, &cv)
-                    }
-                    (None, BoundaryMethod::Cpsp) => {
-                        cross_validate(x.view(), y.view(), &cpsp, &cv).map_err(Into::into)
-                    }
-                    (None, BoundaryMethod::Exact) => {
-                        cross_validate(x.view(), y.view(), &exact, &cv).map_err(Into::into)
-                    }
-                };
-                Some(table.context("cross-validation")?)
-            }
-        };
-        let (c, sigma) = match &cv {
-            Some(t) => (t.rows[t.best].c, t.rows[t.best].sigma),
-            None => (self.c, self.sigma),
-        };
+        let chosen = self.choose_c_sigma(&sets, x.view(), y.view(), &cpsp, &exact, progress)?;
+        let (c, sigma) = (chosen.c, chosen.sigma);
         let (model, report) = match self.method {
             BoundaryMethod::Cpsp => {
                 let fit = cpsp
@@ -284,8 +263,11 @@ impl TrainBoundaryJob {
                 .with_param("final_violation", r.final_violation)
                 .with_param("primal_objective", r.primal_objective);
         }
-        if let Some(t) = &cv {
+        if let Some(t) = &chosen.cv {
             meta = meta.with_param("cv", serde_json::to_string(t)?);
+        }
+        if let Some(t) = &chosen.tune {
+            meta = meta.with_param("tune", serde_json::to_string(t)?);
         }
         ModelFile::new(meta, Model::Boundary(boundary)).save(&self.output, self.force)?;
         Ok(TrainBoundaryOutput {
@@ -300,7 +282,8 @@ impl TrainBoundaryJob {
             final_violation: report.as_ref().map(|r| r.final_violation),
             seconds: t0.elapsed().as_secs_f64(),
             profile: report.as_ref().map(CpspProfile::from),
-            cv,
+            cv: chosen.cv,
+            tune: chosen.tune,
             reused_fit: None,
             not_reused,
         })
@@ -326,9 +309,16 @@ impl TrainBoundaryJob {
             ("max_iter", self.max_iter.to_string()),
             ("basis_per_iteration", self.basis_per_iteration.to_string()),
         ];
-        match &self.cv {
-            None => p.extend([("c", self.c.to_string()), ("sigma", self.sigma.to_string())]),
-            Some(cv) => p.extend([
+        match (&self.cv, &self.tune) {
+            (None, Some(t)) => p.extend([
+                ("tune_tpr_floor", t.tpr_floor.to_string()),
+                ("tune_points", t.max_points.to_string()),
+                ("tune_folds", t.folds.to_string()),
+            ]),
+            (None, None) => {
+                p.extend([("c", self.c.to_string()), ("sigma", self.sigma.to_string())])
+            }
+            (Some(cv), _) => p.extend([
                 ("cv_folds", cv.folds.to_string()),
                 ("c_grid", cv.c_grid.clone()),
                 ("sigma_grid", cv.sigma_grid.clone()),
@@ -379,26 +369,17 @@ impl TrainBoundaryJob {
                 .opt("--select", &cv.select)
                 .opt_path_some("--cv-rows", self.cv_rows.as_deref());
         }
+        if let Some(t) = &self.tune {
+            cmd = cmd
+                .opt("--tune", t.tpr_floor)
+                .opt("--tune-points", t.max_points)
+                .opt("--tune-folds", t.folds);
+        }
         cmd.opt("--seed", self.seed)
             .opt_path("-o", &self.output)
             .flag("--force", self.force)
             .opt_path_some("--reuse-fit", self.reuse_fit.as_deref())
     }
-}
-
-pub(super) fn cv_params(spec: &CvSpec, seed: u64) -> Result<CvParams, PipelineError> {
-    Ok(CvParams {
-        folds: spec.folds,
-        c_grid: parse_grid(&spec.c_grid)
-            .map_err(|e| PipelineError::invalid(format!("--c-grid: {e}")))?,
-        sigma_grid: parse_grid(&spec.sigma_grid)
-            .map_err(|e| PipelineError::invalid(format!("--sigma-grid: {e}")))?,
-        selection: spec
-            .select
-            .parse::<Selection>()
-            .map_err(|e| PipelineError::invalid(format!("--select: {e}")))?,
-        seed,
-    })
 }
 
 /// `8G`, `512M`, `64K` or a byte count.

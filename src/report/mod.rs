@@ -15,6 +15,7 @@ pub mod plots;
 pub mod robot_svg;
 pub mod section;
 pub mod text;
+pub mod tune_svg;
 pub mod verify;
 pub mod workspace;
 
@@ -26,6 +27,7 @@ pub use workspace::{
     WorkspaceEvaluation, WorkspaceGates,
 };
 
+use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
@@ -35,6 +37,7 @@ use serde::Serialize;
 use crate::dataset::{DatasetError, ScaDataset};
 use crate::model::RbfBoundary;
 pub use crate::svm::metrics::Confusion;
+use crate::svm::tune::TuneTable;
 
 /// Errors of evaluation.
 #[derive(Debug, thiserror::Error)]
@@ -329,6 +332,22 @@ pub fn boundary_section(
         "threshold-sweep.svg",
         plots::threshold_sweep(e, &format!("FPR / TPR vs threshold: {name}"))?,
     ))
+}
+
+/// `section` with the C and sigma search that chose the model's hyper-parameters: its
+/// table in the body and the heat map of its grid.
+pub fn with_tuning(mut section: Section, t: &TuneTable) -> Section {
+    let _ = write!(
+        section.body_markdown,
+        "\n\nC {} and sigma {} (m) were chosen for this data by successive halving:\n\n```text\n{}```\n",
+        t.c,
+        t.sigma,
+        text::tune_table(t)
+    );
+    section.with_plot(
+        "tune-heat-map.svg",
+        tune_svg::tune_heat_map(t, "C and sigma search"),
+    )
 }
 
 /// A markdown report for a CI job summary: a table and a one-line verdict (the

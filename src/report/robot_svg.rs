@@ -97,7 +97,7 @@ pub fn robot_views(model: &CollisionModel, state: &ArmState, radii: &[f64], titl
     svg
 }
 
-fn escape(s: &str) -> String {
+pub(super) fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")

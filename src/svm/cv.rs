@@ -49,6 +49,8 @@ pub struct CvParams {
     pub sigma_grid: Vec<f64>,
     pub selection: Selection,
     pub seed: u64,
+    /// Subtracted from every fold model's Gamma before scoring, as the export does.
+    pub gamma_offset: f64,
 }
 
 impl CvParams {
@@ -79,7 +81,7 @@ impl CvParams {
 }
 
 /// One setting's pooled result over all folds.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct CvRow {
     pub c: f64,
     pub sigma: f64,
@@ -169,7 +171,7 @@ pub fn run_task<P: RbfSvmParams>(
     let g = model.decision_batch(xv.view())?;
     let mut confusion = Confusion::default();
     for (gi, &i) in g.iter().zip(&test) {
-        confusion.add(y[i] as i8, *gi > 0.0);
+        confusion.add(y[i] as i8, gi - cv.gamma_offset > 0.0);
     }
     Ok(FoldResult {
         confusion,
@@ -213,27 +215,7 @@ pub fn assemble(cv: &CvParams, results: &[FoldResult]) -> CvTable {
         .settings()
         .iter()
         .zip(results.chunks(cv.folds))
-        .map(|(&(c, sigma), folds)| {
-            let mut conf = Confusion::default();
-            let mut basis = 0usize;
-            for r in folds {
-                conf.tp += r.confusion.tp;
-                conf.fp += r.confusion.fp;
-                conf.tn += r.confusion.tn;
-                conf.fn_ += r.confusion.fn_;
-                basis += r.n_basis;
-            }
-            CvRow {
-                c,
-                sigma,
-                fpr: conf.fpr(),
-                tpr: conf.tpr(),
-                acc: conf.acc(),
-                f1: conf.f1(),
-                confusion: conf,
-                mean_basis: basis as f64 / cv.folds as f64,
-            }
-        })
+        .map(|(&(c, sigma), folds)| pooled_row(c, sigma, folds))
         .collect::<Vec<_>>();
     let (best, floor_met) = choose(&rows, cv.selection);
     CvTable {
@@ -242,6 +224,29 @@ pub fn assemble(cv: &CvParams, results: &[FoldResult]) -> CvTable {
         rows,
         best,
         floor_met,
+    }
+}
+
+/// One setting's row: its folds' confusions pooled, their mean basis size.
+pub fn pooled_row(c: f64, sigma: f64, folds: &[FoldResult]) -> CvRow {
+    let mut conf = Confusion::default();
+    let mut basis = 0usize;
+    for r in folds {
+        conf.tp += r.confusion.tp;
+        conf.fp += r.confusion.fp;
+        conf.tn += r.confusion.tn;
+        conf.fn_ += r.confusion.fn_;
+        basis += r.n_basis;
+    }
+    CvRow {
+        c,
+        sigma,
+        fpr: conf.fpr(),
+        tpr: conf.tpr(),
+        acc: conf.acc(),
+        f1: conf.f1(),
+        confusion: conf,
+        mean_basis: basis as f64 / folds.len().max(1) as f64,
     }
 }
 
@@ -291,16 +296,9 @@ pub fn parse_grid(text: &str) -> Result<Vec<f64>, String> {
             parts[2].trim().parse::<usize>(),
         );
         return match (a, b, n) {
-            (Ok(a), Ok(b), Ok(n)) if a > 0.0 && b > 0.0 && n >= 1 => Ok((0..n)
-                .map(|i| {
-                    let t = if n == 1 {
-                        0.0
-                    } else {
-                        i as f64 / (n - 1) as f64
-                    };
-                    (a.ln() + t * (b.ln() - a.ln())).exp()
-                })
-                .collect()),
+            (Ok(a), Ok(b), Ok(n)) if a > 0.0 && b > 0.0 && n >= 1 => {
+                Ok(super::tune::log_grid(a, b, n))
+            }
             _ => Err(format!(
                 "expected A:B:N with A, B > 0 and N >= 1, got `{text}`"
             )),

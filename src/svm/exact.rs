@@ -21,6 +21,11 @@ pub struct ExactParams {
 }
 
 impl ExactParams {
+    /// The exact SVM has no basis budget: every support vector is kept.
+    pub(crate) fn budget_capped(&self, _k: usize) -> Self {
+        self.clone()
+    }
+
     /// `max_points` defaults to what a 2 GiB dense kernel allows (16384 points).
     pub fn new(c: f64, sigma: f64) -> Self {
         Self::with_memory_budget(c, sigma, 2 << 30)

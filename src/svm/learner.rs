@@ -70,6 +70,9 @@ pub trait RbfSvmParams: Params<Error = SvmError> + Sync {
     fn with_c_sigma(&self, c: f64, sigma: f64) -> Self;
     fn c(&self) -> f64;
     fn sigma(&self) -> f64;
+    /// The same learner with at most `k` basis vectors (a no-op for a learner without a
+    /// budget): cross-validation on a subsample scales the budget with the points.
+    fn with_budget(&self, k: usize) -> Self;
     /// Checks, fits and keeps the model alone.
     fn fit_model(
         &self,
@@ -102,6 +105,10 @@ macro_rules! rbf_svm_params {
 
             fn sigma(&self) -> f64 {
                 self.sigma
+            }
+
+            fn with_budget(&self, k: usize) -> Self {
+                self.budget_capped(k)
             }
 
             fn fit_model(

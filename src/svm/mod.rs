@@ -22,6 +22,7 @@ pub mod params;
 mod preimage;
 pub mod qp;
 pub mod synthetic;
+pub mod tune;
 
 pub use cpsp::{fit, fit_with_progress, CpspProfile, CpspReport, IterationInfo};
 pub use error::SvmError;

@@ -197,6 +197,14 @@ impl CpspParams {
     }
 
     /// gamma = 1 / (2 sigma^2).
+    /// The same parameters with `k_max` lowered to at most `k`.
+    pub(crate) fn budget_capped(&self, k: usize) -> Self {
+        Self {
+            k_max: self.k_max.min(k),
+            ..self.clone()
+        }
+    }
+
     pub fn gamma(&self) -> f64 {
         0.5 / (self.sigma * self.sigma)
     }

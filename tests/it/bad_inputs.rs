@@ -152,6 +152,11 @@ fn world() -> World {
     );
     setup("values.toml", "values = [-170, 10]", "values = [-190, 10]");
     setup(
+        "hyper.toml",
+        "[labels]",
+        "[boundary]\nc = 223\nsigma = -0.7\n\n[labels]",
+    );
+    setup(
         "range.toml",
         "q1 = { step = 20 }",
         "q1 = { from = -200, to = 170, step = 20 }",
@@ -401,6 +406,10 @@ const CASES: &[Case] = &[
         &["range.toml", "grid.q1", "-200", "[-170, 170] deg"],
     ),
     bad("setup check @/k/pair.toml", &["pair.toml", "middle"]),
+    bad(
+        "setup check @/k/hyper.toml",
+        &["hyper.toml", "boundary.sigma", "positive"],
+    ),
     bad("setup check @/k/base.toml", &["base.toml", "arm[0].base"]),
     // Sampling.
     bad(

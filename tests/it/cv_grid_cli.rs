@@ -109,3 +109,80 @@ fn cv_tasks_assemble_to_the_in_process_table_and_model() {
     );
     assert!(!x.exists());
 }
+
+/// `--tune`: successive halving records its rounds in the model and the evaluation
+/// report shows them with the heat map; the same seed gives the same model bytes.
+#[test]
+fn tuning_records_its_rounds_and_the_report_shows_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ds = d.join("ds");
+    sample_sca(&ds, &["--step", "60", "--max-per-label", "300"]);
+    let tune = |out: &std::path::Path| {
+        let args = [
+            "train",
+            "svm",
+            s(&ds),
+            "--kmax",
+            "30",
+            "--gamma-offset",
+            "0.5",
+            "--tune",
+            "0.8",
+            "--tune-points",
+            "200",
+            "--tune-folds",
+            "3",
+            "-o",
+            s(out),
+            "--json",
+        ];
+        ok_json(tandem_with_env(&args, &EPOCH))
+    };
+    let one = d.join("one.tndm");
+    let v = tune(&one);
+    let rounds = v["tune"]["rounds"].as_array().unwrap();
+    assert_eq!(rounds.len(), 3);
+    // 25 settings, then 9, then 3; the last round on 200 of the 277 distinct pairs.
+    let counts: Vec<usize> = rounds
+        .iter()
+        .map(|r| r["rows"].as_array().unwrap().len())
+        .collect();
+    assert_eq!(counts, [25, 9, 3]);
+    assert_eq!(rounds[2]["points"], 200);
+    assert_eq!(
+        (&v["c"], &v["sigma"]),
+        (&v["tune"]["c"], &v["tune"]["sigma"])
+    );
+    let two = d.join("two.tndm");
+    tune(&two);
+    assert_eq!(std::fs::read(&one).unwrap(), std::fs::read(&two).unwrap());
+    let (md, plots) = (d.join("eval.md"), d.join("plots"));
+    let out = tandem_with_env(
+        &[
+            "eval",
+            s(&one),
+            s(&ds),
+            "--markdown",
+            s(&md),
+            "--plots",
+            s(&plots),
+        ],
+        &EPOCH,
+    );
+    assert!(out.status.code().is_some());
+    let md = std::fs::read_to_string(&md).unwrap();
+    assert!(
+        md.contains("successive halving") && md.contains("round 3: 200 points"),
+        "{md}"
+    );
+    let svg = std::fs::read_to_string(plots.join("tune-heat-map.svg")).unwrap();
+    assert!(svg.matches("<rect x=").count() >= 50, "{svg}");
+    // Bad input: a floor that is no fraction.
+    let x = d.join("x.tndm");
+    let bad = tandem_with_env(
+        &["train", "svm", s(&ds), "--tune", "1.5", "-o", s(&x)],
+        &EPOCH,
+    );
+    assert_input_error(&bad, &["--tune", "tpr_floor"]);
+}

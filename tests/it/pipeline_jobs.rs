@@ -242,3 +242,29 @@ fn a_run_on_three_arms_trains_every_pair() {
     assert_eq!(v["plan"]["fig14"], false, "{v}");
     assert_eq!(v["outputs"]["pairs"].as_array().unwrap().len(), 3);
 }
+
+/// A setup's own `[boundary]` C and sigma reach the boundary stage of `tandem run`.
+#[test]
+fn a_setup_with_its_own_c_and_sigma_trains_with_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let k = dir.path().join("k");
+    std::fs::create_dir_all(&k).unwrap();
+    let kin = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("kinematics");
+    std::fs::copy(kin.join("iiwa7.toml"), k.join("iiwa7.toml")).unwrap();
+    let text = std::fs::read_to_string(kin.join("dual-iiwa.toml")).unwrap();
+    let setup = k.join("own-hyper.toml");
+    std::fs::write(
+        &setup,
+        text.replace("[labels]", "[boundary]\nc = 50\nsigma = 0.5\n\n[labels]"),
+    )
+    .unwrap();
+    let v = run_and_rerun_by_hand(&["--setup", setup.to_str().unwrap()]);
+    let boundary = v["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "boundary")
+        .unwrap();
+    let command = boundary["command"].as_str().unwrap();
+    assert!(command.contains("--c 50 --sigma 0.5"), "{command}");
+}

@@ -27,4 +27,7 @@ pub use chain::{Anchor, Chain, ChainJoint, JointKind, JointLimits, PointPlacemen
 pub use error::KinematicsError;
 pub use robot::{CollisionPoint, Robot};
 #[cfg(feature = "setup")]
-pub use setup::{BandMeasure, GridAxisSpec, HalfSpace, LabelRule, LabelSpec, Setup, SetupArm};
+pub use setup::{
+    BandMeasure, BoundaryHyperParameters, GridAxisSpec, HalfSpace, LabelRule, LabelSpec, Setup,
+    SetupArm,
+};

@@ -135,6 +135,16 @@ pub struct Setup {
     /// Pairs of arm indices checked for self-collision, first < second.
     pub pairs: Vec<(usize, usize)>,
     pub labels: LabelSpec,
+    /// C and sigma published for this cell (`[boundary]`); `None` has the toolchain
+    /// choose them for the cell's own data.
+    pub boundary: Option<BoundaryHyperParameters>,
+}
+
+/// A boundary's SVM hyper-parameters as a setup gives them (sigma in m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoundaryHyperParameters {
+    pub c: f64,
+    pub sigma: f64,
 }
 
 impl Setup {
@@ -203,6 +213,16 @@ struct SetupFile {
     #[serde(default, rename = "pair")]
     pairs: Option<Vec<PairFile>>,
     labels: LabelsFile,
+    #[serde(default)]
+    boundary: Option<BoundaryFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BoundaryFile {
+    c: f64,
+    /// In the setup's length unit, like the features.
+    sigma: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -413,7 +433,25 @@ impl SetupFile {
             }
         }
 
+        let boundary = match &self.boundary {
+            None => None,
+            Some(b) => {
+                let sigma = len(b.sigma);
+                for (field, v) in [("boundary.c", b.c), ("boundary.sigma", sigma)] {
+                    if !(v.is_finite() && v > 0.0) {
+                        return Err(KinematicsError::invalid(
+                            path,
+                            field,
+                            format!("expected a positive number, got {v}"),
+                        ));
+                    }
+                }
+                Some(BoundaryHyperParameters { c: b.c, sigma })
+            }
+        };
+
         Ok(Setup {
+            boundary,
             name: self.name,
             description: self.description,
             path: path.to_path_buf(),
