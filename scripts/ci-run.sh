@@ -4,11 +4,16 @@
 # every stage current. Leaves the run in OUT/tandem-run and its output in OUT/run.log
 # (default OUT: target/ci-run), which .ci/run compares with the README's.
 #   scripts/ci-run.sh [OUT]
+# TANDEM names the binary to run (default: the release build, built first); .ci/run
+# passes the one its test command built.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=$(realpath -m "${1:-target/ci-run}")
-cargo build --release -q
-t=$(realpath target/release/tandem)
+if [ -z "${TANDEM:-}" ]; then
+    cargo build --release -q
+    TANDEM=target/release/tandem
+fi
+t=$(realpath "$TANDEM")
 rm -rf "$out"
 mkdir -p "$out"
 (cd "$out" && "$t" run --quick) | tee "$out/run.log"

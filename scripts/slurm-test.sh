@@ -8,8 +8,9 @@
 #
 #   scripts/slurm-test.sh            # builds the release binary if needed; exit 0 = pass
 #
-# Environment: CARGO_TARGET_DIR (where the binary is built, default target/), KEEP=1
-# keeps the work directory. Needs root to install slurm-wlm and munge when missing.
+# Environment: TANDEM (the binary to test; default: the release build, built first),
+# CARGO_TARGET_DIR (where that is built, default target/), KEEP=1 keeps the work
+# directory. Needs root to install slurm-wlm and munge when missing.
 # Timing on the 2-core machine: BENCHMARKS.md ("Slurm job arrays").
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,8 +18,12 @@ root=$PWD
 
 if [ "${1:-}" != --inside ]; then
     start=$(date +%s)
-    cargo build --release -q --bin tandem
-    export TANDEM="${CARGO_TARGET_DIR:-$root/target}/release/tandem"
+    if [ -z "${TANDEM:-}" ]; then
+        cargo build --release -q --bin tandem
+        TANDEM="${CARGO_TARGET_DIR:-$root/target}/release/tandem"
+    fi
+    TANDEM=$(realpath "$TANDEM")
+    export TANDEM
     work=$(mktemp -d /tmp/tandem-slurm-test.XXXXXX)
     export TANDEM_SLURM_DIR=$work/slurm
     status=0

@@ -1,7 +1,7 @@
 //! The docs cannot drift from the binary: every command README.md, docs/TUTORIAL.md and
 //! docs/RECIPES.md show runs with this build's `tandem` and prints what they show
 //! (scripts/doccheck.py); the `tandem run` ones, minutes each in the debug build, are
-//! compared by .ci/run on its release runs, which this checks it does; the CI recipes
+//! compared by .ci/run on the runs it makes, which this checks it does; the CI recipes
 //! call scripts/tandem-ci.sh with the flags .ci/run passes it; and the C++ and Python
 //! recipes give the same Gamma.
 
