@@ -3,7 +3,6 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use tandem::model::ModelKind;
 use tandem::pipeline::{ExportFormat, ExportJob, Silent};
 
 use super::{GlobalArgs, Outcome};
@@ -22,6 +21,13 @@ pub struct ExportArgs {
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
+    /// svmgrad: the setup the boundary was trained on, for the sidecar FILE.arms.toml
+    /// (which arm's spheres are which features); default: the model's own record.
+    #[arg(long)]
+    pub setup: Option<PathBuf>,
+    /// svmgrad: the boundary's arm pair, 0-based in the setup's pair order.
+    #[arg(long, requires = "setup")]
+    pub pair: Option<usize>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -43,22 +49,12 @@ pub fn run(args: ExportArgs, global: &GlobalArgs) -> Result<Outcome> {
         },
         output: args.output,
         force: args.force,
+        setup: args.setup,
+        pair: args.pair,
     };
-    let kind = job.run(&mut Silent)?;
+    let out = job.run(&mut Silent)?;
     if !global.quiet {
-        print_export(&job, kind)?;
+        outln!("{}", job.summary_line(&out));
     }
     Ok(Outcome::Success)
-}
-
-/// `KIND MODEL -> OUTPUT (FORMAT)`.
-pub fn print_export(job: &ExportJob, kind: ModelKind) -> Result<()> {
-    outln!(
-        "{} {} -> {} ({})",
-        kind,
-        job.model.display(),
-        job.output.display(),
-        job.format.name()
-    );
-    Ok(())
 }

@@ -2,9 +2,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Subcommand;
-use tandem::model::{read_svmgrad, Model, ModelFile, ModelMeta};
+use tandem::pipeline::export::import_svmgrad;
 
 use super::{GlobalArgs, Outcome};
 
@@ -16,7 +16,7 @@ pub enum ImportCommand {
 
 #[derive(Debug, clap::Args)]
 pub struct SvmgradArgs {
-    /// SVMGrad model file.
+    /// SVMGrad model file (its sidecar FILE.arms.toml, if present, names the arms).
     pub file: PathBuf,
     /// Output model file (`.tndm`).
     #[arg(short, long)]
@@ -28,19 +28,9 @@ pub struct SvmgradArgs {
 
 pub fn run(cmd: ImportCommand, global: &GlobalArgs) -> Result<Outcome> {
     let ImportCommand::Svmgrad(args) = cmd;
-    ModelFile::check_output(&args.output, args.force)?;
-    let b = read_svmgrad(&args.file, None)?;
-    let (dim, count) = (b.dim(), b.basis_count());
-    let meta = ModelMeta::now().with_param("imported_from", args.file.display());
-    ModelFile::new(meta, Model::Boundary(b))
-        .save(&args.output, args.force)
-        .context("saving the model")?;
+    let out = import_svmgrad(&args.file, &args.output, args.force)?;
     if !global.quiet {
-        outln!(
-            "boundary D = {dim}, {count} basis vectors: {} -> {}",
-            args.file.display(),
-            args.output.display()
-        );
+        outln!("{}", out.summary_line(&args.file, &args.output));
     }
     Ok(Outcome::Success)
 }

@@ -8,7 +8,6 @@ use anyhow::Result;
 use clap::Subcommand;
 use tandem::kinematics::Setup;
 use tandem::pipeline::query::{query_boundary, query_workspace};
-use tandem::sca::BoundaryLabel;
 
 use super::{parse_list, GlobalArgs, Outcome};
 
@@ -112,42 +111,10 @@ fn boundary(args: BoundaryArgs, global: &GlobalArgs) -> Result<Outcome> {
         [&q[0], &q[1]],
         args.allow_other_setup,
     )?;
-    let c = &r.closest;
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&r.summary_json())?);
     } else if !global.quiet {
-        let fmt = |g: &[f64]| {
-            g.iter()
-                .map(|v| format!("{v:.6}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        let label = match r.label {
-            Some(BoundaryLabel::Collided) => "collided (-1)",
-            Some(BoundaryLabel::Boundary) => "boundary (+1)",
-            None => "not labelled (between the collision distance and the band, or beyond it)",
-        };
-        outln!(
-            "Gamma {:.6} ({})",
-            r.gamma,
-            if r.gamma > 0.0 {
-                "free: the boundary side"
-            } else {
-                "collided side"
-            }
-        );
-        outln!("dGamma/dq {}: [{}]", r.arms[0], fmt(&r.grad_q[0]));
-        outln!("dGamma/dq {}: [{}]", r.arms[1], fmt(&r.grad_q[1]));
-        outln!(
-            "closest spheres: {}.{} - {}.{}, centres {:.6} m apart, surfaces {:.6} m",
-            r.arms[0],
-            c.points[0],
-            r.arms[1],
-            c.points[1],
-            c.centre_distance,
-            c.surface_distance
-        );
-        outln!("label by the setup's rule: {label}");
+        out!("{}", r.text());
     }
     Ok(Outcome::Success)
 }

@@ -73,6 +73,9 @@ pub struct RunArgs {
     /// those of the default placement and mean nothing on another cell.
     #[arg(long)]
     no_fig14: bool,
+    /// Closed loop: scenarios of one's own besides (`verify sca --targets FILE`).
+    #[arg(long, value_name = "FILE")]
+    verify_targets: Option<PathBuf>,
     /// Workspace grid: values per joint (default 9, the reference's; quick 6).
     #[arg(long, value_name = "N")]
     workspace_values: Option<usize>,
@@ -128,6 +131,7 @@ impl RunArgs {
             scenarios: self.scenarios,
             max_failures: self.max_failures,
             no_fig14: self.no_fig14,
+            verify_targets: self.verify_targets.clone(),
             workspace_values: self.workspace_values,
             workspace_heldout: self.workspace_heldout,
             min_reachable_above: self.min_reachable_above,

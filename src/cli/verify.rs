@@ -44,6 +44,9 @@ pub struct ScaArgs {
     /// Leave out the Fig. 14 case (it needs two 7-joint arms).
     #[arg(long)]
     pub no_fig14: bool,
+    /// Scenarios of one's own (TOML: each arm's start and target), run besides.
+    #[arg(long, value_name = "FILE")]
+    pub targets: Option<PathBuf>,
     /// The Gamma level where eq. (17d)'s logarithm is singular (paper: 1, so Gamma is held
     /// at 2 and above); a larger value is a safety margin.
     #[arg(long, default_value_t = 1.0)]
@@ -93,6 +96,7 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
         seed: args.seed,
         no_gamma: args.no_gamma,
         fig14: !args.no_fig14,
+        targets: args.targets,
         barrier: args.barrier,
         duration: args.duration,
         max_failures: args.max_failures,

@@ -8,7 +8,8 @@
 //!   here under the toolchain's paths.
 //! - Exports to the authors' C++ runtimes (docs/FORMATS.md), with strict readers:
 //!   SVMGrad model and test data ([`svmgrad`]), `readMatrix` files ([`matrix`]), lpvDS
-//!   YAML ([`yaml`]). These stay here: their API is in `ndarray` arrays.
+//!   YAML ([`yaml`]). These stay here: their API is in `ndarray` arrays. Next to an
+//!   SVMGrad file, [`svmgrad_arms`] says which arm's spheres are which features.
 //!
 //! The learning modules' models (`svm`, `lpvds`) convert into the plain types through
 //! the `TryFrom` impls of [`convert`]. [`fit_workspace_model`] is the learner
@@ -17,6 +18,7 @@
 pub mod convert;
 pub mod matrix;
 pub mod svmgrad;
+pub mod svmgrad_arms;
 pub mod text;
 pub mod yaml;
 
@@ -43,6 +45,7 @@ pub use svmgrad::{
     parse_svmgrad_test_data, read_svmgrad, read_svmgrad_test_data, write_svmgrad,
     write_svmgrad_test_data, SvmGradTestData, TestDataComparison,
 };
+pub use svmgrad_arms::{arms_sidecar_path, ArmFeatures, SvmgradArms};
 pub use text::{format_number, write_number};
 pub use workspace::{joint_feasibility, JointFeasibility, WorkspaceModel};
 pub use yaml::{format_lpvds_yaml, java_double, lpvds_model_yaml, write_lpvds_yaml, LpvDsYaml};

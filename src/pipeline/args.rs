@@ -8,6 +8,13 @@ use crate::kinematics::{JointKind, Robot};
 #[error("{0}")]
 pub struct ArgError(String);
 
+impl ArgError {
+    /// A message that names the flag.
+    pub fn new(message: impl Into<String>) -> Self {
+        ArgError(message.into())
+    }
+}
+
 /// Parses a comma-separated list of finite numbers (`--q 0.1,-0.2,...`).
 pub fn parse_list(flag: &str, text: &str) -> Result<Vec<f64>, ArgError> {
     text.split(',')

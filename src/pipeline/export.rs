@@ -6,11 +6,13 @@ use std::path::{Path, PathBuf};
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 
-use super::{CommandLine, Context, PipelineError, Progress};
+use super::{invalid, write_texts_together, CommandLine, Context, PipelineError, Progress};
 use crate::dataset::write_file_atomic;
+use crate::kinematics::Setup;
 use crate::model::{
-    export_lpvds_matrices, export_workspace_gmm, lpvds_model_yaml, write_svmgrad, LpvDsModel,
-    Model, ModelFile, ModelKind, ModelMeta,
+    arms_sidecar_path, export_lpvds_matrices, export_workspace_gmm, format_svmgrad,
+    lpvds_model_yaml, read_svmgrad, LpvDsModel, Model, ModelFile, ModelKind, ModelMeta,
+    SvmgradArms,
 };
 
 /// A consumer's format.
@@ -46,6 +48,21 @@ pub struct ExportJob {
     /// A file, or a directory for `multiarm-ds`.
     pub output: PathBuf,
     pub force: bool,
+    /// The setup the boundary was trained on, for the SVMGrad sidecar (`FILE.arms.toml`:
+    /// which arm's spheres are which features); without it the model's own record is used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub setup: Option<PathBuf>,
+    /// The boundary's arm pair in the setup's pair order (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pair: Option<usize>,
+}
+
+/// What an export wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExportOutput {
+    pub kind: ModelKind,
+    /// The SVMGrad sidecar and its summary (`left (features 1..18), right (19..36)`).
+    pub arms: Option<(PathBuf, String)>,
 }
 
 impl ExportJob {
@@ -59,6 +76,8 @@ impl ExportJob {
             format,
             output: output.into(),
             force: false,
+            setup: None,
+            pair: None,
         }
     }
 
@@ -67,8 +86,22 @@ impl ExportJob {
         Ok(())
     }
 
+    /// `KIND MODEL -> OUTPUT (FORMAT)`, and where the arms are recorded.
+    pub fn summary_line(&self, out: &ExportOutput) -> String {
+        let arms = match &out.arms {
+            Some((path, summary)) => format!("; arms {summary} in {}", path.display()),
+            None => String::new(),
+        };
+        let (model, output) = (self.model.display(), self.output.display());
+        format!(
+            "{} {model} -> {output} ({}{arms})",
+            out.kind,
+            self.format.name()
+        )
+    }
+
     /// Writes the export; gives the kind of model exported.
-    pub fn run(&self, _progress: &mut dyn Progress) -> Result<ModelKind, PipelineError> {
+    pub fn run(&self, _progress: &mut dyn Progress) -> Result<ExportOutput, PipelineError> {
         let file = ModelFile::load(&self.model)?;
         let (out, force) = (self.output.as_path(), self.force);
         let doesnt_fit = |fits: &str| {
@@ -80,7 +113,21 @@ impl ExportJob {
             ))
         };
         match (self.format, &file.model) {
-            (ExportFormat::Svmgrad, Model::Boundary(b)) => write_svmgrad(out, b, force)?,
+            (ExportFormat::Svmgrad, Model::Boundary(b)) => {
+                let arms = self.svmgrad_arms(b.dim(), &file.meta)?;
+                let mut files = vec![(out.to_path_buf(), format_svmgrad(b))];
+                let sidecar = arms.map(|a| (arms_sidecar_path(out), a));
+                if let Some((path, a)) = &sidecar {
+                    files.push((path.clone(), a.to_toml()));
+                }
+                // Both or neither: a model without its sidecar could be read mirrored.
+                write_texts_together(&files, force)?;
+                let arms = sidecar.map(|(p, a)| (p, a.summary()));
+                return Ok(ExportOutput {
+                    kind: file.kind(),
+                    arms,
+                });
+            }
             (ExportFormat::Svmgrad, _) => return Err(doesnt_fit("svmgrad is for boundaries")),
             (ExportFormat::MultiarmDs, Model::WorkspaceGmm(w)) => {
                 export_workspace_gmm(out, w, force)?
@@ -107,7 +154,40 @@ impl ExportJob {
                 write_file_atomic(out, text.as_bytes(), force)?;
             }
         }
-        Ok(file.kind())
+        Ok(ExportOutput {
+            kind: file.kind(),
+            arms: None,
+        })
+    }
+
+    /// The sidecar of a boundary of dimension `dim`: from the setup when the job names
+    /// one (checked to be the model's), else from the model's metadata, else none.
+    fn svmgrad_arms(
+        &self,
+        dim: usize,
+        meta: &ModelMeta,
+    ) -> Result<Option<SvmgradArms>, PipelineError> {
+        let name = self
+            .output
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy();
+        let Some(setup_path) = &self.setup else {
+            let arms = SvmgradArms::from_meta(&name, dim, meta).transpose();
+            return arms.map_err(|e| e.in_file(&self.model).into());
+        };
+        let setup = Setup::from_file(setup_path)?;
+        let sha = crate::dataset::sca::sha256_hex(setup.text.as_bytes());
+        if meta.param("setup_sha256").is_some_and(|m| m != sha) {
+            invalid!(
+                "{}: trained on another setup than {} (setup sha256 differs)",
+                self.model.display(),
+                setup_path.display()
+            );
+        }
+        let arms = SvmgradArms::from_setup(&name, dim, &setup, self.pair.unwrap_or(0))
+            .map_err(|e| e.in_file(setup_path))?;
+        Ok(Some(arms))
     }
 
     pub fn command(&self) -> CommandLine {
@@ -115,8 +195,63 @@ impl ExportJob {
             .path(&self.model)
             .opt("--format", self.format.name())
             .opt_path("-o", &self.output)
+            .opt_path_some("--setup", self.setup.as_deref())
+            .opt_some("--pair", self.pair)
             .flag("--force", self.force)
     }
+}
+
+/// What `tandem import svmgrad` made.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImportOutput {
+    pub dim: usize,
+    pub basis_count: usize,
+    /// The sidecar read next to the SVMGrad file, when there was one.
+    pub arms: Option<SvmgradArms>,
+}
+
+impl ImportOutput {
+    /// `boundary D = 36, 3000 basis vectors: IN -> OUT` and the arms when known.
+    pub fn summary_line(&self, input: &Path, output: &Path) -> String {
+        let arms = match &self.arms {
+            Some(a) => format!(" (arms {} of {})", a.summary(), a.setup),
+            None => String::new(),
+        };
+        format!(
+            "boundary D = {}, {} basis vectors: {} -> {}{arms}",
+            self.dim,
+            self.basis_count,
+            input.display(),
+            output.display()
+        )
+    }
+}
+
+/// `tandem import svmgrad`: the SVMGrad file `input` as a native boundary at `output`;
+/// its sidecar (`FILE.arms.toml`), when present, is checked against the model and
+/// recorded in the metadata (setup, its sha256, the arms), so that `model info` shows
+/// the pair and `verify sca` can check the setup.
+pub fn import_svmgrad(
+    input: &Path,
+    output: &Path,
+    force: bool,
+) -> Result<ImportOutput, PipelineError> {
+    ModelFile::check_output(output, force)?;
+    let b = read_svmgrad(input, None)?;
+    let arms = SvmgradArms::read_next_to(input, b.dim())?;
+    let mut meta = ModelMeta::now().with_param("imported_from", input.display());
+    for (key, value) in arms.iter().flat_map(SvmgradArms::meta_params) {
+        meta = meta.with_param(key, value);
+    }
+    let (dim, basis_count) = (b.dim(), b.basis_count());
+    ModelFile::new(meta, Model::Boundary(b))
+        .save(output, force)
+        .context("saving the model")?;
+    Ok(ImportOutput {
+        dim,
+        basis_count,
+        arms,
+    })
 }
 
 /// ds-opt YAML with the fit's demonstration starts (`x0_all`) and `dt` from the metadata.

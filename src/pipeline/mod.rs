@@ -48,6 +48,7 @@ pub mod reuse;
 pub mod run;
 mod run_dir;
 pub mod sample;
+pub mod setup_view;
 pub mod spheres;
 pub mod stamp;
 pub mod train;
@@ -66,7 +67,7 @@ pub use progress::{Progress, Silent};
 
 pub use dataset::{SplitJob, SplitOutput, SubsampleJob};
 pub use eval::{EvaluateJob, EvaluateOutput, Evaluation};
-pub use export::{ExportFormat, ExportJob};
+pub use export::{ExportFormat, ExportJob, ExportOutput};
 pub use fit::{DsConstraint, FitDsJob, FitDsOutput};
 pub use plan::{RunOptions, RunPlan};
 pub use run::{RunOutcome, StageRecord};
@@ -106,7 +107,7 @@ pub enum JobOutput {
     FitDs(FitDsOutput),
     Evaluate(EvaluateOutput),
     Verify(VerifyOutput),
-    Export(crate::model::ModelKind),
+    Export(ExportOutput),
 }
 
 impl JobOutput {
@@ -196,9 +197,14 @@ impl Job {
             Job::Verify(j) => {
                 let mut v = setup_inputs(&j.setup);
                 v.extend(j.models.iter().cloned());
+                v.extend(j.targets.clone());
                 v
             }
-            Job::Export(j) => vec![j.model.clone()],
+            Job::Export(j) => [Some(&j.model), j.setup.as_ref()]
+                .into_iter()
+                .flatten()
+                .cloned()
+                .collect(),
         }
     }
 
@@ -223,7 +229,12 @@ impl Job {
             Job::FitDs(j) => vec![j.output.clone()],
             Job::Evaluate(j) => section(&j.markdown, &j.json, &j.plots),
             Job::Verify(j) => section(&j.markdown, &j.json, &j.plots),
-            Job::Export(j) => vec![j.output.clone()],
+            Job::Export(j) => match (&j.setup, j.format) {
+                (Some(_), ExportFormat::Svmgrad) => {
+                    vec![j.output.clone(), crate::model::arms_sidecar_path(&j.output)]
+                }
+                _ => vec![j.output.clone()],
+            },
         }
     }
 }

@@ -37,6 +37,9 @@ pub struct RunOptions {
     pub scenarios: Option<usize>,
     pub max_failures: Option<usize>,
     pub no_fig14: bool,
+    /// Scenarios of one's own for the closed-loop stage (`verify sca --targets`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub verify_targets: Option<PathBuf>,
     pub workspace_values: Option<usize>,
     pub workspace_heldout: Option<u64>,
     pub min_reachable_above: Option<f64>,
@@ -72,6 +75,8 @@ pub struct RunPlan {
     pub scenarios: usize,
     pub max_failures: usize,
     pub fig14: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub verify_targets: Option<PathBuf>,
     pub workspace_values: usize,
     /// Values per joint for an arm whose end-effector point moves with four joints or
     /// fewer (an arm described to its wrist centre, as the Fender setup's): its grid has
@@ -119,6 +124,7 @@ impl RunPlan {
             // the default model is held to 0.
             max_failures: a.max_failures.unwrap_or(if q { 5 } else { 0 }),
             fig14: !a.no_fig14,
+            verify_targets: a.verify_targets.clone(),
             workspace_values,
             workspace_values_few_joints: a.workspace_values.unwrap_or(if q { 9 } else { 13 }),
             workspace_heldout_points: a.workspace_heldout.unwrap_or(if q {
@@ -164,6 +170,11 @@ impl RunPlan {
         Ok(())
     }
 
+    /// Whether the run has a closed-loop stage: random scenarios or one's own.
+    pub fn verifies(&self) -> bool {
+        self.scenarios > 0 || self.verify_targets.is_some()
+    }
+
     /// The seed of stage `k`: every stage draws from its own stream of the run's seed.
     pub fn stage_seed(seed: u64, k: u64) -> u64 {
         seed.wrapping_mul(1000).wrapping_add(k)
@@ -201,7 +212,7 @@ impl RunPlan {
             boundary.push("boundary-offgrid-eval");
         }
         per_pair(&mut names, &boundary);
-        if self.scenarios > 0 {
+        if self.verifies() {
             names.push("verify".into());
         }
         per_pair(&mut names, &["boundary-export"]);
@@ -231,7 +242,7 @@ impl RunPlan {
                 names.push(format!("boundary-offgrid{p}"));
             }
         }
-        if self.scenarios > 0 {
+        if self.verifies() {
             names.push("verify".into());
         }
         names.extend(arms.iter().map(|a| format!("workspace-{a}")));

@@ -30,6 +30,45 @@ pub struct BoundaryQuery {
 }
 
 impl BoundaryQuery {
+    /// Gamma, its gradients per arm, the closest spheres and the label, one per line.
+    pub fn text(&self) -> String {
+        let fmt = |g: &[f64]| {
+            g.iter()
+                .map(|v| format!("{v:.6}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let label = match self.label {
+            Some(BoundaryLabel::Collided) => "collided (-1)",
+            Some(BoundaryLabel::Boundary) => "boundary (+1)",
+            None => "not labelled (between the collision distance and the band, or beyond it)",
+        };
+        let side = if self.gamma > 0.0 {
+            "free: the boundary side"
+        } else {
+            "collided side"
+        };
+        let (a, c) = (&self.arms, &self.closest);
+        format!(
+            "Gamma {:.6} ({side})\n\
+             dGamma/dq {}: [{}]\n\
+             dGamma/dq {}: [{}]\n\
+             closest spheres: {}.{} - {}.{}, centres {:.6} m apart, surfaces {:.6} m\n\
+             label by the setup's rule: {label}\n",
+            self.gamma,
+            a[0],
+            fmt(&self.grad_q[0]),
+            a[1],
+            fmt(&self.grad_q[1]),
+            a[0],
+            c.points[0],
+            a[1],
+            c.points[1],
+            c.centre_distance,
+            c.surface_distance
+        )
+    }
+
     /// As `tandem query boundary --json` prints it (the label as -1 / +1 / null).
     pub fn summary_json(&self) -> serde_json::Value {
         serde_json::json!({

@@ -476,18 +476,20 @@ pub fn run(
         });
     }
     // The closed loop moves every arm at once, one Gamma row per pair.
-    if plan.scenarios > 0 {
+    if plan.verifies() {
         let boundaries = pair_outputs.iter().map(|o| o.boundary.clone()).collect();
         let mut job =
             VerifyJob::new(&setup_path, boundaries, plan.scenarios).with_section(&report, "verify");
         job.seed = seed(12);
         job.max_failures = plan.max_failures;
         job.fig14 = plan.fig14;
+        job.targets = plan.verify_targets.clone();
         job.force = true;
         r.stage("verify", Job::Verify(job))?;
     }
-    for (p, o) in pairs.iter().zip(&pair_outputs) {
+    for (k, (p, o)) in pairs.iter().zip(&pair_outputs).enumerate() {
         let mut job = ExportJob::new(&o.boundary, ExportFormat::Svmgrad, &o.svmgrad);
+        (job.setup, job.pair) = (Some(setup_path.clone()), Some(k));
         job.force = true;
         r.stage(&p.stage("boundary-export"), Job::Export(job))?;
     }
@@ -637,7 +639,7 @@ fn assemble_report(
     let _ = writeln!(
         t,
         "SCA grid {} deg and {} random off-grid pairs drawn, boundary k_max {}, gates \
-         FPR <= {} and TPR >= {}; closed loop: {} random scenarios{}, at most {} \
+         FPR <= {} and TPR >= {}; closed loop: {} random scenarios{}{}, at most {} \
          failing; workspace grid {} values per joint ({} where at most four joints move \
          the end effector), {} random held-out configurations, K in {}.\n",
         plan.step,
@@ -647,6 +649,10 @@ fn assemble_report(
         plan.min_tpr,
         plan.scenarios,
         if plan.fig14 { " + Fig. 14" } else { "" },
+        plan.verify_targets
+            .as_ref()
+            .map(|t| format!(" + those of `{}`", t.display()))
+            .unwrap_or_default(),
         plan.max_failures,
         plan.workspace_values,
         plan.workspace_values_few_joints,

@@ -172,6 +172,6 @@ pub fn robot_svg(
     arm.forward_checked(q, &mut state)
         .map_err(|e| FitSpheresError::Collision(e.into()))?;
     Ok(crate::report::robot_svg::robot_views(
-        &model, &state, &radii, &title,
+        &arm.name, &model, &state, &radii, &title,
     ))
 }

@@ -20,7 +20,7 @@ use crate::gmm::select::{SelectionRow, Threshold};
 use crate::gmm::{Criterion, GmmParams};
 use crate::learn::{Fit, Params};
 use crate::model::{
-    fit_workspace_model, Model, ModelFile, ModelKind, ModelMeta, RbfBoundary,
+    fit_workspace_model, svmgrad_arms, Model, ModelFile, ModelKind, ModelMeta, RbfBoundary,
     DEFAULT_THRESHOLD_QUANTILE,
 };
 use crate::svm::cv::{cross_validate, parse_grid, CvParams, CvTable, Selection};
@@ -274,9 +274,25 @@ impl TrainBoundaryJob {
                 meta = meta.with_param(*key, value);
             }
         }
-        let mut meta = meta
+        let meta = meta
             .with_param("setup", &sets[0].meta.setup_name)
             .with_param("setup_sha256", &sets[0].meta.setup.sha256);
+        // Which arm's spheres are which features: the SVMGrad export's sidecar says it.
+        let m = &sets[0].meta;
+        let spheres = |arm: &str| {
+            let prefix = format!("{arm}.");
+            m.feature_names
+                .iter()
+                .filter(|f| f.starts_with(&prefix))
+                .count()
+                / 3
+        };
+        let mut meta = meta
+            .with_param(svmgrad_arms::ARMS_PARAM, m.arms.join(","))
+            .with_param(
+                svmgrad_arms::ARM_SPHERES_PARAM,
+                format!("{},{}", spheres(&m.arms[0]), spheres(&m.arms[1])),
+            );
         if let Some(r) = &report {
             meta = meta
                 .with_param("iterations", r.iterations)

@@ -1,5 +1,5 @@
 //! The closed-loop job: the QP controller of paper 001 eq. (17) driving the arms of a
-//! setup on the Fig. 14 case and random colliding scenarios under learned boundaries
+//! setup on the Fig. 14 case, scenarios of one's own and random colliding ones under learned boundaries
 //! (or the exact sphere distances), with its report files.
 
 use std::path::{Path, PathBuf};
@@ -12,7 +12,7 @@ use super::{invalid, write_texts_together, CommandLine, Context, PipelineError, 
 use crate::kinematics::Setup;
 use crate::model::{ModelFile, PairBoundaryEvaluator, PairOptions};
 use crate::report::verify::{verify_markdown, verify_plots};
-use crate::verify::{verify_sca, DistanceBoundary, VerifyParams, VerifyRun};
+use crate::verify::{read_targets, verify_sca, DistanceBoundary, VerifyParams, VerifyRun};
 
 /// Every file the plots directory may receive (checked before the run, so that a long
 /// run does not end on an existing file).
@@ -36,6 +36,10 @@ pub struct VerifyJob {
     /// Drop the Gamma constraint (Gamma is still evaluated for the traces).
     pub no_gamma: bool,
     pub fig14: bool,
+    /// Scenarios of one's own (`--targets FILE`: each arm's start and target), run
+    /// besides the Fig. 14 case and the random ones.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub targets: Option<PathBuf>,
     pub barrier: f64,
     pub duration: f64,
     /// Scenarios with overlapping spheres the gate allows.
@@ -78,6 +82,7 @@ impl VerifyJob {
             seed: 0,
             no_gamma: false,
             fig14: true,
+            targets: None,
             barrier: 1.0,
             duration: 10.0,
             max_failures: 0,
@@ -115,7 +120,8 @@ impl VerifyJob {
         if self.exact_boundary && !self.models.is_empty() {
             invalid!("verify sca: give boundary models or --exact-boundary, not both");
         }
-        self.params().check().context("verify sca")?;
+        let given = usize::from(self.targets.is_some());
+        self.params().check_with(given).context("verify sca")?;
         Ok(())
     }
 
@@ -123,6 +129,10 @@ impl VerifyJob {
         let setup = Setup::from_file(&self.setup)?;
         self.check()?;
         let params = self.params();
+        let given = match &self.targets {
+            Some(path) => read_targets(path, &setup)?,
+            None => Vec::new(),
+        };
         check_report_outputs(
             [&self.markdown, &self.json],
             self.plots.as_deref(),
@@ -141,10 +151,10 @@ impl VerifyJob {
             let exact: Vec<DistanceBoundary> = (0..setup.pairs.len())
                 .map(|k| DistanceBoundary::with_defaults(setup.arm_pair(k)))
                 .collect();
-            verify_sca(&setup, &exact, &params, &report)
+            verify_sca(&setup, &exact, &params, &given, &report)
         } else {
             let boundaries = load_boundaries(&setup, &self.models, self.allow_other_setup)?;
-            verify_sca(&setup, &boundaries, &params, &report)
+            verify_sca(&setup, &boundaries, &params, &given, &report)
         };
         // The lock borrowed `progress` for the scenarios only.
         let progress = shared.into_inner().unwrap_or_else(|e| e.into_inner());
@@ -216,6 +226,7 @@ impl VerifyJob {
             .opt("--max-failures", self.max_failures)
             .flag("--no-gamma", self.no_gamma)
             .flag("--no-fig14", !self.fig14)
+            .opt_path_some("--targets", self.targets.as_deref())
             .opt_some(
                 "--barrier",
                 (self.barrier != d.barrier).then_some(self.barrier),

@@ -54,6 +54,19 @@ pub fn fmt_angle_deg(deg: f64) -> String {
     }
 }
 
+/// `tandem setup check --json`: the setup's labelling and its grid summary.
+pub fn setup_summary_json(setup: &Setup, summary: &GridSummary) -> serde_json::Value {
+    serde_json::json!({
+        "setup": setup.name,
+        "path": setup.path,
+        "label_rule": setup.labels.rule,
+        "boundary": setup.labels.boundary,
+        "band": setup.labels.band,
+        "arms": summary.arms,
+        "pairs": summary.pairs,
+    })
+}
+
 /// A setup's arms, grids and pairs as tables, and its label rule (`tandem setup check`).
 pub fn setup_summary(setup: &Setup, summary: &GridSummary) -> String {
     let mut t = String::new();
@@ -457,9 +470,10 @@ pub fn verify_summary(run: &VerifyRun, worst: &[usize]) -> String {
         s.cycles,
         s.wall_seconds
     );
-    let rows: Vec<Vec<String>> = worst
-        .iter()
-        .map(|&k| {
+    let rows: Vec<Vec<String>> = run
+        .shown(worst)
+        .into_iter()
+        .map(|k| {
             let r = &run.results[k];
             vec![
                 r.scenario.name.clone(),

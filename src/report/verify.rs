@@ -44,15 +44,12 @@ pub fn verify_markdown(
     let s = &run.summary;
     let p = &run.params;
     let mut out = format!("### Closed-loop verification: {title}\n\n");
-    let fig = run
-        .results
-        .iter()
-        .any(|r| r.scenario.kind == ScenarioKind::Fig14);
+    let [fig, own, random] = run.kind_counts();
     out.push_str(&format!(
-        "{} scenarios ({}{} random, seed {}), 500 Hz QP controller (paper 001 eq. 17), {}.\n\n",
+        "{} scenarios ({}{}{random} random, seed {}), 500 Hz QP controller (paper 001 eq. 17), {}.\n\n",
         s.scenarios,
-        if fig { "Fig. 14 + " } else { "" },
-        s.scenarios - usize::from(fig),
+        if fig > 0 { "Fig. 14 + " } else { "" },
+        if own > 0 { format!("{own} from --targets + ") } else { String::new() },
         p.seed,
         if p.gamma_constraint {
             format!(
@@ -139,12 +136,17 @@ pub fn verify_markdown(
             s.failed.join(", ")
         ));
     }
-    if !worst.is_empty() {
-        out.push_str("#### Worst scenarios\n\n");
+    let shown = run.shown(worst);
+    if !shown.is_empty() {
+        out.push_str(if own > 0 {
+            "#### Worst scenarios and those of --targets\n\n"
+        } else {
+            "#### Worst scenarios\n\n"
+        });
         out.push_str(
             "| scenario | min distance | at | min Gamma | final errors | reached | unconstrained min distance | reachable |\n|---|---|---|---|---|---|---|---|\n",
         );
-        for &k in worst {
+        for k in shown {
             let r = &run.results[k];
             let errors: Vec<String> = r.run.final_errors.iter().map(|&e| mm(e)).collect();
             out.push_str(&format!(

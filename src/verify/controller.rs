@@ -54,7 +54,7 @@ impl<B: PairBoundary> Controller<B> {
         boundaries: Vec<B>,
         params: &VerifyParams,
     ) -> Result<Self, VerifyError> {
-        params.check()?;
+        params.check_values()?;
         if boundaries.len() != setup.pairs.len() {
             return Err(VerifyError::Params(format!(
                 "boundaries: the setup has {} arm pairs, got {} boundaries",

@@ -91,6 +91,7 @@ pub mod params;
 pub mod qp;
 pub mod scenario;
 pub mod sim;
+pub mod targets;
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
@@ -107,6 +108,7 @@ pub use sim::{
     min_surface_distance, simulate, surface_distance, thread_cpu_seconds, CycleTimes, RunMetrics,
     Trace,
 };
+pub use targets::{parse_targets, read_targets};
 
 use crate::kinematics::Setup;
 use crate::model::ValidationError;
@@ -125,6 +127,13 @@ pub enum VerifyError {
     /// Scenario generation found no suitable draw.
     #[error("{0}")]
     Generation(String),
+    /// A `--targets` file that does not read or follow its format (line 0: the file).
+    #[error("{}{}: {message}", path.display(), if *line > 0 { format!(":{line}") } else { String::new() })]
+    TargetsFile {
+        path: std::path::PathBuf,
+        line: usize,
+        message: String,
+    },
 }
 
 /// One scenario's outcome.
@@ -204,29 +213,57 @@ impl VerifyRun {
         order.truncate(k);
         order
     }
+
+    /// The rows a report shows: the `worst` scenarios, then every scenario of one's own
+    /// (`--targets`) not among them, so that each is reported by name.
+    pub fn shown(&self, worst: &[usize]) -> Vec<usize> {
+        let mut rows = worst.to_vec();
+        rows.extend((0..self.results.len()).filter(|k| {
+            self.results[*k].scenario.kind == ScenarioKind::Targets && !worst.contains(k)
+        }));
+        rows
+    }
+
+    /// Scenarios of each kind: Fig. 14, one's own, random.
+    pub fn kind_counts(&self) -> [usize; 3] {
+        let count = |kind| {
+            self.results
+                .iter()
+                .filter(|r| r.scenario.kind == kind)
+                .count()
+        };
+        [
+            count(ScenarioKind::Fig14),
+            count(ScenarioKind::Targets),
+            count(ScenarioKind::Random),
+        ]
+    }
 }
 
-/// Runs the Fig. 14 case (when `params.fig14`) and `params.scenarios` random scenarios
-/// on `setup`, with `boundaries[k]` for `setup.pairs[k]`. `progress(done, total)` counts
-/// scenarios and may be called from several threads.
+/// Runs the Fig. 14 case (when `params.fig14`), the scenarios of one's own `given`
+/// (a `--targets` file's) and `params.scenarios` random scenarios on `setup`, with
+/// `boundaries[k]` for `setup.pairs[k]`. `progress(done, total)` counts scenarios and
+/// may be called from several threads.
 pub fn verify_sca<B>(
     setup: &Setup,
     boundaries: &[B],
     params: &VerifyParams,
+    given: &[Scenario],
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<VerifyRun, VerifyError>
 where
     B: PairBoundary + Clone + Send + Sync,
 {
     let started = Instant::now();
-    params.check()?;
+    params.check_with(given.len())?;
     let template = Controller::new(setup, boundaries.to_vec(), params)?;
-    let fig = if params.fig14 {
-        Some(fig14(setup)?)
-    } else {
-        None
-    };
-    let total = params.scenarios + usize::from(fig.is_some());
+    // The fixed cases first (Fig. 14, then the file's), each run as it stands.
+    let mut fixed: Vec<Scenario> = Vec::with_capacity(given.len() + 1);
+    if params.fig14 {
+        fixed.push(fig14(setup)?);
+    }
+    fixed.extend(given.iter().cloned());
+    let total = params.scenarios + fixed.len();
     let done = AtomicU64::new(0);
     progress(0, total as u64);
     let results: Vec<Result<ScenarioResult, VerifyError>> = (0..total)
@@ -234,13 +271,13 @@ where
         .map_init(
             || template.clone(),
             |ctrl, item| {
-                let (scenario, unconstrained) = match (&fig, item) {
-                    (Some(f), 0) => {
+                let (scenario, unconstrained) = match fixed.get(item) {
+                    Some(f) => {
                         ctrl.set_mode(GammaMode::Off);
                         let run = simulate(ctrl, &f.start, &f.targets, params, false);
                         (f.clone(), run?)
                     }
-                    _ => random_scenario(setup, ctrl, params, item - usize::from(fig.is_some()))?,
+                    None => random_scenario(setup, ctrl, params, item - fixed.len())?,
                 };
                 ctrl.set_mode(params.mode());
                 let run = simulate(ctrl, &scenario.start, &scenario.targets, params, true)?;

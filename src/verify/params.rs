@@ -121,8 +121,27 @@ impl VerifyParams {
         }
     }
 
-    /// Rejects values that make no sense, naming the field.
+    /// Rejects values that make no sense, naming the field, and a run without any
+    /// scenario.
     pub fn check(&self) -> Result<(), VerifyError> {
+        self.check_with(0)
+    }
+
+    /// [`VerifyParams::check`] for a run that adds `given` scenarios of one's own (a
+    /// `--targets` file's) to the Fig. 14 case and the random ones.
+    pub fn check_with(&self, given: usize) -> Result<(), VerifyError> {
+        self.check_values()?;
+        if !self.fig14 && self.scenarios == 0 && given == 0 {
+            return Err(VerifyError::Params(
+                "scenarios: expected at least one scenario (random, the Fig. 14 case or --targets)"
+                    .into(),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The values alone (what a controller needs), whatever the scenario counts.
+    pub fn check_values(&self) -> Result<(), VerifyError> {
         let bad = |field: &str, expected: &str, v: f64| {
             Err(VerifyError::Params(format!(
                 "{field}: expected {expected}, got {v}"
@@ -187,11 +206,6 @@ impl VerifyParams {
         }
         if self.max_draws == 0 {
             return Err(VerifyError::Params("max_draws: expected at least 1".into()));
-        }
-        if !self.fig14 && self.scenarios == 0 {
-            return Err(VerifyError::Params(
-                "scenarios: expected at least one scenario (or the Fig. 14 case)".into(),
-            ));
         }
         Ok(())
     }

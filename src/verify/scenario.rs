@@ -23,6 +23,8 @@ use crate::sca::axis_span;
 pub enum ScenarioKind {
     Fig14,
     Random,
+    /// From a `--targets` file (`targets`): start and targets as given.
+    Targets,
 }
 
 /// A start configuration and a target per arm.
