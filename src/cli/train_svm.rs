@@ -85,15 +85,13 @@ pub struct SvmArgs {
     /// How CV picks: fpr-at-tpr:T (lowest FPR with TPR >= T), accuracy or f1.
     #[arg(long, default_value = "fpr-at-tpr:0.97")]
     pub select: String,
-    /// Choose C and sigma by successive halving (5 x 5 settings, sigma scaled by the data's
-    /// median feature distance, 5 folds, Gamma offset applied): the lowest FPR whose TPR
-    /// is at least T.
+    /// C and sigma by successive halving (5 x 5 settings, sigma in units of the median
+    /// feature distance, offset applied): the lowest FPR whose TPR is at least T.
     #[arg(long, value_name = "T", conflicts_with = "cv")]
     pub tune: Option<f64>,
-    /// Points of the last halving round (a subsample when the set is larger).
+    /// Pairs of the last halving round, and the folds of every round.
     #[arg(long, value_name = "N", default_value_t = 30_000)]
     pub tune_points: usize,
-    /// Stratified folds of every halving round.
     #[arg(long, value_name = "FOLDS", default_value_t = 5)]
     pub tune_folds: usize,
     /// Run only CV task K (1-based: setting (K-1)/FOLDS, fold (K-1)%FOLDS) and write its
@@ -186,7 +184,7 @@ pub fn print_boundary(out: &TrainBoundaryOutput, json: bool, quiet: bool) -> Res
         }
     }
     if let Some(t) = &out.tune {
-        out!("{}", tandem::report::text::tune_table(t));
+        out!("{}", tandem::report::tuning::tune_table(t));
         if !t.floor_met {
             eprintln!("warning: no setting met the TPR floor; chose the highest TPR");
         }

@@ -15,7 +15,7 @@ pub mod plots;
 pub mod robot_svg;
 pub mod section;
 pub mod text;
-pub mod tune_svg;
+pub mod tuning;
 pub mod verify;
 pub mod workspace;
 
@@ -342,11 +342,11 @@ pub fn with_tuning(mut section: Section, t: &TuneTable) -> Section {
         "\n\nC {} and sigma {} (m) were chosen for this data by successive halving:\n\n```text\n{}```\n",
         t.c,
         t.sigma,
-        text::tune_table(t)
+        tuning::tune_table(t)
     );
     section.with_plot(
         "tune-heat-map.svg",
-        tune_svg::tune_heat_map(t, "C and sigma search"),
+        tuning::tune_heat_map(t, "C and sigma search"),
     )
 }
 

@@ -11,7 +11,6 @@ use crate::kinematics::robot::ChainSource;
 use crate::kinematics::{ArmState, JointKind, PointPlacement, Robot, Setup};
 use crate::sca::GridSummary;
 use crate::svm::cv::CvTable;
-use crate::svm::tune::TuneTable;
 use crate::verify::VerifyRun;
 
 // Writing into a String cannot fail: the `let _ =` below drop an always-Ok result.
@@ -323,55 +322,6 @@ pub fn cv_table(t: &CvTable) -> String {
         })
         .collect();
     table(&["C", "sigma", "FPR", "TPR", "ACC", "F1", "basis"], &rows)
-}
-
-/// The halving's rounds, each setting's pooled CV result (the chosen one starred).
-pub fn tune_table(t: &TuneTable) -> String {
-    let mut out = format!(
-        "C and sigma by successive halving (median feature distance {:.4}, {} folds; ranked by FPR where TPR reaches {:.2}%; FPR and TPR with the Gamma offset {}):\n",
-        t.distance_scale,
-        t.folds,
-        100.0 * t.tpr_floor,
-        t.gamma_offset
-    );
-    let last = t.rounds.len() - 1;
-    for (r, round) in t.rounds.iter().enumerate() {
-        out += &format!(
-            "round {}: {} points, {} basis vectors\n",
-            r + 1,
-            round.points,
-            round.k_max
-        );
-        let rows: Vec<Vec<String>> = round
-            .rows
-            .iter()
-            .map(|row| {
-                let chosen = r == last && row.c == t.c && row.sigma == t.sigma;
-                vec![
-                    format!("{}{:.4}", if chosen { "* " } else { "  " }, row.c),
-                    format!("{:.4}", row.sigma),
-                    format!("{:.4}%", 100.0 * row.fpr_at_floor),
-                    format!("{:.4}", row.threshold_at_floor),
-                    format!("{:.4}%", 100.0 * row.fpr),
-                    format!("{:.4}%", 100.0 * row.tpr),
-                    format!("{:.0}", row.mean_basis),
-                ]
-            })
-            .collect();
-        out += &table(
-            &[
-                "C",
-                "sigma",
-                "FPR at floor",
-                "Gamma there",
-                "FPR",
-                "TPR",
-                "basis",
-            ],
-            &rows,
-        );
-    }
-    out
 }
 
 /// The GMM model-selection table over K (the chosen K starred), with each K's seconds.

@@ -1,10 +1,12 @@
-//! The heat map of a C and sigma search ([`crate::svm::tune`]): CV FPR and TPR of every
-//! setting of the grid, one cell per (C, sigma), the settings later rounds kept outlined
-//! and the chosen one marked. Plain SVG: a grid of cells needs no plotting library.
+//! A C and sigma search ([`crate::svm::tune`]) for people: its rounds as a text table,
+//! and a heat map of CV FPR and TPR over the grid, one cell per (C, sigma), the settings
+//! later rounds kept outlined and the chosen one marked (plain SVG: a grid of cells needs
+//! no plotting library).
 
 use std::fmt::Write as _;
 
 use super::robot_svg::escape;
+use super::text::table;
 use crate::svm::tune::TuneTable;
 
 const CELL: f64 = 64.0;
@@ -154,4 +156,53 @@ fn number(v: f64) -> String {
             .trim_end_matches('.')
             .to_string()
     }
+}
+
+/// The halving's rounds, each setting's pooled CV result (the chosen one starred).
+pub fn tune_table(t: &TuneTable) -> String {
+    let mut out = format!(
+        "C and sigma by successive halving (median feature distance {:.4}, {} folds; ranked by FPR where TPR reaches {:.2}%; FPR and TPR with the Gamma offset {}):\n",
+        t.distance_scale,
+        t.folds,
+        100.0 * t.tpr_floor,
+        t.gamma_offset
+    );
+    let last = t.rounds.len() - 1;
+    for (r, round) in t.rounds.iter().enumerate() {
+        out += &format!(
+            "round {}: {} points, {} basis vectors\n",
+            r + 1,
+            round.points,
+            round.k_max
+        );
+        let rows: Vec<Vec<String>> = round
+            .rows
+            .iter()
+            .map(|row| {
+                let chosen = r == last && row.c == t.c && row.sigma == t.sigma;
+                vec![
+                    format!("{}{:.4}", if chosen { "* " } else { "  " }, row.c),
+                    format!("{:.4}", row.sigma),
+                    format!("{:.4}%", 100.0 * row.fpr_at_floor),
+                    format!("{:.4}", row.threshold_at_floor),
+                    format!("{:.4}%", 100.0 * row.fpr),
+                    format!("{:.4}%", 100.0 * row.tpr),
+                    format!("{:.0}", row.mean_basis),
+                ]
+            })
+            .collect();
+        out += &table(
+            &[
+                "C",
+                "sigma",
+                "FPR at floor",
+                "Gamma there",
+                "FPR",
+                "TPR",
+                "basis",
+            ],
+            &rows,
+        );
+    }
+    out
 }
