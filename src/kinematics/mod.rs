@@ -16,7 +16,9 @@ pub use arm::{Arm, ArmPair, ArmState, PointJacobians};
 pub use chain::{Anchor, Chain, ChainJoint, ChainState, JointKind, JointLimits, PointPlacement};
 pub use error::KinematicsError;
 pub use robot::{CollisionPoint, Robot};
-pub use setup::{BandMeasure, GridAxisSpec, HalfSpace, LabelRule, LabelSpec, Setup, SetupArm};
+pub use setup::{
+    BandMeasure, GridAxisSpec, HalfSpace, LabelRule, LabelSpec, MeshLabelSpec, Setup, SetupArm,
+};
 
 pub mod collision;
 pub mod spheres;

@@ -21,6 +21,7 @@ mod kinematics_properties;
 mod labels_baseline;
 mod lasa;
 mod lpvds;
+mod mesh_distance;
 mod model_exports;
 mod model_files;
 mod model_runtime;

@@ -28,6 +28,6 @@ pub use error::KinematicsError;
 pub use robot::{CollisionPoint, Robot};
 #[cfg(feature = "setup")]
 pub use setup::{
-    BandMeasure, BoundaryHyperParameters, GridAxisSpec, HalfSpace, LabelRule, LabelSpec, Setup,
-    SetupArm,
+    BandMeasure, BoundaryHyperParameters, GridAxisSpec, HalfSpace, LabelRule, LabelSpec,
+    MeshLabelSpec, Setup, SetupArm,
 };

@@ -101,6 +101,19 @@ pub struct LabelSpec {
     /// `[b-, b+]` in m, on the distance `band` names.
     pub boundary: [f64; 2],
     pub band: BandMeasure,
+    /// The thresholds on the arms' exact collision-geometry distance (`--truth mesh`);
+    /// `None` when the setup gives none and none follows from the sphere band.
+    pub mesh: Option<MeshLabelSpec>,
+}
+
+/// Labels from the distance between the arms' collision geometry (meshes or URDF
+/// primitives): collided at or below `safety`, boundary within `band`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshLabelSpec {
+    /// m; 0 makes only contact collided.
+    pub safety: f64,
+    /// `[b-, b+]` in m with `safety < b-`.
+    pub band: [f64; 2],
 }
 
 /// One arm of a setup.
@@ -291,6 +304,12 @@ struct LabelsFile {
     surface_band: Option<[f64; 2]>,
     #[serde(default)]
     collision_distance: Option<f64>,
+    /// Mesh truth: boundary band on the collision-geometry distance.
+    #[serde(default)]
+    mesh_band: Option<[f64; 2]>,
+    /// Mesh truth: collided at or below this collision-geometry distance.
+    #[serde(default)]
+    safety_distance: Option<f64>,
 }
 
 impl SetupFile {
@@ -433,6 +452,8 @@ impl SetupFile {
             }
         }
 
+        let mesh = self.mesh_labels(path, b, band, collision_distance, &arms, len)?;
+
         let boundary = match &self.boundary {
             None => None,
             Some(b) => {
@@ -463,8 +484,59 @@ impl SetupFile {
                 collision_distance,
                 boundary: b,
                 band,
+                mesh,
             },
         })
+    }
+
+    /// The mesh-truth thresholds: as given, or the sphere band read as a surface
+    /// distance (a centre band less the radii sum when that is the same for every
+    /// sphere pair), with safety 0.
+    fn mesh_labels(
+        &self,
+        path: &Path,
+        b: [f64; 2],
+        band: BandMeasure,
+        collision_distance: Option<f64>,
+        arms: &[SetupArm],
+        len: impl Fn(f64) -> f64,
+    ) -> Result<Option<MeshLabelSpec>> {
+        let safety = self.labels.safety_distance.map(&len).unwrap_or(0.0);
+        if !(safety.is_finite() && safety >= 0.0) {
+            return Err(KinematicsError::invalid(
+                path,
+                "labels.safety_distance",
+                format!("expected a distance >= 0, got {safety}"),
+            ));
+        }
+        let band = match (self.labels.mesh_band.map(|m| m.map(&len)), band) {
+            (Some(m), _) => Some((m, "labels.mesh_band")),
+            (None, BandMeasure::Surface) => Some((b, "labels.surface_band")),
+            (None, BandMeasure::Centre) => {
+                let radii: Vec<f64> = arms
+                    .iter()
+                    .flat_map(|a| a.arm.robot.points().iter().map(|p| p.radius))
+                    .collect();
+                let uniform = radii.iter().all(|r| *r == radii[0]);
+                collision_distance
+                    .or(uniform.then(|| 2.0 * radii[0]))
+                    .map(|c| ([b[0] - c, b[1] - c], "labels.boundary"))
+            }
+        };
+        let Some((band, field)) = band else {
+            return Ok(None);
+        };
+        if !(band[0].is_finite() && band[1].is_finite() && safety < band[0] && band[0] < band[1]) {
+            return Err(KinematicsError::invalid(
+                path,
+                field,
+                format!(
+                    "as a mesh-distance band: expected safety_distance ({safety}) < b- < b+, got [{}, {}]",
+                    band[0], band[1]
+                ),
+            ));
+        }
+        Ok(Some(MeshLabelSpec { safety, band }))
     }
 }
 

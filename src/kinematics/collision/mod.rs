@@ -2,14 +2,18 @@
 //! every `<collision>` element of every link the chain carries, with its origin, as
 //! triangles in the coordinates of the chain frame that carries the link. Meshes are
 //! read through mesh-loader after `package://` resolution (`package`); primitives are
-//! tessellated so that the triangles enclose them (`mesh`).
+//! tessellated so that the triangles enclose them (`mesh`). Each `<collision>` element
+//! is also kept as it is ([`CollisionPiece`]: the exact primitive, or the mesh) for the
+//! exact distances of [`distance`].
 
+pub mod distance;
 pub mod mesh;
 pub mod package;
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-use nalgebra::Point3;
+use nalgebra::{IsometryMatrix3, Point3};
 use tandem_runtime::kinematics::chain::transform_xyz_rpy;
 use tandem_runtime::kinematics::{urdf_robot_source, UrdfRobotSource};
 
@@ -68,7 +72,41 @@ fn looked(tried: &[PathBuf]) -> String {
 pub struct LinkGeometry {
     pub link: String,
     pub frame: usize,
+    /// Every piece's triangles (primitives tessellated, enclosing), in frame coordinates.
     pub triangles: Vec<Triangle>,
+    /// The `<collision>` elements as they are, in the order of the URDF.
+    pub pieces: Vec<CollisionPiece>,
+}
+
+/// One `<collision>` element: its shape in its own coordinates and where it sits in
+/// the chain frame that carries it.
+#[derive(Debug, Clone)]
+pub struct CollisionPiece {
+    /// Piece coordinates to chain-frame coordinates.
+    pub pose: IsometryMatrix3<f64>,
+    pub shape: PieceShape,
+}
+
+/// The exact shape of a `<collision>` element (URDF conventions: cylinders and
+/// capsules along z, centred at the origin).
+#[derive(Debug, Clone)]
+pub enum PieceShape {
+    Box {
+        size: [f64; 3],
+    },
+    Cylinder {
+        radius: f64,
+        length: f64,
+    },
+    Capsule {
+        radius: f64,
+        length: f64,
+    },
+    Sphere {
+        radius: f64,
+    },
+    /// A mesh file's triangles (scaled), in piece coordinates.
+    Mesh(Arc<Vec<Triangle>>),
 }
 
 impl LinkGeometry {
@@ -107,17 +145,20 @@ impl CollisionModel {
                 continue;
             };
             let mut triangles = Vec::new();
+            let mut pieces = Vec::new();
             for c in &link.collision {
-                let mut tris = shape(&source.urdf, &lf.name, &c.geometry, packages)?;
-                let origin = transform_xyz_rpy(c.origin.xyz.0, c.origin.rpy.0);
-                mesh::transform(&mut tris, &(lf.pose * origin));
+                let (mut tris, exact) = shape(&source.urdf, &lf.name, &c.geometry, packages)?;
+                let pose = lf.pose * transform_xyz_rpy(c.origin.xyz.0, c.origin.rpy.0);
+                mesh::transform(&mut tris, &pose);
                 triangles.extend(tris);
+                pieces.push(CollisionPiece { pose, shape: exact });
             }
             if !triangles.is_empty() {
                 links.push(LinkGeometry {
                     link: lf.name.clone(),
                     frame: lf.frame,
                     triangles,
+                    pieces,
                 });
             }
         }
@@ -132,13 +173,13 @@ impl CollisionModel {
     }
 }
 
-/// One `<geometry>` as triangles in its own coordinates.
+/// One `<geometry>` as triangles in its own coordinates, and as its exact shape.
 fn shape(
     urdf: &Path,
     link: &str,
     g: &urdf_rs::Geometry,
     packages: &PackagePaths,
-) -> Result<Vec<Triangle>, CollisionError> {
+) -> Result<(Vec<Triangle>, PieceShape), CollisionError> {
     let bad = |message: String| CollisionError::Shape {
         urdf: urdf.to_path_buf(),
         link: link.to_string(),
@@ -157,18 +198,34 @@ fn shape(
             for v in s {
                 positive("<box size>", v)?;
             }
-            mesh::box_triangles(s)
+            (mesh::box_triangles(s), PieceShape::Box { size: s })
         }
-        urdf_rs::Geometry::Cylinder { radius, length } => mesh::cylinder_triangles(
-            positive("<cylinder radius>", *radius)?,
-            positive("<cylinder length>", *length)?,
-        ),
-        urdf_rs::Geometry::Capsule { radius, length } => mesh::capsule_triangles(
-            positive("<capsule radius>", *radius)?,
-            positive("<capsule length>", *length)?,
-        ),
+        urdf_rs::Geometry::Cylinder { radius, length } => {
+            let (radius, length) = (
+                positive("<cylinder radius>", *radius)?,
+                positive("<cylinder length>", *length)?,
+            );
+            (
+                mesh::cylinder_triangles(radius, length),
+                PieceShape::Cylinder { radius, length },
+            )
+        }
+        urdf_rs::Geometry::Capsule { radius, length } => {
+            let (radius, length) = (
+                positive("<capsule radius>", *radius)?,
+                positive("<capsule length>", *length)?,
+            );
+            (
+                mesh::capsule_triangles(radius, length),
+                PieceShape::Capsule { radius, length },
+            )
+        }
         urdf_rs::Geometry::Sphere { radius } => {
-            mesh::sphere_triangles(positive("<sphere radius>", *radius)?)
+            let radius = positive("<sphere radius>", *radius)?;
+            (
+                mesh::sphere_triangles(radius),
+                PieceShape::Sphere { radius },
+            )
         }
         urdf_rs::Geometry::Mesh { filename, scale } => {
             let file =
@@ -188,7 +245,7 @@ fn shape(
                     )));
                 }
             }
-            mesh::read_mesh(&file, scale).map_err(|e| CollisionError::Mesh {
+            let tris = mesh::read_mesh(&file, scale).map_err(|e| CollisionError::Mesh {
                 urdf: urdf.to_path_buf(),
                 link: link.to_string(),
                 file: file.clone(),
@@ -197,7 +254,9 @@ fn shape(
                     mesh::MeshReadError::Unsupported(m) => m,
                     mesh::MeshReadError::Empty => "empty: no triangles".into(),
                 },
-            })?
+            })?;
+            let exact = PieceShape::Mesh(Arc::new(tris.clone()));
+            (tris, exact)
         }
     })
 }

@@ -1,0 +1,543 @@
+//! Exact distances between the collision geometry of two posed arms: the ground truth
+//! that sphere labels and learned boundaries are judged against. Every `<collision>`
+//! piece becomes a parry3d shape once (URDF primitives exactly, meshes as triangle
+//! meshes with their BVH); per configuration only the poses change.
+//!
+//! The distance of a configuration pair is the smallest distance between a piece of
+//! one arm and a piece of the other, 0 when they touch or overlap. Piece pairs are
+//! visited in the order of a lower bound (their bounding spheres' gap), and the search
+//! stops as soon as no remaining pair can beat the best distance found, or, with a
+//! cutoff, when every pair is farther than it (a label only needs "beyond the band").
+//!
+//! A capsule is measured as its axis segment less its radius (exact: a capsule is the
+//! segment grown by a ball), since parry's GJK on its curved surface stops about 1e-5 m
+//! short; spheres, boxes, segments and triangles have closed forms or polytope GJK.
+//! Cylinders go through GJK and carry that error.
+//!
+//! A triangle mesh is a surface: a piece wholly inside a mesh of the other arm touches
+//! none of its triangles. Such a piece is caught by testing one of its points against
+//! the mesh (generalised winding number) and counts as distance 0.
+
+use std::sync::Arc;
+
+use nalgebra::{IsometryMatrix3, Point3, Vector3};
+use parry3d_f64::math::{Pose, Rotation, Vector};
+use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Segment, SharedShape, TriMesh};
+
+use super::mesh::{winding_number, Triangle};
+use super::{CollisionModel, PieceShape};
+
+/// Why a collision model cannot give exact distances.
+#[derive(Debug, thiserror::Error)]
+pub enum DistanceError {
+    #[error("link `{link}`: mesh has no usable triangles: {message}")]
+    Mesh { link: String, message: String },
+}
+
+/// The collision pieces of one robot, as shapes for exact distance queries.
+#[derive(Clone)]
+pub struct ArmShapes {
+    links: Vec<String>,
+    pieces: Vec<Piece>,
+    /// One past the largest chain frame a piece sits on.
+    frames: usize,
+}
+
+#[derive(Clone)]
+struct Piece {
+    link: usize,
+    frame: usize,
+    /// Piece coordinates to chain-frame coordinates.
+    pose: IsometryMatrix3<f64>,
+    shape: SharedShape,
+    /// The shape is `shape` grown by a ball of this radius (capsules: their segment).
+    margin: f64,
+    /// The triangles of a mesh piece (piece coordinates), for the inside test.
+    mesh: Option<Arc<Vec<Triangle>>>,
+    /// A point of the piece (piece coordinates): the test point of the inside test.
+    probe: Point3<f64>,
+    /// Bounding sphere, piece coordinates.
+    centre: Point3<f64>,
+    radius: f64,
+}
+
+/// The pieces of one arm placed in the world for one configuration.
+#[derive(Debug, Clone, Default)]
+pub struct PosedPieces {
+    iso: Vec<IsometryMatrix3<f64>>,
+    pose: Vec<Pose>,
+    centre: Vec<Point3<f64>>,
+}
+
+/// The smallest distance between two posed arms and the links that realise it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClosestLinks {
+    /// Metres; 0 when the arms touch or overlap.
+    pub distance: f64,
+    /// Link indices ([`ArmShapes::link_name`]) on the first and the second arm.
+    pub links: [usize; 2],
+}
+
+impl ArmShapes {
+    /// Builds the shapes of every piece of `model`.
+    pub fn new(model: &CollisionModel) -> Result<Self, DistanceError> {
+        let mut links = Vec::with_capacity(model.links.len());
+        let mut pieces = Vec::new();
+        for (k, link) in model.links.iter().enumerate() {
+            links.push(link.link.clone());
+            for p in &link.pieces {
+                pieces.push(
+                    Piece::new(k, link.frame, p.pose, &p.shape).map_err(|message| {
+                        DistanceError::Mesh {
+                            link: link.link.clone(),
+                            message,
+                        }
+                    })?,
+                );
+            }
+        }
+        let frames = pieces.iter().map(|p| p.frame + 1).max().unwrap_or(0);
+        Ok(ArmShapes {
+            links,
+            pieces,
+            frames,
+        })
+    }
+
+    pub fn link_name(&self, link: usize) -> &str {
+        &self.links[link]
+    }
+
+    pub fn link_count(&self) -> usize {
+        self.links.len()
+    }
+
+    pub fn piece_count(&self) -> usize {
+        self.pieces.len()
+    }
+
+    /// Places every piece for a configuration whose chain frames (world coordinates,
+    /// base applied: `ChainState::frames`) are `frames`.
+    pub fn pose(&self, frames: &[IsometryMatrix3<f64>], out: &mut PosedPieces) {
+        assert!(
+            frames.len() >= self.frames,
+            "{} chain frames given, the pieces need {}",
+            frames.len(),
+            self.frames
+        );
+        out.iso.clear();
+        out.pose.clear();
+        out.centre.clear();
+        for p in &self.pieces {
+            let iso = frames[p.frame] * p.pose;
+            out.pose.push(to_pose(&iso));
+            out.centre.push(iso * p.centre);
+            out.iso.push(iso);
+        }
+    }
+}
+
+impl Piece {
+    fn new(
+        link: usize,
+        frame: usize,
+        pose: IsometryMatrix3<f64>,
+        shape: &PieceShape,
+    ) -> Result<Self, String> {
+        let origin = Point3::origin();
+        let mut margin = 0.0;
+        let (shape, mesh, probe, centre, radius) = match shape {
+            PieceShape::Box { size } => {
+                let h = Vector3::from(*size) / 2.0;
+                let cuboid = Cuboid::new(Vector::new(h.x, h.y, h.z));
+                (SharedShape::new(cuboid), None, origin, origin, h.norm())
+            }
+            PieceShape::Sphere { radius } => (
+                SharedShape::new(Ball::new(*radius)),
+                None,
+                origin,
+                origin,
+                *radius,
+            ),
+            PieceShape::Capsule { radius, length } => {
+                margin = *radius;
+                let h = length / 2.0;
+                let axis = Segment::new(Vector::new(0.0, 0.0, -h), Vector::new(0.0, 0.0, h));
+                (SharedShape::new(axis), None, origin, origin, h + radius)
+            }
+            PieceShape::Cylinder { radius, length } => {
+                // parry's cylinders run along y, URDF's along z: a quarter turn about x
+                // is folded into the piece's pose below.
+                let shape = SharedShape::new(Cylinder::new(length / 2.0, *radius));
+                let r = (radius * radius + length * length / 4.0).sqrt();
+                let turn = IsometryMatrix3::from_parts(
+                    nalgebra::Translation3::identity(),
+                    nalgebra::Rotation3::from_axis_angle(
+                        &Vector3::x_axis(),
+                        std::f64::consts::FRAC_PI_2,
+                    ),
+                );
+                return Ok(Piece {
+                    link,
+                    frame,
+                    pose: pose * turn,
+                    shape,
+                    margin: 0.0,
+                    mesh: None,
+                    probe: origin,
+                    centre: origin,
+                    radius: r,
+                });
+            }
+            PieceShape::Mesh(tris) => {
+                let mut vertices: Vec<Vector> = Vec::with_capacity(3 * tris.len());
+                let mut indices = Vec::with_capacity(tris.len());
+                for t in tris.iter() {
+                    let base = vertices.len() as u32;
+                    vertices.extend(t.iter().map(|p| Vector::new(p.x, p.y, p.z)));
+                    indices.push([base, base + 1, base + 2]);
+                }
+                let (lo, hi) = tris.iter().flatten().fold(
+                    (
+                        Point3::from([f64::INFINITY; 3]),
+                        Point3::from([f64::NEG_INFINITY; 3]),
+                    ),
+                    |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+                );
+                let centre = nalgebra::center(&lo, &hi);
+                let radius = tris
+                    .iter()
+                    .flatten()
+                    .map(|p| (p - centre).norm())
+                    .fold(0.0, f64::max);
+                let mesh = TriMesh::new(vertices, indices).map_err(|e| e.to_string())?;
+                (
+                    SharedShape::new(mesh),
+                    Some(tris.clone()),
+                    tris[0][0],
+                    centre,
+                    radius,
+                )
+            }
+        };
+        Ok(Piece {
+            link,
+            frame,
+            pose,
+            shape,
+            margin,
+            mesh,
+            probe,
+            centre,
+            radius,
+        })
+    }
+}
+
+fn to_pose(iso: &IsometryMatrix3<f64>) -> Pose {
+    let r = iso.rotation.matrix();
+    let m = parry3d_f64::math::Matrix::from_cols(
+        Vector::new(r[(0, 0)], r[(1, 0)], r[(2, 0)]),
+        Vector::new(r[(0, 1)], r[(1, 1)], r[(2, 1)]),
+        Vector::new(r[(0, 2)], r[(1, 2)], r[(2, 2)]),
+    );
+    let t = iso.translation.vector;
+    Pose::from_parts(
+        Vector::new(t.x, t.y, t.z),
+        Rotation::from_mat3(&m).normalize(),
+    )
+}
+
+/// The smallest distance between arm `a` posed as `pa` and arm `b` posed as `pb`, or
+/// `None` when every piece pair is farther apart than `cutoff` (pass infinity for the
+/// exact distance always). `scratch` is reused between calls.
+pub fn closest_links(
+    a: &ArmShapes,
+    pa: &PosedPieces,
+    b: &ArmShapes,
+    pb: &PosedPieces,
+    cutoff: f64,
+    scratch: &mut Vec<(f64, u32, u32)>,
+) -> Option<ClosestLinks> {
+    scratch.clear();
+    for (i, (p, ci)) in a.pieces.iter().zip(&pa.centre).enumerate() {
+        for (j, (q, cj)) in b.pieces.iter().zip(&pb.centre).enumerate() {
+            let gap = (ci - cj).norm() - p.radius - q.radius;
+            if gap <= cutoff {
+                scratch.push((gap, i as u32, j as u32));
+            }
+        }
+    }
+    scratch.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+    let mut best: Option<ClosestLinks> = None;
+    for &(gap, i, j) in scratch.iter() {
+        let bound = best.map_or(cutoff, |b| b.distance);
+        if gap > bound || best.is_some_and(|b| b.distance == 0.0) {
+            break;
+        }
+        let (p, q) = (&a.pieces[i as usize], &b.pieces[j as usize]);
+        let d = piece_distance(
+            p,
+            &pa.iso[i as usize],
+            &pa.pose[i as usize],
+            q,
+            pb,
+            j as usize,
+        );
+        if d <= cutoff && best.is_none_or(|b| d < b.distance) {
+            best = Some(ClosestLinks {
+                distance: d,
+                links: [p.link, q.link],
+            });
+        }
+    }
+    best
+}
+
+fn piece_distance(
+    p: &Piece,
+    p_iso: &IsometryMatrix3<f64>,
+    p_pose: &Pose,
+    q: &Piece,
+    pb: &PosedPieces,
+    j: usize,
+) -> f64 {
+    let (q_iso, q_pose) = (&pb.iso[j], &pb.pose[j]);
+    let d = parry3d_f64::query::distance(p_pose, p.shape.as_ref(), q_pose, q.shape.as_ref())
+        .map(|d| (d.distance - p.margin - q.margin).max(0.0))
+        .unwrap_or_else(|_| {
+            unreachable!("parry measures the distance between any two of these shapes")
+        });
+    if d > 0.0 && (inside(q, q_iso, p, p_iso) || inside(p, p_iso, q, q_iso)) {
+        return 0.0;
+    }
+    d
+}
+
+/// Whether the probe point of `inner` lies inside the mesh `outer` (both posed).
+fn inside(
+    outer: &Piece,
+    outer_iso: &IsometryMatrix3<f64>,
+    inner: &Piece,
+    inner_iso: &IsometryMatrix3<f64>,
+) -> bool {
+    let Some(tris) = &outer.mesh else {
+        return false;
+    };
+    // The probe in the outer piece's coordinates; cheap rejection by its bounding sphere.
+    let probe = outer_iso.inverse_transform_point(&(inner_iso * inner.probe));
+    if (probe - outer.centre).norm() > outer.radius {
+        return false;
+    }
+    winding_number(tris, &probe) > 0.5
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn arm(shapes: Vec<PieceShape>) -> ArmShapes {
+        let pieces = shapes
+            .into_iter()
+            .enumerate()
+            .map(|(k, s)| Piece::new(k, 0, IsometryMatrix3::identity(), &s).unwrap())
+            .collect::<Vec<_>>();
+        ArmShapes {
+            links: (0..pieces.len()).map(|k| format!("l{k}")).collect(),
+            pieces,
+            frames: 1,
+        }
+    }
+
+    fn posed(a: &ArmShapes, at: IsometryMatrix3<f64>) -> PosedPieces {
+        let mut out = PosedPieces::default();
+        a.pose(&[at], &mut out);
+        out
+    }
+
+    #[test]
+    fn a_mesh_inside_another_counts_as_contact() {
+        let big = arm(vec![PieceShape::Mesh(Arc::new(
+            super::super::mesh::box_triangles([1.0, 1.0, 1.0]),
+        ))]);
+        let small = arm(vec![PieceShape::Mesh(Arc::new(
+            super::super::mesh::box_triangles([0.1, 0.1, 0.1]),
+        ))]);
+        let at = |x: f64| IsometryMatrix3::translation(x, 0.0, 0.0);
+        let mut scratch = Vec::new();
+        let d = |x: f64, scratch: &mut Vec<_>| {
+            closest_links(
+                &big,
+                &posed(&big, at(0.0)),
+                &small,
+                &posed(&small, at(x)),
+                f64::INFINITY,
+                scratch,
+            )
+            .unwrap()
+            .distance
+        };
+        // Wholly inside: no triangle touches, the solids overlap.
+        assert_eq!(d(0.1, &mut scratch), 0.0);
+        // Outside: the small box spans x in [0.75, 0.85], the big one ends at 0.5.
+        assert!((d(0.8, &mut scratch) - 0.25).abs() < 1e-12);
+    }
+
+    use crate::util::SplitMix64;
+
+    fn uniform(rng: &mut SplitMix64, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * super::super::mesh::unit(rng)
+    }
+
+    fn random_pose(rng: &mut SplitMix64) -> IsometryMatrix3<f64> {
+        let axis = Vector3::new(
+            uniform(rng, -1.0, 1.0),
+            uniform(rng, -1.0, 1.0),
+            uniform(rng, -1.0, 1.0),
+        );
+        let t = Vector3::new(
+            uniform(rng, -0.25, 0.25),
+            uniform(rng, -0.25, 0.25),
+            uniform(rng, -0.25, 0.25),
+        );
+        IsometryMatrix3::from_parts(
+            t.into(),
+            nalgebra::Rotation3::new(axis.normalize() * uniform(rng, 0.0, 3.1)),
+        )
+    }
+
+    fn oracle(
+        a: &PieceShape,
+        pa: IsometryMatrix3<f64>,
+        b: &PieceShape,
+        pb: IsometryMatrix3<f64>,
+    ) -> f64 {
+        let (x, y) = (arm(vec![a.clone()]), arm(vec![b.clone()]));
+        closest_links(
+            &x,
+            &posed(&x, pa),
+            &y,
+            &posed(&y, pb),
+            f64::INFINITY,
+            &mut Vec::new(),
+        )
+        .unwrap()
+        .distance
+    }
+
+    /// Closest points of segments p0-p1 and q0-q1 (Ericson, Real-Time Collision
+    /// Detection, 5.1.9): the analytic answer the capsule distances are checked with.
+    fn segment_distance(p0: Point3<f64>, p1: Point3<f64>, q0: Point3<f64>, q1: Point3<f64>) -> f64 {
+        let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
+        let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
+        let c = d1.dot(&r);
+        let b = d1.dot(&d2);
+        let denom = a * e - b * b;
+        let mut s = if denom > 1e-15 {
+            ((b * f - c * e) / denom).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let mut t = (b * s + f) / e;
+        if t < 0.0 {
+            t = 0.0;
+            s = (-c / a).clamp(0.0, 1.0);
+        } else if t > 1.0 {
+            t = 1.0;
+            s = ((b - c) / a).clamp(0.0, 1.0);
+        }
+        ((p0 + d1 * s) - (q0 + d2 * t)).norm()
+    }
+
+    /// Spheres, capsules and boxes at 2,000 random poses each: the oracle against the
+    /// closed forms (centre distance; segment distance; the clamped centre in box
+    /// coordinates) to 1e-9 m.
+    #[test]
+    fn posed_primitives_match_their_closed_form_distances() {
+        let mut rng = SplitMix64::new(7);
+        let mut worst = [0.0f64; 3];
+        let mut separated = [0usize; 3];
+        for _ in 0..2000 {
+            let (pa, pb) = (random_pose(&mut rng), random_pose(&mut rng));
+            let (ra, rb) = (uniform(&mut rng, 0.02, 0.2), uniform(&mut rng, 0.02, 0.2));
+            // Sphere - sphere.
+            let want = ((pa.translation.vector - pb.translation.vector).norm() - ra - rb).max(0.0);
+            let got = oracle(
+                &PieceShape::Sphere { radius: ra },
+                pa,
+                &PieceShape::Sphere { radius: rb },
+                pb,
+            );
+            worst[0] = worst[0].max((got - want).abs());
+            separated[0] += (want > 0.0) as usize;
+            // Capsule - capsule (length along z of each piece).
+            let (la, lb) = (uniform(&mut rng, 0.05, 0.6), uniform(&mut rng, 0.05, 0.6));
+            let ends = |p: &IsometryMatrix3<f64>, l: f64| {
+                (
+                    p * Point3::new(0.0, 0.0, -l / 2.0),
+                    p * Point3::new(0.0, 0.0, l / 2.0),
+                )
+            };
+            let ((a0, a1), (b0, b1)) = (ends(&pa, la), ends(&pb, lb));
+            let want = (segment_distance(a0, a1, b0, b1) - ra - rb).max(0.0);
+            let got = oracle(
+                &PieceShape::Capsule {
+                    radius: ra,
+                    length: la,
+                },
+                pa,
+                &PieceShape::Capsule {
+                    radius: rb,
+                    length: lb,
+                },
+                pb,
+            );
+            worst[1] = worst[1].max((got - want).abs());
+            separated[1] += (want > 0.0) as usize;
+            // Box - sphere.
+            let size = [
+                uniform(&mut rng, 0.05, 0.5),
+                uniform(&mut rng, 0.05, 0.5),
+                uniform(&mut rng, 0.05, 0.5),
+            ];
+            let c = pa.inverse_transform_point(&Point3::from(pb.translation.vector));
+            let clamped = Point3::new(
+                c.x.clamp(-size[0] / 2.0, size[0] / 2.0),
+                c.y.clamp(-size[1] / 2.0, size[1] / 2.0),
+                c.z.clamp(-size[2] / 2.0, size[2] / 2.0),
+            );
+            let want = ((c - clamped).norm() - rb).max(0.0);
+            let got = oracle(
+                &PieceShape::Box { size },
+                pa,
+                &PieceShape::Sphere { radius: rb },
+                pb,
+            );
+            worst[2] = worst[2].max((got - want).abs());
+            separated[2] += (want > 0.0) as usize;
+        }
+        for (k, what) in ["sphere-sphere", "capsule-capsule", "box-sphere"]
+            .iter()
+            .enumerate()
+        {
+            assert!(worst[k] <= 1e-9, "{what}: worst error {:e} m", worst[k]);
+            // Both outcomes occur, so both branches were checked.
+            assert!(
+                separated[k] > 200 && separated[k] < 1800,
+                "{what}: {} of 2000 apart",
+                separated[k]
+            );
+        }
+    }
+
+    #[test]
+    fn the_cutoff_reports_nothing_beyond_it() {
+        let a = arm(vec![PieceShape::Sphere { radius: 0.1 }]);
+        let pa = posed(&a, IsometryMatrix3::identity());
+        let pb = posed(&a, IsometryMatrix3::translation(0.0, 0.5, 0.0));
+        let mut s = Vec::new();
+        assert!(closest_links(&a, &pa, &a, &pb, 0.2, &mut s).is_none());
+        let c = closest_links(&a, &pa, &a, &pb, 0.31, &mut s).unwrap();
+        assert!((c.distance - 0.3).abs() < 1e-15);
+    }
+}
