@@ -8,7 +8,7 @@ use clap::Subcommand;
 use tandem::dataset::WrittenDataset;
 use tandem::kinematics::LabelRule;
 use tandem::pipeline::SampleScaJob;
-use tandem::sca::Shard;
+use tandem::sca::{Shard, Truth};
 
 use super::{GlobalArgs, Outcome, Progress};
 
@@ -61,12 +61,28 @@ pub struct ScaArgs {
     /// Seed of every random choice (subsampling hashes, random draws).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Which distance decides the labels: the spheres (the setup's [labels] rule) or
+    /// the arms' collision geometry (URDF meshes and primitives: collided at or below
+    /// [labels] safety_distance, boundary within mesh_band). Mesh truth labels
+    /// --random pairs.
+    #[arg(long, value_enum, default_value_t = TruthArg::Spheres)]
+    pub truth: TruthArg,
+    /// A directory holding ROS packages, for `package://` mesh names (repeatable;
+    /// ROS_PACKAGE_PATH is searched after these).
+    #[arg(long, value_name = "DIR")]
+    pub package_path: Vec<PathBuf>,
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TruthArg {
+    Spheres,
+    Mesh,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -106,6 +122,11 @@ pub fn run(cmd: SampleCommand, global: &GlobalArgs) -> Result<Outcome> {
         keep_fraction: args.keep_fraction,
         seed: args.seed,
         force: args.force,
+        truth: match args.truth {
+            TruthArg::Spheres => Truth::Spheres,
+            TruthArg::Mesh => Truth::Mesh,
+        },
+        package_paths: args.package_path,
     };
     let written = job.run(&mut Progress::new(global.quiet || args.json))?;
     print_written(&written, args.json, global.quiet)?;

@@ -11,8 +11,9 @@ use crate::dataset::{
     sample_grid_to_dir, sample_random_to_dir, sample_workspace_to_dir, WorkspaceGridParams,
     WrittenDataset, WrittenWorkspace,
 };
+use crate::kinematics::collision::PackagePaths;
 use crate::kinematics::{LabelRule, Setup};
-use crate::sca::{GridSampleParams, PairingMode, RowSelection, Shard, Subsample};
+use crate::sca::{GridSampleParams, PairingMode, RowSelection, Shard, Subsample, Truth};
 
 /// `tandem sample sca`: label configuration pairs of every arm pair of a setup and write
 /// one SCA dataset per pair (a sub-directory per pair when there are several).
@@ -38,6 +39,13 @@ pub struct SampleScaJob {
     pub keep_fraction: Option<f64>,
     pub seed: u64,
     pub force: bool,
+    /// Which distance decides the labels (spheres unless asked).
+    #[serde(default, skip_serializing_if = "Truth::is_spheres")]
+    pub truth: Truth,
+    /// Where `package://` mesh names are looked for (mesh truth), before
+    /// `ROS_PACKAGE_PATH`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub package_paths: Vec<PathBuf>,
 }
 
 impl SampleScaJob {
@@ -57,10 +65,15 @@ impl SampleScaJob {
             keep_fraction: None,
             seed: 0,
             force: false,
+            truth: Truth::Spheres,
+            package_paths: Vec::new(),
         }
     }
 
     pub fn check(&self) -> Result<(), PipelineError> {
+        if self.truth == Truth::Mesh && self.random.is_none() {
+            invalid!("--truth mesh: labels grid pairs not yet; give --random N (off-grid pairs)");
+        }
         if self.random.is_some() {
             let grid_only = [
                 ("--brute-force", self.brute_force),
@@ -119,6 +132,8 @@ impl SampleScaJob {
                 n,
                 self.seed,
                 self.grid_params()?.shard,
+                self.truth,
+                &PackagePaths::with_ros_package_path(self.package_paths.clone()),
                 &self.output,
                 self.force,
                 &mut |_, d, t| progress.update(d, t),
@@ -179,7 +194,7 @@ impl SampleScaJob {
             LabelRule::Paper => "paper",
             LabelRule::Reference => "reference",
         });
-        CommandLine::new(&["sample", "sca"])
+        let cmd = CommandLine::new(&["sample", "sca"])
             .path(&self.setup)
             .opt_some("--random", self.random)
             .opt_some("--step", self.step_deg)
@@ -191,8 +206,12 @@ impl SampleScaJob {
             .opt_some("--max-per-label", self.max_per_label)
             .opt_some("--keep-fraction", self.keep_fraction)
             .opt("--seed", self.seed)
-            .opt_path("-o", &self.output)
-            .flag("--force", self.force)
+            .opt_some("--truth", (self.truth == Truth::Mesh).then_some("mesh"));
+        let cmd = self
+            .package_paths
+            .iter()
+            .fold(cmd, |c, p| c.opt_path("--package-path", p));
+        cmd.opt_path("-o", &self.output).flag("--force", self.force)
     }
 }
 

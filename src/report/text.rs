@@ -572,6 +572,10 @@ pub fn dataset_info(ds: &ScaDataset) -> Result<String, DatasetError> {
             .map(|s| format!(", shard {}/{}", s.index, s.count))
             .unwrap_or_default()
     );
+    if !m.truth.is_spheres() {
+        // The rule and band above are the spheres'; these labels are not theirs.
+        let _ = writeln!(t, "truth: {}", m.truth.describe());
+    }
     let c = &m.counts;
     let rows = vec![
         vec![
@@ -649,6 +653,10 @@ pub fn dataset_info_json(ds: &ScaDataset) -> Result<serde_json::Value, DatasetEr
     })?;
     v["distinct_rows"] = distinct.into();
     v["total_multiplicity"] = multiplicity.into();
+    // Sphere-labelled files leave the field out (their bytes predate it); say it here.
+    if v.get("truth").is_none() {
+        v["truth"] = "spheres".into();
+    }
     v["setup"]["text"] = serde_json::Value::Null;
     for r in v["robots"].as_array_mut().into_iter().flatten() {
         r["text"] = serde_json::Value::Null;

@@ -1,15 +1,18 @@
 //! Self-collision (SCA) data: joint grids over each arm's configurations, end-effector
-//! filtering, sphere-distance labels, and the enumeration of configuration pairs (pruned
+//! filtering, labels from sphere distances (or from the arms' collision geometry:
+//! `mesh_label`), and the enumeration of configuration pairs (pruned
 //! by a spatial index, or brute force), on the grid or at random off-grid
 //! configurations. Files are the dataset stage's business: this stage streams kept
 //! pairs to a [`PairSink`].
 pub mod grid;
 pub mod label;
+pub mod mesh_label;
 pub mod pairing;
 pub mod sample;
 
 pub use grid::{grid_summary, ArmGrid, GridError, GridSummary, JointGrid};
 pub use label::{BoundaryLabel, PairLabeler};
+pub use mesh_label::{LabelTruth, MeshLabeler, MeshScratch, MeshTruthError, Truth};
 pub use pairing::{ArmConfigs, PairingMode};
 pub use sample::{
     axis_span, sample_random, GridSampleParams, PairRows, PairSink, PreparedPair, RowSelection,

@@ -11,6 +11,7 @@ use rayon::prelude::*;
 
 use super::grid::{ArmGrid, GridError};
 use super::label::{BoundaryLabel, PairLabeler};
+use super::mesh_label::{MeshLabeler, MeshScratch};
 use super::pairing::{ArmConfigs, BlockResult, KeptPair, PairEnumerator, PairingMode};
 use crate::kinematics::{GridAxisSpec, Setup};
 use crate::util::hash::pair_hash;
@@ -596,16 +597,19 @@ pub fn axis_span(axis: &GridAxisSpec) -> (f64, f64) {
 
 /// Draws `count` configuration pairs uniformly within each joint's grid span (off the
 /// grid), keeps those whose end effectors pass the filters, labels them with the
-/// setup's rule and streams the kept ones (with joint values) to `sink`. Draw `i` comes
+/// setup's rule (or, with `mesh`, by their collision geometry) and streams the kept
+/// ones (with joint values) to `sink`. Draw `i` comes
 /// from stream `i / 4096` of ChaCha8 seeded with `seed`, so threads do not matter, and a
 /// `shard` draws its part of those chunks ([`Shard::range`]) from the same streams: the
 /// shards' rows, concatenated in order, are the unsharded run's.
+#[allow(clippy::too_many_arguments)]
 pub fn sample_random(
     setup: &Setup,
     pair: usize,
     count: u64,
     seed: u64,
     shard: Option<Shard>,
+    mesh: Option<&MeshLabeler>,
     sink: &mut dyn PairSink,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<SampleSummary, SampleError> {
@@ -653,6 +657,7 @@ pub fn sample_random(
                 let mut soa = arms.map(|a| vec![0.0; 3 * a.arm.point_count()]);
                 let (mut passing, mut accepted) = (0u64, [0u64; 2]);
                 let mut kept = OwnedRows::new(points, dofs);
+                let mut scratch = MeshScratch::default();
                 for _ in c * CHUNK..((c + 1) * CHUNK).min(count) {
                     let mut pass = true;
                     for s in 0..2 {
@@ -680,7 +685,11 @@ pub fn sample_random(
                             }
                         }
                     }
-                    if let Some(label) = labeler.label(&soa[0], &soa[1]) {
+                    let label = match mesh {
+                        Some(m) => m.label(&states[0], &states[1], &mut scratch),
+                        None => labeler.label(&soa[0], &soa[1]),
+                    };
+                    if let Some(label) = label {
                         for st in &states {
                             kept.features.extend(
                                 st.points

@@ -1,128 +1,23 @@
 //! The exact distance oracle (`kinematics::collision::distance`) on a mesh robot against
-//! an independent brute force: every triangle of one Panda against every triangle of
-//! another, with a closed-form triangle-triangle distance written here.
+//! a brute force: every triangle of one Panda against every triangle of another, by the
+//! closed-form triangle-triangle distance (itself checked against parry's GJK in
+//! `collision::mesh`'s unit tests). What is checked is the oracle's own work: posing,
+//! the bounding-sphere orders and cut-offs, the clusters, the inside test.
 
 use std::sync::Arc;
 
 use nalgebra::{IsometryMatrix3, Point3, Translation3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 use tandem::kinematics::collision::distance::{closest_links, ArmShapes, PosedPieces};
-use tandem::kinematics::collision::mesh::{winding_number, Triangle};
+use tandem::kinematics::collision::mesh::{triangle_distance, winding_number, Triangle};
 use tandem::kinematics::collision::{CollisionModel, PackagePaths, PieceShape};
 use tandem::kinematics::{Arm, Robot};
 use tandem::util::SplitMix64;
 
-use crate::common::root;
+use crate::common::{ok, root, s};
 
 fn unit(rng: &mut SplitMix64) -> f64 {
     (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-}
-
-/// Closest point of triangle `t` to `p` (Ericson, Real-Time Collision Detection 5.1.5).
-fn closest_on_triangle(p: &Point3<f64>, t: &Triangle) -> Point3<f64> {
-    let (a, b, c) = (t[0], t[1], t[2]);
-    let (ab, ac, ap) = (b - a, c - a, p - a);
-    let (d1, d2) = (ab.dot(&ap), ac.dot(&ap));
-    if d1 <= 0.0 && d2 <= 0.0 {
-        return a;
-    }
-    let bp = p - b;
-    let (d3, d4) = (ab.dot(&bp), ac.dot(&bp));
-    if d3 >= 0.0 && d4 <= d3 {
-        return b;
-    }
-    let vc = d1 * d4 - d3 * d2;
-    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        return a + ab * (d1 / (d1 - d3));
-    }
-    let cp = p - c;
-    let (d5, d6) = (ab.dot(&cp), ac.dot(&cp));
-    if d6 >= 0.0 && d5 <= d6 {
-        return c;
-    }
-    let vb = d5 * d2 - d1 * d6;
-    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        return a + ac * (d2 / (d2 - d6));
-    }
-    let va = d3 * d6 - d5 * d4;
-    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-    }
-    let denom = 1.0 / (va + vb + vc);
-    a + ab * (vb * denom) + ac * (vc * denom)
-}
-
-/// Distance between segments p0-p1 and q0-q1 (Ericson 5.1.9).
-fn segment_distance(p0: &Point3<f64>, p1: &Point3<f64>, q0: &Point3<f64>, q1: &Point3<f64>) -> f64 {
-    let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
-    let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
-    let (c, b) = (d1.dot(&r), d1.dot(&d2));
-    let denom = a * e - b * b;
-    let mut s = if denom > 1e-18 {
-        ((b * f - c * e) / denom).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let mut t = (b * s + f) / e;
-    if t < 0.0 {
-        t = 0.0;
-        s = (-c / a).clamp(0.0, 1.0);
-    } else if t > 1.0 {
-        t = 1.0;
-        s = ((b - c) / a).clamp(0.0, 1.0);
-    }
-    ((p0 + d1 * s) - (q0 + d2 * t)).norm()
-}
-
-/// Whether segment p-q crosses triangle t (Moller-Trumbore, parameter in [0, 1]).
-fn segment_crosses(p: &Point3<f64>, q: &Point3<f64>, t: &Triangle) -> bool {
-    let dir = q - p;
-    let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
-    let h = dir.cross(&e2);
-    let det = e1.dot(&h);
-    if det.abs() < 1e-18 {
-        return false;
-    }
-    let s = p - t[0];
-    let u = s.dot(&h) / det;
-    if !(0.0..=1.0).contains(&u) {
-        return false;
-    }
-    let qv = s.cross(&e1);
-    let v = dir.dot(&qv) / det;
-    if v < 0.0 || u + v > 1.0 {
-        return false;
-    }
-    (0.0..=1.0).contains(&(e2.dot(&qv) / det))
-}
-
-/// Triangle-triangle distance: 0 when they cross, else the least of the six
-/// vertex-face and nine edge-edge distances.
-fn triangle_distance(a: &Triangle, b: &Triangle) -> f64 {
-    for k in 0..3 {
-        if segment_crosses(&a[k], &a[(k + 1) % 3], b) || segment_crosses(&b[k], &b[(k + 1) % 3], a)
-        {
-            return 0.0;
-        }
-    }
-    let mut d = f64::INFINITY;
-    for p in a {
-        d = d.min((p - closest_on_triangle(p, b)).norm());
-    }
-    for p in b {
-        d = d.min((p - closest_on_triangle(p, a)).norm());
-    }
-    for i in 0..3 {
-        for j in 0..3 {
-            d = d.min(segment_distance(
-                &a[i],
-                &a[(i + 1) % 3],
-                &b[j],
-                &b[(j + 1) % 3],
-            ));
-        }
-    }
-    d
 }
 
 struct WorldLink {
@@ -308,4 +203,198 @@ fn panda_pair_distances_match_a_triangle_brute_force() {
         contacts >= pairs / 20 && near >= pairs / 20,
         "{contacts} contacts, {near} near: too few to test"
     );
+}
+
+/// With a cutoff the oracle answers exactly the pairs whose exact distance is within
+/// it, with the same distance (the labels' path: most pairs stop early).
+#[test]
+fn a_cutoff_keeps_exactly_the_pairs_within_it() {
+    let path = root().join("kinematics/panda.toml");
+    let model = CollisionModel::load(&path, &PackagePaths::default()).unwrap();
+    let shapes = ArmShapes::new(&model).unwrap();
+    // The hand's and fingers' boxes are convex solids; the link meshes are not convex.
+    assert_eq!((shapes.piece_count(), shapes.convex_piece_count()), (17, 8));
+    let robot = Arc::new(Robot::from_file(&path).unwrap());
+    let arms = [
+        Arm::new("a", robot.clone(), IsometryMatrix3::identity()),
+        Arm::new(
+            "b",
+            robot.clone(),
+            IsometryMatrix3::translation(0.0, -0.8, 0.0),
+        ),
+    ];
+    let mut states = arms.each_ref().map(|a| a.new_state());
+    let mut posed = [PosedPieces::default(), PosedPieces::default()];
+    let mut rng = SplitMix64::new(3);
+    let mut scratch = Vec::new();
+    let cutoff = 0.13;
+    let (mut within, mut beyond) = (0, 0);
+    for _ in 0..500 {
+        for (arm, state) in arms.iter().zip(&mut states) {
+            let q: Vec<f64> = arm
+                .robot
+                .chain()
+                .joints()
+                .iter()
+                .map(|j| j.limits.lower + (j.limits.upper - j.limits.lower) * unit(&mut rng))
+                .collect();
+            arm.forward(&q, state);
+        }
+        for k in 0..2 {
+            shapes.pose(&states[k].chain.frames, &mut posed[k]);
+        }
+        let exact = closest_links(
+            &shapes,
+            &posed[0],
+            &shapes,
+            &posed[1],
+            f64::INFINITY,
+            &mut scratch,
+        )
+        .unwrap();
+        let cut = closest_links(&shapes, &posed[0], &shapes, &posed[1], cutoff, &mut scratch);
+        match cut {
+            Some(c) => {
+                within += 1;
+                assert_eq!(c, exact);
+                assert!(c.distance <= cutoff);
+            }
+            None => {
+                beyond += 1;
+                assert!(
+                    exact.distance > cutoff,
+                    "{} within the cutoff, not reported",
+                    exact.distance
+                );
+            }
+        }
+    }
+    assert!(
+        within > 50 && beyond > 50,
+        "{within} within, {beyond} beyond"
+    );
+}
+
+fn npy_f32(path: &std::path::Path) -> Vec<f32> {
+    let bytes = std::fs::read(path).unwrap();
+    let header = 10 + u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    bytes[header..]
+        .chunks(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect()
+}
+
+/// `sample sca --random N --truth mesh` on the dual Panda: the same bytes at 1 and 2
+/// threads, the truth recorded, and every row's label the one its stored joint values
+/// give through the oracle (to the f32 rounding of the joints).
+#[test]
+fn mesh_truth_random_sets_carry_the_labels_of_the_collision_geometry() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    let setup = "kinematics/dual-panda.toml";
+    for (dir, threads) in [(&a, "1"), (&b, "2")] {
+        ok(&[
+            "-q",
+            "sample",
+            "sca",
+            setup,
+            "--random",
+            "6000",
+            "--seed",
+            "2",
+            "--truth",
+            "mesh",
+            "-o",
+            s(dir),
+            "--threads",
+            threads,
+        ]);
+    }
+    for f in ["features.npy", "labels.npy", "joints.npy", "meta.json"] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let info: serde_json::Value =
+        serde_json::from_slice(&ok(&["dataset", "info", s(&a), "--json"]).stdout).unwrap();
+    assert_eq!(info["truth"]["mesh"]["safety"], 0.0, "{info}");
+    let band = info["truth"]["mesh"]["band"].as_array().unwrap();
+    let band = [band[0].as_f64().unwrap(), band[1].as_f64().unwrap()];
+    assert!((band[0] - 0.10).abs() < 1e-12 && (band[1] - 0.13).abs() < 1e-12);
+    let text = String::from_utf8(ok(&["dataset", "info", s(&a)]).stdout).unwrap();
+    assert!(text.contains("truth: mesh"), "{text}");
+
+    let setup = tandem::kinematics::Setup::from_file(&root().join(setup)).unwrap();
+    let model = CollisionModel::load(
+        &root().join("kinematics/panda.toml"),
+        &PackagePaths::default(),
+    )
+    .unwrap();
+    let shapes = ArmShapes::new(&model).unwrap();
+    let joints = npy_f32(&a.join("joints.npy"));
+    let labels = std::fs::read(a.join("labels.npy")).unwrap();
+    let labels = &labels[labels.len() - joints.len() / 14..];
+    let mut states = [0, 1].map(|k| setup.arms[k].arm.new_state());
+    let mut posed = [PosedPieces::default(), PosedPieces::default()];
+    let mut counts = [0; 2];
+    for (r, l) in labels.iter().enumerate() {
+        for k in 0..2 {
+            let q: Vec<f64> = joints[r * 14 + 7 * k..r * 14 + 7 * (k + 1)]
+                .iter()
+                .map(|&v| v as f64)
+                .collect();
+            setup.arms[k].arm.forward(&q, &mut states[k]);
+            shapes.pose(&states[k].chain.frames, &mut posed[k]);
+        }
+        let dist = closest_links(
+            &shapes,
+            &posed[0],
+            &shapes,
+            &posed[1],
+            f64::INFINITY,
+            &mut Vec::new(),
+        )
+        .unwrap()
+        .distance;
+        let slack = 1e-5;
+        match *l as i8 {
+            -1 => assert!(dist <= slack, "row {r}: collided at {dist} m"),
+            1 => assert!(
+                dist >= band[0] - slack && dist <= band[1] + slack,
+                "row {r}: boundary at {dist} m"
+            ),
+            other => panic!("row {r}: label {other}"),
+        }
+        counts[(*l as i8 == 1) as usize] += 1;
+    }
+    assert!(counts[0] > 20 && counts[1] > 20, "{counts:?}");
+}
+
+#[test]
+fn mesh_truth_needs_collision_geometry_and_random_pairs() {
+    let d = tempfile::tempdir().unwrap();
+    let out = crate::common::tandem(&[
+        "sample",
+        "sca",
+        "kinematics/dual-iiwa.toml",
+        "--random",
+        "100",
+        "--truth",
+        "mesh",
+        "-o",
+        s(&d.path().join("x")),
+    ]);
+    crate::common::assert_input_error(&out, &["arm `left`", "DH parameters"]);
+    let out = crate::common::tandem(&[
+        "sample",
+        "sca",
+        "kinematics/dual-panda.toml",
+        "--truth",
+        "mesh",
+        "-o",
+        s(&d.path().join("y")),
+    ]);
+    crate::common::assert_input_error(&out, &["--truth mesh", "--random"]);
 }

@@ -9,7 +9,7 @@ use sha2::{Digest, Sha256};
 
 use super::{FORMAT, FORMAT_VERSION};
 use crate::kinematics::{BandMeasure, LabelRule, Setup};
-use crate::sca::{RowSelection, SampleSummary, Shard, Subsample};
+use crate::sca::{LabelTruth, RowSelection, SampleSummary, Shard, Subsample};
 
 /// A description file recorded with its hash.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -161,6 +161,10 @@ pub struct ScaMeta {
     /// surface bands, so those files stay byte-identical.
     #[serde(default, skip_serializing_if = "BandMeasure::is_centre")]
     pub band: BandMeasure,
+    /// Which distance decided the labels; absent (spheres) in sphere-labelled datasets,
+    /// so those files stay byte-identical.
+    #[serde(default, skip_serializing_if = "LabelTruth::is_spheres")]
+    pub truth: LabelTruth,
     pub sampling: Sampling,
     pub shard: Option<Shard>,
     pub counts: ScaCounts,
@@ -226,6 +230,7 @@ impl ScaMeta {
             collision_distance: setup.labels.collision_distance,
             boundary: setup.labels.boundary,
             band: setup.labels.band,
+            truth: LabelTruth::Spheres,
             sampling,
             shard: None,
             counts: ScaCounts {

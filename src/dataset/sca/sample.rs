@@ -9,8 +9,11 @@ use super::error::DatasetError;
 use super::meta::{Sampling, ScaMeta};
 use super::read::ScaDataset;
 use super::write::ScaWriter;
+use crate::kinematics::collision::PackagePaths;
 use crate::kinematics::{JointKind, Setup};
-use crate::sca::{GridSampleParams, PreparedPair, SampleError, SampleSummary, Shard};
+use crate::sca::{
+    GridSampleParams, MeshLabeler, PreparedPair, SampleError, SampleSummary, Shard, Truth,
+};
 
 fn grid_values(prep: &PreparedPair<'_>) -> [Vec<Vec<f64>>; 2] {
     prep.grids.each_ref().map(|g| {
@@ -103,11 +106,15 @@ pub fn sample_grid_to_dir(
 
 /// Samples `count` random configuration pairs per arm pair (off the grid), or a shard's
 /// part of them, and writes the kept ones, with joint values, like [`sample_grid_to_dir`].
+/// `truth` picks the labels' distance (mesh: `package://` names through `packages`).
+#[allow(clippy::too_many_arguments)]
 pub fn sample_random_to_dir(
     setup: &Setup,
     count: u64,
     seed: u64,
     shard: Option<Shard>,
+    truth: Truth,
+    packages: &PackagePaths,
     dest: &Path,
     force: bool,
     progress: &mut dyn FnMut(usize, u64, u64),
@@ -125,14 +132,30 @@ pub fn sample_random_to_dir(
             drawn_passing_filters: 0,
             seed,
         };
-        let meta = ScaMeta::new(setup, pair, sampling, true);
+        let mesh = match truth {
+            Truth::Spheres => None,
+            Truth::Mesh => Some(
+                MeshLabeler::new(setup, pair, packages)
+                    .map_err(|e| DatasetError::Usage(e.to_string()))?,
+            ),
+        };
+        let mut meta = ScaMeta::new(setup, pair, sampling, true);
+        if let Some(m) = &mesh {
+            meta.truth = m.truth();
+        }
         let dir = pair_path(setup, pair, out.path());
         let mut writer = ScaWriter::create(&dir, &meta)?;
-        let summary =
-            crate::sca::sample_random(setup, pair, count, seed, shard, &mut writer, &mut |d, t| {
-                progress(pair, d, t)
-            })
-            .map_err(sample_error)?;
+        let summary = crate::sca::sample_random(
+            setup,
+            pair,
+            count,
+            seed,
+            shard,
+            mesh.as_ref(),
+            &mut writer,
+            &mut |d, t| progress(pair, d, t),
+        )
+        .map_err(sample_error)?;
         let mut meta = meta.with_summary(&summary, shard);
         meta.sampling = Sampling::Random {
             drawn: count,

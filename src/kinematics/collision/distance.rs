@@ -12,7 +12,8 @@
 //! A capsule is measured as its axis segment less its radius (exact: a capsule is the
 //! segment grown by a ball), since parry's GJK on its curved surface stops about 1e-5 m
 //! short; spheres, boxes, segments and triangles have closed forms or polytope GJK.
-//! Cylinders go through GJK and carry that error.
+//! Cylinders go through GJK and carry that error. Two meshes are compared cluster pair by
+//! cluster pair with a closed-form triangle-triangle distance (`mesh`).
 //!
 //! A triangle mesh is a surface: a piece wholly inside a mesh of the other arm touches
 //! none of its triangles. Such a piece is caught by testing one of its points against
@@ -24,7 +25,7 @@ use nalgebra::{IsometryMatrix3, Point3, Vector3};
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Segment, SharedShape, TriMesh};
 
-use super::mesh::{winding_number, Triangle};
+use super::mesh::{triangle_distance, winding_number, Triangle};
 use super::{CollisionModel, PieceShape};
 
 /// Why a collision model cannot give exact distances.
@@ -52,8 +53,11 @@ struct Piece {
     shape: SharedShape,
     /// The shape is `shape` grown by a ball of this radius (capsules: their segment).
     margin: f64,
-    /// The triangles of a mesh piece (piece coordinates), for the inside test.
+    /// The triangles of a non-convex mesh piece (piece coordinates), for the inside
+    /// test.
     mesh: Option<Arc<Vec<Triangle>>>,
+    /// The same triangles in spatial clusters, for mesh-against-mesh distances.
+    clusters: Option<Arc<MeshClusters>>,
     /// A point of the piece (piece coordinates): the test point of the inside test.
     probe: Point3<f64>,
     /// Bounding sphere, piece coordinates.
@@ -116,6 +120,12 @@ impl ArmShapes {
         self.pieces.len()
     }
 
+    /// Pieces measured as convex solids (primitives and convex meshes) rather than as
+    /// triangle surfaces.
+    pub fn convex_piece_count(&self) -> usize {
+        self.pieces.iter().filter(|p| p.mesh.is_none()).count()
+    }
+
     /// Places every piece for a configuration whose chain frames (world coordinates,
     /// base applied: `ChainState::frames`) are `frames`.
     pub fn pose(&self, frames: &[IsometryMatrix3<f64>], out: &mut PosedPieces) {
@@ -146,6 +156,7 @@ impl Piece {
     ) -> Result<Self, String> {
         let origin = Point3::origin();
         let mut margin = 0.0;
+        let mut clusters = None;
         let (shape, mesh, probe, centre, radius) = match shape {
             PieceShape::Box { size } => {
                 let h = Vector3::from(*size) / 2.0;
@@ -184,6 +195,7 @@ impl Piece {
                     shape,
                     margin: 0.0,
                     mesh: None,
+                    clusters: None,
                     probe: origin,
                     centre: origin,
                     radius: r,
@@ -210,7 +222,27 @@ impl Piece {
                     .flatten()
                     .map(|p| (p - centre).norm())
                     .fold(0.0, f64::max);
+                // A closed convex mesh bounds a convex solid: GJK on its hull is exact,
+                // about a hundred times faster than triangle against triangle, and needs
+                // no inside test.
+                if is_convex(tris, radius) {
+                    if let Some(hull) = SharedShape::convex_hull(&vertices) {
+                        return Ok(Piece {
+                            link,
+                            frame,
+                            pose,
+                            shape: hull,
+                            margin: 0.0,
+                            mesh: None,
+                            clusters: None,
+                            probe: tris[0][0],
+                            centre,
+                            radius,
+                        });
+                    }
+                }
                 let mesh = TriMesh::new(vertices, indices).map_err(|e| e.to_string())?;
+                clusters = Some(Arc::new(MeshClusters::new(tris)));
                 (
                     SharedShape::new(mesh),
                     Some(tris.clone()),
@@ -227,11 +259,196 @@ impl Piece {
             shape,
             margin,
             mesh,
+            clusters,
             probe,
             centre,
             radius,
         })
     }
+}
+
+/// Leaves of at most this many triangles.
+const CLUSTER: usize = 16;
+
+/// A mesh's triangles grouped into small spatial clusters (a one-level bounding-sphere
+/// hierarchy: recursive median splits of the centroids), each triangle and cluster with
+/// its bounding sphere.
+#[derive(Debug)]
+struct MeshClusters {
+    /// Reordered so that each cluster's triangles are contiguous.
+    tris: Vec<Triangle>,
+    spheres: Vec<(Point3<f64>, f64)>,
+    clusters: Vec<(Point3<f64>, f64, std::ops::Range<usize>)>,
+}
+
+fn bounding_sphere<'a>(
+    points: impl Iterator<Item = &'a Point3<f64>> + Clone,
+) -> (Point3<f64>, f64) {
+    let (lo, hi) = points.clone().fold(
+        (
+            Point3::from([f64::INFINITY; 3]),
+            Point3::from([f64::NEG_INFINITY; 3]),
+        ),
+        |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+    );
+    let c = nalgebra::center(&lo, &hi);
+    (c, points.map(|p| (p - c).norm()).fold(0.0, f64::max))
+}
+
+impl MeshClusters {
+    fn new(tris: &[Triangle]) -> Self {
+        // Collision meshes are made of long slivers, whose bounding spheres cull
+        // nothing: split them (the same surface) to a quarter of the mesh's size
+        // (Panda links: 0.35 ms per pair of nearby links against 0.49 unsplit, 1.4 at a
+        // sixteenth).
+        let (lo, hi) = tris.iter().flatten().fold(
+            (
+                Point3::from([f64::INFINITY; 3]),
+                Point3::from([f64::NEG_INFINITY; 3]),
+            ),
+            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+        );
+        let split = super::mesh::subdivide(tris, (hi - lo).norm() / 4.0);
+        let tris = &split[..];
+        let mut order: Vec<usize> = (0..tris.len()).collect();
+        let centroid = |t: &Triangle| (t[0].coords + t[1].coords + t[2].coords) / 3.0;
+        let mut ranges = Vec::new();
+        let mut stack = Vec::new();
+        stack.push(0..tris.len());
+        while let Some(r) = stack.pop() {
+            if r.len() <= CLUSTER {
+                ranges.push(r);
+                continue;
+            }
+            let part = &mut order[r.clone()];
+            let (lo, hi) = part.iter().fold(
+                (
+                    Vector3::repeat(f64::INFINITY),
+                    Vector3::repeat(f64::NEG_INFINITY),
+                ),
+                |(lo, hi), &k| {
+                    let c = centroid(&tris[k]);
+                    (lo.inf(&c), hi.sup(&c))
+                },
+            );
+            let axis = (hi - lo).imax();
+            let mid = part.len() / 2;
+            part.select_nth_unstable_by(mid, |&a, &b| {
+                centroid(&tris[a])[axis].total_cmp(&centroid(&tris[b])[axis])
+            });
+            stack.push(r.start + mid..r.end);
+            stack.push(r.start..r.start + mid);
+        }
+        ranges.sort_by_key(|r| r.start);
+        let tris: Vec<Triangle> = order.iter().map(|&k| tris[k]).collect();
+        let spheres = tris.iter().map(|t| bounding_sphere(t.iter())).collect();
+        let clusters = ranges
+            .into_iter()
+            .map(|r| {
+                let (c, radius) = bounding_sphere(tris[r.clone()].iter().flatten());
+                (c, radius, r)
+            })
+            .collect();
+        MeshClusters {
+            tris,
+            spheres,
+            clusters,
+        }
+    }
+
+    /// The least triangle-triangle distance between this mesh and `other` placed by
+    /// `rel` (other's coordinates to this one's), or infinity when nothing is closer
+    /// than `bound`. Cluster and triangle pairs are skipped only when their
+    /// bounding spheres are at least the best distance so far apart.
+    fn distance(&self, rel: &IsometryMatrix3<f64>, other: &MeshClusters, bound: f64) -> f64 {
+        let other_centres: Vec<Point3<f64>> =
+            other.clusters.iter().map(|(c, _, _)| rel * c).collect();
+        let mut pairs = Vec::new();
+        for (i, (ci, ri, _)) in self.clusters.iter().enumerate() {
+            for (j, (cj, (_, rj, _))) in other_centres.iter().zip(&other.clusters).enumerate() {
+                let gap = (ci - cj).norm() - ri - rj;
+                if gap < bound {
+                    pairs.push((gap, i, j));
+                }
+            }
+        }
+        pairs.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        let mut best = bound;
+        let mut found = false;
+        let mut moved: Vec<Option<(Triangle, Point3<f64>)>> = vec![None; other.tris.len()];
+        for (gap, i, j) in pairs {
+            if gap >= best {
+                break;
+            }
+            let (_, _, ri) = &self.clusters[i];
+            let (cj, rj) = (other_centres[j], other.clusters[j].1);
+            for a in ri.clone() {
+                let (ca, ra) = self.spheres[a];
+                if (ca - cj).norm() - ra - rj >= best {
+                    continue;
+                }
+                for b in other.clusters[j].2.clone() {
+                    let (tb, cb) = *moved[b].get_or_insert_with(|| {
+                        (other.tris[b].map(|p| rel * p), rel * other.spheres[b].0)
+                    });
+                    if (ca - cb).norm() - ra - other.spheres[b].1 >= best {
+                        continue;
+                    }
+                    let d = triangle_distance(&self.tris[a], &tb);
+                    if d < best {
+                        best = d;
+                        found = true;
+                    }
+                    if best == 0.0 {
+                        return 0.0;
+                    }
+                }
+            }
+        }
+        if found {
+            best
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// Whether a closed mesh is convex: every vertex on the inner side of every face's
+/// plane (to 1e-9 of the mesh's size), with the faces consistently wound.
+fn is_convex(tris: &[Triangle], size: f64) -> bool {
+    if super::mesh::enclosed_volume(tris) <= 0.0 {
+        return false;
+    }
+    let tol = 1e-9 * size.max(1e-3);
+    let mut sign = 0.0;
+    for t in tris {
+        let n = (t[1] - t[0]).cross(&(t[2] - t[0]));
+        let len = n.norm();
+        if len < 1e-14 {
+            continue;
+        }
+        let n = n / len;
+        let (mut lo, mut hi) = (0.0f64, 0.0f64);
+        for p in tris.iter().flatten() {
+            let d = n.dot(&(p - t[0]));
+            lo = lo.min(d);
+            hi = hi.max(d);
+        }
+        // Every vertex on one side; the side the same for every face.
+        let side = if hi <= tol {
+            -1.0
+        } else if lo >= -tol {
+            1.0
+        } else {
+            return false;
+        };
+        if sign == 0.0 {
+            sign = side;
+        } else if side != sign {
+            return false;
+        }
+    }
+    sign != 0.0
 }
 
 fn to_pose(iso: &IsometryMatrix3<f64>) -> Pose {
@@ -283,6 +500,7 @@ pub fn closest_links(
             q,
             pb,
             j as usize,
+            bound,
         );
         if d <= cutoff && best.is_none_or(|b| d < b.distance) {
             best = Some(ClosestLinks {
@@ -294,6 +512,9 @@ pub fn closest_links(
     best
 }
 
+/// The distance between two posed pieces; any value >= `bound` (infinity for mesh
+/// pairs, which stop searching there) when they are at least that far apart.
+#[allow(clippy::too_many_arguments)]
 fn piece_distance(
     p: &Piece,
     p_iso: &IsometryMatrix3<f64>,
@@ -301,13 +522,20 @@ fn piece_distance(
     q: &Piece,
     pb: &PosedPieces,
     j: usize,
+    bound: f64,
 ) -> f64 {
     let (q_iso, q_pose) = (&pb.iso[j], &pb.pose[j]);
-    let d = parry3d_f64::query::distance(p_pose, p.shape.as_ref(), q_pose, q.shape.as_ref())
-        .map(|d| (d.distance - p.margin - q.margin).max(0.0))
-        .unwrap_or_else(|_| {
-            unreachable!("parry measures the distance between any two of these shapes")
-        });
+    let d = match (&p.clusters, &q.clusters) {
+        // parry's composite-against-shape query bounds the second mesh by one box and
+        // so visits most triangles of the first (3 ms per Panda link pair): compare
+        // the two meshes cluster pair by cluster pair instead.
+        (Some(cp), Some(cq)) => cp.distance(&(p_iso.inverse() * q_iso), cq, bound),
+        _ => parry3d_f64::query::distance(p_pose, p.shape.as_ref(), q_pose, q.shape.as_ref())
+            .map(|d| (d.distance - p.margin - q.margin).max(0.0))
+            .unwrap_or_else(|_| {
+                unreachable!("parry measures the distance between any two of these shapes")
+            }),
+    };
     if d > 0.0 && (inside(q, q_iso, p, p_iso) || inside(p, p_iso, q, q_iso)) {
         return 0.0;
     }

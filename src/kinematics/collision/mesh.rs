@@ -1,7 +1,8 @@
 //! Triangle soups: collision meshes read through mesh-loader (STL, Collada, OBJ), the
 //! URDF primitives tessellated so that the tessellation encloses the true shape, and
 //! the geometry the sphere fit and its checks need (enclosed volume, inside test by
-//! generalised winding number, subdivision, seeded surface samples).
+//! generalised winding number, subdivision, seeded surface samples, closed-form
+//! triangle-triangle distances).
 
 use std::f64::consts::PI;
 use std::path::Path;
@@ -251,6 +252,118 @@ pub fn subdivide(tris: &[Triangle], max_edge: f64) -> Vec<Triangle> {
     out
 }
 
+/// Closest point of triangle `t` to `p` (Ericson, Real-Time Collision Detection 5.1.5).
+pub fn closest_on_triangle(p: &Point3<f64>, t: &Triangle) -> Point3<f64> {
+    let (a, b, c) = (t[0], t[1], t[2]);
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(&ap), ac.dot(&ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(&bp), ac.dot(&bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return a + ab * (d1 / (d1 - d3));
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(&cp), ac.dot(&cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return a + ac * (d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let denom = 1.0 / (va + vb + vc);
+    a + ab * (vb * denom) + ac * (vc * denom)
+}
+
+/// Distance between segments p0-p1 and q0-q1 (Ericson 5.1.9).
+pub fn segment_distance(
+    p0: &Point3<f64>,
+    p1: &Point3<f64>,
+    q0: &Point3<f64>,
+    q1: &Point3<f64>,
+) -> f64 {
+    let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
+    let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
+    let (c, b) = (d1.dot(&r), d1.dot(&d2));
+    let denom = a * e - b * b;
+    let mut s = if denom > 1e-18 {
+        ((b * f - c * e) / denom).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mut t = (b * s + f) / e;
+    if t < 0.0 {
+        t = 0.0;
+        s = (-c / a).clamp(0.0, 1.0);
+    } else if t > 1.0 {
+        t = 1.0;
+        s = ((b - c) / a).clamp(0.0, 1.0);
+    }
+    ((p0 + d1 * s) - (q0 + d2 * t)).norm()
+}
+
+/// Whether segment p-q crosses triangle t (Moller-Trumbore, parameter in [0, 1]).
+fn segment_crosses(p: &Point3<f64>, q: &Point3<f64>, t: &Triangle) -> bool {
+    let dir = q - p;
+    let (e1, e2) = (t[1] - t[0], t[2] - t[0]);
+    let h = dir.cross(&e2);
+    let det = e1.dot(&h);
+    if det.abs() < 1e-18 {
+        return false;
+    }
+    let s = p - t[0];
+    let u = s.dot(&h) / det;
+    if !(0.0..=1.0).contains(&u) {
+        return false;
+    }
+    let qv = s.cross(&e1);
+    let v = dir.dot(&qv) / det;
+    if v < 0.0 || u + v > 1.0 {
+        return false;
+    }
+    (0.0..=1.0).contains(&(e2.dot(&qv) / det))
+}
+
+/// Triangle-triangle distance: 0 when they cross, else the least of the six
+/// vertex-face and nine edge-edge distances.
+pub fn triangle_distance(a: &Triangle, b: &Triangle) -> f64 {
+    for k in 0..3 {
+        if segment_crosses(&a[k], &a[(k + 1) % 3], b) || segment_crosses(&b[k], &b[(k + 1) % 3], a)
+        {
+            return 0.0;
+        }
+    }
+    let mut d = f64::INFINITY;
+    for p in a {
+        d = d.min((p - closest_on_triangle(p, b)).norm());
+    }
+    for p in b {
+        d = d.min((p - closest_on_triangle(p, a)).norm());
+    }
+    for i in 0..3 {
+        for j in 0..3 {
+            d = d.min(segment_distance(
+                &a[i],
+                &a[(i + 1) % 3],
+                &b[j],
+                &b[(j + 1) % 3],
+            ));
+        }
+    }
+    d
+}
+
 /// A uniform random number in [0, 1) from the seeded generator.
 pub fn unit(rng: &mut SplitMix64) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
@@ -315,6 +428,42 @@ mod tests {
         let cap = capsule_triangles(r, 0.4);
         assert!(winding_number(&cap, &Point3::new(0.0, 0.0, 0.2 + 0.099)) > 0.99);
         assert!(winding_number(&cap, &Point3::new(0.0, 0.0, 0.2 + 0.13)) < 0.01);
+    }
+
+    /// The closed form against parry's GJK on 20,000 random triangle pairs, half of
+    /// them close enough to cross.
+    #[test]
+    fn triangle_distances_match_gjk() {
+        use parry3d_f64::math::{Pose, Vector};
+        let mut rng = SplitMix64::new(11);
+        let point = |spread: f64, rng: &mut SplitMix64| {
+            Point3::new(
+                (unit(rng) - 0.5) * spread,
+                (unit(rng) - 0.5) * spread,
+                (unit(rng) - 0.5) * spread,
+            )
+        };
+        let (mut worst, mut crossing) = (0.0f64, 0);
+        for k in 0..20_000 {
+            let shift = Vector3::new(if k % 2 == 0 { 0.05 } else { 0.4 }, 0.0, 0.0);
+            let a = [
+                point(0.3, &mut rng),
+                point(0.3, &mut rng),
+                point(0.3, &mut rng),
+            ];
+            let b = [0, 1, 2].map(|_| point(0.3, &mut rng) + shift);
+            let v = |p: &Point3<f64>| Vector::new(p.x, p.y, p.z);
+            let ta = parry3d_f64::shape::Triangle::new(v(&a[0]), v(&a[1]), v(&a[2]));
+            let tb = parry3d_f64::shape::Triangle::new(v(&b[0]), v(&b[1]), v(&b[2]));
+            let want = parry3d_f64::query::distance(&Pose::IDENTITY, &ta, &Pose::IDENTITY, &tb)
+                .unwrap()
+                .distance;
+            let got = triangle_distance(&a, &b);
+            crossing += (want == 0.0) as usize;
+            worst = worst.max((got - want).abs());
+        }
+        assert!(worst <= 1e-9, "worst difference {worst:e}");
+        assert!(crossing > 1000, "only {crossing} crossing pairs");
     }
 
     #[test]
