@@ -2,8 +2,8 @@
 //! docs/RECIPES.md show runs with this build's `tandem` and prints what they show
 //! (scripts/doccheck.py); the `tandem run` ones, minutes each in the debug build, are
 //! compared by .ci/run on the runs it makes, which this checks it does; the CI recipes
-//! call scripts/tandem-ci.sh with the flags .ci/run passes it; and the C++ and Python
-//! recipes give the same Gamma.
+//! call scripts/tandem-ci.sh with the flags .ci/run passes it; and the C++, numpy and
+//! Python-package recipes give the same Gamma.
 
 use crate::common::{ok, root, s};
 
@@ -230,7 +230,11 @@ fn cpp_and_python_recipes_give_the_same_gamma() {
         "docs/RECIPES.md shows another output of gamma.py"
     );
     // The recipes' sources are shown as they are.
-    for src in ["docs/recipes/svmgrad_gamma.cpp", "docs/recipes/gamma.py"] {
+    for src in [
+        "docs/recipes/svmgrad_gamma.cpp",
+        "docs/recipes/gamma.py",
+        "docs/recipes/package.py",
+    ] {
         assert!(
             docs.contains(&read(src)),
             "docs/RECIPES.md does not show {src} as it is"
@@ -240,6 +244,20 @@ fn cpp_and_python_recipes_give_the_same_gamma() {
         .lines()
         .map(|l| l.split_whitespace().nth(1).unwrap().parse().unwrap())
         .collect();
+    // The package's recipe (python/tests runs it against this output) shows the same
+    // rows' Gamma, from the runtime's kernel: equal up to rounding.
+    let package = block_after(
+        &docs,
+        "python3 docs/recipes/package.py models/dual-iiwa/boundary.tndm rows kinematics/dual-iiwa.toml\n```",
+    );
+    assert_eq!(package.len(), gammas.len() + 1, "{package:?}");
+    for (line, g) in package.iter().zip(&gammas) {
+        let p: f64 = line.split_whitespace().nth(1).unwrap().parse().unwrap();
+        assert!(
+            (p - g).abs() <= 1e-9 * g.abs().max(1.0),
+            "package {p} vs numpy {g}"
+        );
+    }
     if Command::new("g++").arg("--version").output().is_err() {
         eprintln!("g++ not installed: the C++ recipe is not compiled");
         return;
