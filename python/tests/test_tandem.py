@@ -81,9 +81,16 @@ class DatasetTest(unittest.TestCase):
         self.assertEqual(ds.joints.shape, (n, 14))
         self.assertEqual(ds.arms, ("left", "right"))
         self.assertEqual(ds.feature_names[0], "left.P0.x")
-        # The same counts as `tandem dataset info` prints.
-        info = cli("dataset", "info", path("sca"))
-        self.assertIn(f"{n}", info)
+        # The counts `tandem dataset info` gives.
+        info = cli("dataset", "info", path("sca"), "--json", json_out=True)
+        self.assertEqual(info["rows"], n)
+        self.assertEqual(info["distinct_rows"], len(np.unique(ds.features, axis=0)))
+        self.assertEqual(info["total_multiplicity"], int(ds.multiplicity.sum()))
+        # A split's halves load too (their meta.json counts their own rows).
+        cli("-q", "dataset", "split", path("sca"), "--test-fraction", "0.5", "--seed", "1", "-o", path("half"))
+        halves = [tandem.load_dataset(path(f"half-{h}")) for h in ("train", "test")]
+        self.assertEqual(sum(map(len, halves)), n)
+        self.assertTrue(all(len(h) > 0 for h in halves))
 
     def test_workspace_dataset_points(self):
         ds = tandem.load_dataset(path("wsd"))
