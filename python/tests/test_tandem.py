@@ -248,6 +248,14 @@ class BoundaryTest(unittest.TestCase):
             tandem.load_model(path("ws.tndm"), setup=SETUP)
 
 
+class VersionTest(unittest.TestCase):
+    def test_the_package_has_the_toolchains_version(self):
+        with open(os.path.join(ROOT, "Cargo.toml")) as f:
+            root = re.search(r'\[workspace\.package\]\nversion = "([^"]+)"', f.read())
+        self.assertEqual(tandem.__version__, root.group(1))
+        self.assertEqual(tandem.load_model(path("ws.tndm")).meta["tool_version"], f"tandem {tandem.__version__}")
+
+
 class ModelFileErrorsTest(unittest.TestCase):
     def test_missing_and_foreign_files(self):
         with self.assertRaisesRegex(FileNotFoundError, r"nope\.tndm: cannot read: No such file"):
