@@ -85,6 +85,15 @@ pub enum TruthArg {
     Mesh,
 }
 
+impl From<TruthArg> for Truth {
+    fn from(t: TruthArg) -> Truth {
+        match t {
+            TruthArg::Spheres => Truth::Spheres,
+            TruthArg::Mesh => Truth::Mesh,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum RuleArg {
     Paper,
@@ -122,10 +131,7 @@ pub fn run(cmd: SampleCommand, global: &GlobalArgs) -> Result<Outcome> {
         keep_fraction: args.keep_fraction,
         seed: args.seed,
         force: args.force,
-        truth: match args.truth {
-            TruthArg::Spheres => Truth::Spheres,
-            TruthArg::Mesh => Truth::Mesh,
-        },
+        truth: args.truth.into(),
         package_paths: args.package_path,
     };
     let written = job.run(&mut Progress::new(global.quiet || args.json))?;

@@ -9,6 +9,7 @@ use clap::Subcommand;
 use tandem::pipeline::{VerifyJob, VerifyOutput};
 use tandem::report::text::verify_summary;
 
+use super::sample::TruthArg;
 use super::{GlobalArgs, Outcome, Progress};
 
 #[derive(Debug, Subcommand)]
@@ -79,6 +80,14 @@ pub struct ScaArgs {
     /// Replace existing report files.
     #[arg(long)]
     pub force: bool,
+    /// What a failure is: spheres overlapping, or (mesh) the arms' collision geometry
+    /// (URDF meshes and primitives) within the setup's [labels] safety_distance; every
+    /// scenario then reports its closest mesh approach, links and sphere distance.
+    #[arg(long, value_enum, default_value_t = TruthArg::Spheres)]
+    pub truth: TruthArg,
+    /// A directory holding ROS packages, for `package://` mesh names (repeatable).
+    #[arg(long, value_name = "DIR")]
+    pub package_path: Vec<PathBuf>,
 }
 
 pub fn run(cmd: VerifyCommand, global: &GlobalArgs) -> Result<Outcome> {
@@ -106,6 +115,8 @@ fn sca(args: ScaArgs, global: &GlobalArgs) -> Result<Outcome> {
         markdown: args.markdown,
         plots: args.plots,
         force: args.force,
+        truth: args.truth.into(),
+        package_paths: args.package_path,
     };
     let to_stdout = job.json.as_deref() == Some(Path::new("-"));
     let quiet = global.quiet || to_stdout;

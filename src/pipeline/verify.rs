@@ -9,10 +9,14 @@ use serde::{Deserialize, Serialize};
 
 use super::eval::{check_model_setup, check_report_outputs, into_boundary};
 use super::{invalid, write_texts_together, CommandLine, Context, PipelineError, Progress};
+use crate::kinematics::collision::PackagePaths;
 use crate::kinematics::Setup;
 use crate::model::{ModelFile, PairBoundaryEvaluator, PairOptions};
 use crate::report::verify::{verify_markdown, verify_plots};
-use crate::verify::{read_targets, verify_sca, DistanceBoundary, VerifyParams, VerifyRun};
+use crate::sca::Truth;
+use crate::verify::{
+    read_targets, verify_sca, DistanceBoundary, MeshJudge, VerifyParams, VerifyRun,
+};
 
 /// Every file the plots directory may receive (checked before the run, so that a long
 /// run does not end on an existing file).
@@ -51,6 +55,13 @@ pub struct VerifyJob {
     pub markdown: Option<PathBuf>,
     pub plots: Option<PathBuf>,
     pub force: bool,
+    /// Judge the runs by the arms' collision geometry (a scenario fails on mesh
+    /// contact) instead of by the spheres.
+    #[serde(default, skip_serializing_if = "Truth::is_spheres")]
+    pub truth: Truth,
+    /// Where `package://` mesh names are looked for (mesh truth).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub package_paths: Vec<PathBuf>,
 }
 
 /// What the closed loop showed and the gate's verdict.
@@ -92,6 +103,8 @@ impl VerifyJob {
             markdown: None,
             plots: None,
             force: false,
+            truth: Truth::Spheres,
+            package_paths: Vec::new(),
         }
     }
 
@@ -147,14 +160,25 @@ impl VerifyJob {
                 p.update(d, t);
             }
         };
+        let judge = match self.truth {
+            Truth::Spheres => None,
+            Truth::Mesh => Some(
+                MeshJudge::new(
+                    &setup,
+                    &PackagePaths::with_ros_package_path(self.package_paths.clone()),
+                )
+                .map_err(|e| PipelineError::Invalid(e.to_string()))?,
+            ),
+        };
+        let judge = judge.as_ref();
         let run = if self.exact_boundary {
             let exact: Vec<DistanceBoundary> = (0..setup.pairs.len())
                 .map(|k| DistanceBoundary::with_defaults(setup.arm_pair(k)))
                 .collect();
-            verify_sca(&setup, &exact, &params, &given, &report)
+            verify_sca(&setup, &exact, &params, &given, judge, &report)
         } else {
             let boundaries = load_boundaries(&setup, &self.models, self.allow_other_setup)?;
-            verify_sca(&setup, &boundaries, &params, &given, &report)
+            verify_sca(&setup, &boundaries, &params, &given, judge, &report)
         };
         // The lock borrowed `progress` for the scenarios only.
         let progress = shared.into_inner().unwrap_or_else(|e| e.into_inner());
@@ -220,7 +244,8 @@ impl VerifyJob {
         for m in &self.models {
             cmd = cmd.path(m);
         }
-        cmd.flag("--exact-boundary", self.exact_boundary)
+        let cmd = cmd
+            .flag("--exact-boundary", self.exact_boundary)
             .opt("--scenarios", self.scenarios)
             .opt("--seed", self.seed)
             .opt("--max-failures", self.max_failures)
@@ -241,6 +266,10 @@ impl VerifyJob {
             .opt_path_some("--json", self.json.as_deref())
             .opt_path_some("--plots", self.plots.as_deref())
             .flag("--force", self.force)
+            .opt_some("--truth", (self.truth == Truth::Mesh).then_some("mesh"));
+        self.package_paths
+            .iter()
+            .fold(cmd, |c, p| c.opt_path("--package-path", p))
     }
 }
 

@@ -36,6 +36,7 @@ use serde::Serialize;
 
 use crate::dataset::{DatasetError, ScaDataset};
 use crate::model::RbfBoundary;
+use crate::sca::LabelTruth;
 pub use crate::svm::metrics::Confusion;
 use crate::svm::tune::TuneTable;
 
@@ -166,6 +167,8 @@ pub struct BoundaryEvaluation {
     pub seconds: f64,
     /// Pairs evaluated per second.
     pub throughput: f64,
+    /// Which distance labelled the dataset: the truth these rates are measured against.
+    pub truth: LabelTruth,
     /// Gamma of every collided and every boundary pair, ascending (for plots and sweeps).
     #[serde(skip)]
     pub gamma: [Vec<f32>; 2],
@@ -242,6 +245,7 @@ pub fn evaluate_boundary(
         rows: labels.len() as u64,
         seconds,
         throughput: labels.len() as f64 / seconds.max(1e-9),
+        truth: ds.meta.truth,
         gamma,
     })
 }
@@ -304,6 +308,7 @@ fn boundary_table(e: &BoundaryEvaluation, gates: &Gates) -> String {
         "| throughput | {:.0} pairs/s | - |\n",
         e.throughput
     ));
+    s.push_str(&format!("| labels from | {} | - |\n", e.truth.describe()));
     s
 }
 
@@ -376,6 +381,7 @@ mod tests {
             rows: c.total(),
             seconds: 1.0,
             throughput: 1.0,
+            truth: LabelTruth::Spheres,
             gamma: [vec![-2.0, -1.0, 0.5], vec![-0.5, 1.0, 2.0, 3.0]],
         }
     }

@@ -9,7 +9,7 @@ use crate::dataset::{DatasetError, Sampling, ScaDataset, WrittenDataset};
 use crate::gmm::select::SelectionRow;
 use crate::kinematics::robot::ChainSource;
 use crate::kinematics::{ArmState, JointKind, PointPlacement, Robot, Setup};
-use crate::sca::GridSummary;
+use crate::sca::{GridSummary, Truth};
 use crate::svm::cv::CvTable;
 use crate::verify::VerifyRun;
 
@@ -355,8 +355,14 @@ pub fn selection_table(rows: &[SelectionRow], best_index: usize, k_seconds: &[f6
 /// One line of a boundary's metrics.
 pub fn boundary_line(e: &BoundaryEvaluation) -> String {
     let c = &e.confusion;
+    // Sphere labels are the default and every line before mesh truth; name only the other.
+    let truth = if e.truth.is_spheres() {
+        String::new()
+    } else {
+        "; labels from mesh truth".into()
+    };
     format!(
-        "FPR {:.4}%  TPR {:.4}%  ACC {:.4}%  F1 {:.4}  N_sv {}  ({} pairs: TP {} FN {} FP {} TN {}; {:.0} pairs/s)",
+        "FPR {:.4}%  TPR {:.4}%  ACC {:.4}%  F1 {:.4}  N_sv {}  ({} pairs: TP {} FN {} FP {} TN {}; {:.0} pairs/s{truth})",
         100.0 * e.fpr, 100.0 * e.tpr, 100.0 * e.acc, e.f1, e.n_sv, e.rows, c.tp, c.fn_, c.fp, c.tn, e.throughput
     )
 }
@@ -433,9 +439,13 @@ pub fn verify_summary(run: &VerifyRun, worst: &[usize]) -> String {
         .iter()
         .map(|(p, n)| format!("{p} {n}"))
         .collect();
+    let failure = match s.truth {
+        Truth::Spheres => "failures (spheres overlapped):  ",
+        Truth::Mesh => "failures (mesh contact):        ",
+    };
     let _ = writeln!(
         t,
-        "failures (spheres overlapped):   {}{}",
+        "{failure} {}{}",
         s.failures,
         if by_pair.len() > 1 {
             format!(" (first overlap by pair: {})", by_pair.join(", "))
@@ -460,6 +470,9 @@ pub fn verify_summary(run: &VerifyRun, worst: &[usize]) -> String {
         s.worst,
         s.min_gamma.map_or("-".into(), |g| format!("{g:.3}"))
     );
+    if let (Some(d), Some(w)) = (s.mesh_min_distance, &s.mesh_worst) {
+        let _ = writeln!(t, "smallest mesh distance:          {d:.4} m ({w})");
+    }
     let _ = writeln!(
         t,
         "controller cycle:                mean {:.1} us, max {:.1} us (wall){} over {} cycles; {:.1} s in all",
@@ -504,6 +517,40 @@ pub fn verify_summary(run: &VerifyRun, worst: &[usize]) -> String {
                     "reachable",
                 ],
                 &rows
+            )
+        );
+    }
+    let mesh_rows: Vec<Vec<String>> = run
+        .shown(worst)
+        .into_iter()
+        .filter_map(|k| {
+            let r = &run.results[k];
+            let m = r.run.mesh.as_ref()?;
+            Some(vec![
+                r.scenario.name.clone(),
+                if m.contact { "contact" } else { "clear" }.into(),
+                format!("{:.4}", m.min_distance),
+                format!("{:.2}", m.min_distance_time),
+                format!("{} / {}", m.links[0], m.links[1]),
+                format!("{:.4}", m.sphere_distance),
+            ])
+        })
+        .collect();
+    if !mesh_rows.is_empty() {
+        let _ = writeln!(t);
+        let _ = write!(
+            t,
+            "{}",
+            table(
+                &[
+                    "scenario",
+                    "meshes",
+                    "min mesh distance (m)",
+                    "at (s)",
+                    "closest links",
+                    "sphere distance then (m)",
+                ],
+                &mesh_rows
             )
         );
     }

@@ -3,6 +3,7 @@
 //! time (the paper's Fig. 14 b and c).
 
 use super::plots::{traces, PlotError, TraceSeries};
+use crate::sca::Truth;
 use crate::verify::{ScenarioKind, VerifyRun};
 
 fn mm(v: f64) -> String {
@@ -76,8 +77,18 @@ pub fn verify_markdown(
     };
     let rows = [
         (
-            "failures (two spheres of different arms overlapped)",
+            match s.truth {
+                Truth::Spheres => "failures (two spheres of different arms overlapped)",
+                Truth::Mesh => "failures (the arms' collision geometry within the safety distance)",
+            },
             format!("{} of {}{by_pair}", s.failures, s.scenarios),
+        ),
+        (
+            "smallest collision-geometry (mesh) distance",
+            match (s.mesh_min_distance, &s.mesh_worst) {
+                (Some(d), Some(w)) => format!("{} ({w})", mm(d)),
+                _ => "- (spheres only; `--truth mesh` measures it)".into(),
+            },
         ),
         (
             "unconstrained motion collided",
@@ -120,18 +131,25 @@ pub fn verify_markdown(
         out.push_str(&format!("| {k} | {v} |\n"));
     }
     out.push('\n');
+    let (what, did) = match s.truth {
+        Truth::Spheres => ("no sphere pair overlapped", "spheres overlapped"),
+        Truth::Mesh => (
+            "the arms' collision geometry stayed beyond the safety distance",
+            "the collision geometry came within the safety distance",
+        ),
+    };
     if s.failures == 0 {
-        out.push_str("**PASS**: no sphere pair overlapped in any scenario.\n\n");
+        out.push_str(&format!("**PASS**: {what} in every scenario.\n\n"));
     } else if s.failures <= max_failures {
         out.push_str(&format!(
-            "**PASS (the gate allows {max_failures} failed scenarios)**, but spheres \
-             overlapped in {} scenario(s): {}.\n\n",
+            "**PASS (the gate allows {max_failures} failed scenarios)**, but {did} \
+             in {} scenario(s): {}.\n\n",
             s.failures,
             s.failed.join(", ")
         ));
     } else {
         out.push_str(&format!(
-            "**FAIL**: spheres overlapped in {} scenario(s): {}.\n\n",
+            "**FAIL**: {did} in {} scenario(s): {}.\n\n",
             s.failures,
             s.failed.join(", ")
         ));
@@ -146,7 +164,7 @@ pub fn verify_markdown(
         out.push_str(
             "| scenario | min distance | at | min Gamma | final errors | reached | unconstrained min distance | reachable |\n|---|---|---|---|---|---|---|---|\n",
         );
-        for k in shown {
+        for &k in &shown {
             let r = &run.results[k];
             let errors: Vec<String> = r.run.final_errors.iter().map(|&e| mm(e)).collect();
             out.push_str(&format!(
@@ -161,6 +179,31 @@ pub fn verify_markdown(
                 mm(r.unconstrained.min_distance),
                 if r.reachable { "yes" } else { "no" },
             ));
+        }
+        out.push('\n');
+    }
+    let mesh_rows: Vec<String> = shown
+        .iter()
+        .filter_map(|&k| {
+            let r = &run.results[k];
+            let m = r.run.mesh.as_ref()?;
+            Some(format!(
+                "| {} | {} | {} | {:.2} s | {} / {} | {} |\n",
+                r.scenario.name,
+                if m.contact { "contact" } else { "clear" },
+                mm(m.min_distance),
+                m.min_distance_time,
+                m.links[0],
+                m.links[1],
+                mm(m.sphere_distance),
+            ))
+        })
+        .collect();
+    if !mesh_rows.is_empty() {
+        out.push_str("#### The same scenarios judged by the collision geometry\n\n");
+        out.push_str("| scenario | meshes | min mesh distance | at | closest links | sphere distance then |\n|---|---|---|---|---|---|\n");
+        for row in mesh_rows {
+            out.push_str(&row);
         }
         out.push('\n');
     }

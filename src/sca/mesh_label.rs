@@ -188,7 +188,17 @@ impl MeshLabeler {
         b: &ArmState,
         scratch: &mut MeshScratch,
     ) -> Option<ClosestLinks> {
-        let cutoff = self.spec.band[1];
+        self.closest_within(a, b, self.spec.band[1], scratch)
+    }
+
+    /// The closest links of two posed arms when they are within `cutoff` (m).
+    pub fn closest_within(
+        &self,
+        a: &ArmState,
+        b: &ArmState,
+        cutoff: f64,
+        scratch: &mut MeshScratch,
+    ) -> Option<ClosestLinks> {
         if self.spheres_cover() && self.sphere_gap(&a.points, &b.points) > cutoff {
             return None;
         }

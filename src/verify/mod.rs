@@ -87,6 +87,7 @@
 
 pub mod boundary;
 pub mod controller;
+pub mod mesh;
 pub mod params;
 pub mod qp;
 pub mod scenario;
@@ -112,6 +113,8 @@ pub use targets::{parse_targets, read_targets};
 
 use crate::kinematics::Setup;
 use crate::model::ValidationError;
+use crate::sca::Truth;
+pub use mesh::{MeshJudge, MeshRunMetrics};
 
 /// Everything that can go wrong in a verification run. One line each.
 #[derive(Debug, thiserror::Error)]
@@ -148,14 +151,34 @@ pub struct ScenarioResult {
     pub reachable: bool,
     /// The verified run (with the constraint, or monitored only for `--no-gamma`).
     pub run: RunMetrics,
-    /// Two spheres overlapped in the verified run.
+    /// Two spheres overlapped in the verified run (under mesh truth: the collision
+    /// geometry came within the safety distance).
     pub failed: bool,
+}
+
+impl ScenarioResult {
+    /// The arm pair (index into the setup's pairs) that made the run fail.
+    pub fn failed_pair(&self) -> Option<usize> {
+        match &self.run.mesh {
+            Some(m) => m.contact.then_some(m.pair),
+            None => self.run.first_contact_pair,
+        }
+    }
 }
 
 /// The verdict over all scenarios.
 #[derive(Debug, Clone, Serialize)]
 pub struct VerifySummary {
     pub gamma_constraint: bool,
+    /// What failure means: spheres overlapping, or the collision geometry within the
+    /// safety distance.
+    pub truth: Truth,
+    /// Under mesh truth: the smallest collision-geometry distance of any scenario (m),
+    /// and which.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh_min_distance: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh_worst: Option<String>,
     /// Cases left out, with the reason (a Fig. 14 case that does not apply to the setup).
     pub excluded: Vec<String>,
     pub scenarios: usize,
@@ -242,13 +265,15 @@ impl VerifyRun {
 
 /// Runs the Fig. 14 case (when `params.fig14`), the scenarios of one's own `given`
 /// (a `--targets` file's) and `params.scenarios` random scenarios on `setup`, with
-/// `boundaries[k]` for `setup.pairs[k]`. `progress(done, total)` counts scenarios and
-/// may be called from several threads.
+/// `boundaries[k]` for `setup.pairs[k]`. With `mesh`, a scenario fails when the arms'
+/// collision geometry comes within the safety distance (not when spheres overlap).
+/// `progress(done, total)` counts scenarios and may be called from several threads.
 pub fn verify_sca<B>(
     setup: &Setup,
     boundaries: &[B],
     params: &VerifyParams,
     given: &[Scenario],
+    mesh: Option<&MeshJudge>,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<VerifyRun, VerifyError>
 where
@@ -274,18 +299,24 @@ where
                 let (scenario, unconstrained) = match fixed.get(item) {
                     Some(f) => {
                         ctrl.set_mode(GammaMode::Off);
-                        let run = simulate(ctrl, &f.start, &f.targets, params, false);
+                        let run = simulate(ctrl, &f.start, &f.targets, params, false, None);
                         (f.clone(), run?)
                     }
                     None => random_scenario(setup, ctrl, params, item - fixed.len())?,
                 };
                 ctrl.set_mode(params.mode());
-                let run = simulate(ctrl, &scenario.start, &scenario.targets, params, true)?;
+                let run = simulate(ctrl, &scenario.start, &scenario.targets, params, true, mesh)?;
                 let reachable = scenario.goal.is_some();
                 let n = done.fetch_add(1, Ordering::Relaxed) + 1;
                 progress(n, total as u64);
+                // Under mesh truth the meshes decide; spheres may overlap where the
+                // geometry they stand for does not.
+                let failed = match &run.mesh {
+                    Some(m) => m.contact,
+                    None => run.collided,
+                };
                 Ok(ScenarioResult {
-                    failed: run.collided,
+                    failed,
                     scenario,
                     unconstrained,
                     reachable,
@@ -319,8 +350,24 @@ where
     let worst = results
         .iter()
         .min_by(|a, b| a.run.min_distance.total_cmp(&b.run.min_distance));
+    let mesh_worst = results
+        .iter()
+        .filter_map(|r| {
+            r.run
+                .mesh
+                .as_ref()
+                .map(|m| (m.min_distance, &r.scenario.name))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0));
     let summary = VerifySummary {
         gamma_constraint: params.gamma_constraint,
+        truth: if mesh.is_some() {
+            Truth::Mesh
+        } else {
+            Truth::Spheres
+        },
+        mesh_min_distance: mesh_worst.map(|w| w.0),
+        mesh_worst: mesh_worst.map(|w| w.1.clone()),
         scenarios: results.len(),
         failures: results.iter().filter(|r| r.failed).count(),
         failed: results
@@ -336,7 +383,7 @@ where
                 let name = format!("{}-{}", setup.arms[i].arm.name, setup.arms[j].arm.name);
                 let count = results
                     .iter()
-                    .filter(|r| r.failed && r.run.first_contact_pair == Some(k))
+                    .filter(|r| r.failed && r.failed_pair() == Some(k))
                     .count();
                 (name, count)
             })

@@ -280,11 +280,11 @@ fn draw_scenario<B: PairBoundary>(
         let targets: Vec<[f64; 3]> = targets.iter().map(|t| [t.x, t.y, t.z]).collect();
         // A coarse run (10 x the period) first: it costs a tenth, and only a draw that
         // comes within COARSE_MARGIN of contact can collide in the fine run.
-        if simulate(ctrl, &start, &targets, &coarse, false)?.min_distance >= COARSE_MARGIN {
+        if simulate(ctrl, &start, &targets, &coarse, false, None)?.min_distance >= COARSE_MARGIN {
             continue;
         }
         simulated += 1;
-        let run = simulate(ctrl, &start, &targets, params, false)?;
+        let run = simulate(ctrl, &start, &targets, params, false, None)?;
         if run.collided {
             let scenario = Scenario {
                 name: format!("random-{index:04}"),

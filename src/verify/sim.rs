@@ -7,6 +7,8 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use super::mesh::{MeshJudge, MeshRunMetrics};
+
 use super::boundary::PairBoundary;
 use super::controller::Controller;
 use super::params::{GammaMode, VerifyParams};
@@ -110,6 +112,9 @@ pub struct RunMetrics {
     pub slack_cycles: usize,
     pub max_slack: f64,
     pub max_qp_iterations: usize,
+    /// The collision geometry's closest approach (`--truth mesh`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mesh: Option<MeshRunMetrics>,
     #[serde(skip)]
     pub trace: Trace,
     pub cycle_times: CycleTimes,
@@ -154,14 +159,17 @@ pub fn closest_pair(arms: &[Arm], pairs: &[(usize, usize)], states: &[ArmState])
 
 /// Runs the loop from the stacked configuration `start` towards `targets` (one per arm,
 /// world frame) for at most `params.duration`, or until every joint has been still for
-/// `params.settle_time`.
+/// `params.settle_time`. With `mesh`, every cycle is also judged by the arms' collision
+/// geometry.
 pub fn simulate<B: PairBoundary>(
     ctrl: &mut Controller<B>,
     start: &[f64],
     targets: &[[f64; 3]],
     params: &VerifyParams,
     record_trace: bool,
+    mesh: Option<&MeshJudge>,
 ) -> Result<RunMetrics, VerifyError> {
+    let mut watch = mesh.map(MeshJudge::watch);
     let dof = ctrl.dof();
     let mut q = start.to_vec();
     let mut qdot = vec![0.0; dof];
@@ -184,6 +192,7 @@ pub fn simulate<B: PairBoundary>(
         slack_cycles: 0,
         max_slack: 0.0,
         max_qp_iterations: 0,
+        mesh: None,
         trace: Trace::default(),
         cycle_times: CycleTimes::default(),
     };
@@ -216,6 +225,10 @@ pub fn simulate<B: PairBoundary>(
             m.collided = true;
             m.first_contact_time = Some(t);
             m.first_contact_pair = Some(pair);
+        }
+        if let Some(w) = &mut watch {
+            let (arms, pairs, states) = (ctrl.arms(), ctrl.pairs(), ctrl.states());
+            w.observe(t, states, |k| surface_distance(arms, &pairs[k..=k], states));
         }
         let gamma = if evaluates_gamma {
             let g = ctrl.gamma().iter().fold(f64::INFINITY, |a, &b| a.min(b));
@@ -256,5 +269,6 @@ pub fn simulate<B: PairBoundary>(
         })
         .collect();
     m.reached = m.final_errors.iter().all(|&e| e <= params.reach_tolerance);
+    m.mesh = watch.map(|w| w.metrics);
     Ok(m)
 }

@@ -398,3 +398,58 @@ fn mesh_truth_needs_collision_geometry_and_random_pairs() {
     ]);
     crate::common::assert_input_error(&out, &["--truth mesh", "--random"]);
 }
+
+/// `verify sca --truth mesh`: every run carries its closest mesh approach (links named,
+/// the sphere distance then), failures are mesh contacts, and the summary says so.
+#[test]
+fn verify_with_mesh_truth_reports_the_closest_mesh_approach() {
+    let out = ok(&[
+        "-q",
+        "verify",
+        "sca",
+        "kinematics/dual-panda.toml",
+        "--exact-boundary",
+        "--scenarios",
+        "2",
+        "--no-fig14",
+        "--seed",
+        "3",
+        "--duration",
+        "3",
+        "--truth",
+        "mesh",
+        "--json",
+        "-",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let summary = &v["summary"];
+    assert_eq!(summary["truth"], "mesh", "{summary}");
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2);
+    let mut least = f64::INFINITY;
+    for r in results {
+        let m = &r["run"]["mesh"];
+        let d = m["min_distance"].as_f64().unwrap();
+        least = least.min(d);
+        assert!(d >= 0.0 && d.is_finite(), "{m}");
+        assert_eq!(r["failed"], m["contact"], "{r}");
+        assert_eq!(m["contact"].as_bool().unwrap(), d <= 0.0);
+        for l in m["links"].as_array().unwrap() {
+            assert!(l.as_str().unwrap().starts_with("panda_"), "{m}");
+        }
+        // The spheres cover the meshes: they are never farther apart than the meshes.
+        assert!(m["sphere_distance"].as_f64().unwrap() <= d + 1e-9, "{m}");
+    }
+    assert_eq!(summary["mesh_min_distance"].as_f64().unwrap(), least);
+    let out = crate::common::tandem(&[
+        "verify",
+        "sca",
+        "kinematics/dual-iiwa.toml",
+        "--exact-boundary",
+        "--scenarios",
+        "1",
+        "--truth",
+        "mesh",
+    ]);
+    crate::common::assert_input_error(&out, &["mesh truth", "DH parameters"]);
+}

@@ -73,13 +73,13 @@ fn fig14_collides_without_the_constraint_and_not_with_it() {
     let p = params(0);
     let mut ctrl = Controller::new(&s, vec![distance_boundary(&s)], &p).unwrap();
     ctrl.set_mode(GammaMode::Monitor);
-    let free = simulate(&mut ctrl, &f.start, &f.targets, &p, true).unwrap();
+    let free = simulate(&mut ctrl, &f.start, &f.targets, &p, true, None).unwrap();
     assert!(free.collided, "min distance {}", free.min_distance);
     // Both end effectors reach the common target: the spheres coincide.
     assert!(free.min_distance < -0.19, "{}", free.min_distance);
     assert!(free.min_gamma.unwrap() < -1.0);
     ctrl.set_mode(GammaMode::Constrain);
-    let safe = simulate(&mut ctrl, &f.start, &f.targets, &p, true).unwrap();
+    let safe = simulate(&mut ctrl, &f.start, &f.targets, &p, true, None).unwrap();
     assert!(!safe.collided);
     // Gamma = 2 is a smooth-min centre distance of 0.35 m: 0.15 m between surfaces.
     assert!(safe.min_distance > 0.14, "{}", safe.min_distance);
@@ -100,7 +100,7 @@ fn fig14_collides_without_the_constraint_and_not_with_it() {
 fn random_scenarios_collide_unconstrained_and_reach_their_targets_constrained() {
     let s = setup();
     let p = params(3);
-    let run = verify_sca(&s, &[distance_boundary(&s)], &p, &[], &|_, _| {}).unwrap();
+    let run = verify_sca(&s, &[distance_boundary(&s)], &p, &[], None, &|_, _| {}).unwrap();
     let sm = &run.summary;
     assert_eq!(sm.scenarios, 4);
     assert_eq!(sm.unconstrained_collisions, 4);
@@ -120,7 +120,7 @@ fn random_scenarios_collide_unconstrained_and_reach_their_targets_constrained() 
         gamma_constraint: false,
         ..p
     };
-    let free = verify_sca(&s, &[distance_boundary(&s)], &off, &[], &|_, _| {}).unwrap();
+    let free = verify_sca(&s, &[distance_boundary(&s)], &off, &[], None, &|_, _| {}).unwrap();
     assert_eq!(free.summary.failures, 4);
     for (a, b) in run.results.iter().zip(&free.results) {
         assert_eq!(a.scenario, b.scenario);
@@ -132,7 +132,7 @@ fn random_scenarios_collide_unconstrained_and_reach_their_targets_constrained() 
         .num_threads(1)
         .build()
         .unwrap()
-        .install(|| verify_sca(&s, &[distance_boundary(&s)], &p, &[], &|_, _| {}).unwrap());
+        .install(|| verify_sca(&s, &[distance_boundary(&s)], &p, &[], None, &|_, _| {}).unwrap());
     assert_eq!(deterministic(&one), deterministic(&run));
     let order = run.worst(2);
     assert_eq!(order.len(), 2);
@@ -167,7 +167,7 @@ fn bad_parameters_and_inputs_are_errors() {
     let s = setup();
     let b = distance_boundary(&s);
     let check = |p: VerifyParams, needle: &str| {
-        let e = verify_sca(&s, std::slice::from_ref(&b), &p, &[], &|_, _| {})
+        let e = verify_sca(&s, std::slice::from_ref(&b), &p, &[], None, &|_, _| {})
             .unwrap_err()
             .to_string();
         assert!(e.contains(needle), "`{needle}` not in `{e}`");
@@ -207,7 +207,7 @@ fn bad_parameters_and_inputs_are_errors() {
         },
         "scenarios",
     );
-    let e = verify_sca(&s, &[b.clone(), b.clone()], &params(1), &[], &|_, _| {}).unwrap_err();
+    let e = verify_sca(&s, &[b.clone(), b.clone()], &params(1), &[], None, &|_, _| {}).unwrap_err();
     assert!(e.to_string().contains("boundaries"), "{e}");
     let mut ctrl = Controller::new(&s, vec![b], &params(1)).unwrap();
     let mut qdot = [0.0; 14];
