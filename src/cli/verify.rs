@@ -11,6 +11,7 @@ use tandem::report::text::verify_summary;
 
 use super::sample::TruthArg;
 use super::{GlobalArgs, Outcome, Progress};
+use tandem::sca::Truth;
 
 #[derive(Debug, Subcommand)]
 pub enum VerifyCommand {
@@ -141,9 +142,13 @@ pub fn print_gate(out: &VerifyOutput) {
     if s.failures == 0 {
         return;
     }
+    let what = match s.truth {
+        Truth::Spheres => "spheres overlapped",
+        Truth::Mesh => "the collision geometry touched",
+    };
     if !out.gate_failed() {
         eprintln!(
-            "spheres overlapped in {} of {} scenarios ({}); the gate allows {}",
+            "{what} in {} of {} scenarios ({}); the gate allows {}",
             s.failures,
             s.scenarios,
             s.failed.join(", "),
@@ -151,7 +156,7 @@ pub fn print_gate(out: &VerifyOutput) {
         );
     } else {
         eprintln!(
-            "gate failed: spheres overlapped in {} of {} scenarios: {}",
+            "gate failed: {what} in {} of {} scenarios: {}",
             s.failures,
             s.scenarios,
             s.failed.join(", ")

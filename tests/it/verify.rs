@@ -207,7 +207,15 @@ fn bad_parameters_and_inputs_are_errors() {
         },
         "scenarios",
     );
-    let e = verify_sca(&s, &[b.clone(), b.clone()], &params(1), &[], None, &|_, _| {}).unwrap_err();
+    let e = verify_sca(
+        &s,
+        &[b.clone(), b.clone()],
+        &params(1),
+        &[],
+        None,
+        &|_, _| {},
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("boundaries"), "{e}");
     let mut ctrl = Controller::new(&s, vec![b], &params(1)).unwrap();
     let mut qdot = [0.0; 14];
