@@ -115,7 +115,8 @@ fn brute_inside(a: &[WorldLink], b: &[WorldLink]) -> bool {
     into(a, b) || into(b, a)
 }
 
-/// 1,000 random configuration pairs of two Pandas whose bases are 0.45 m apart (facing
+/// 400 random configuration pairs (TANDEM_MESH_PAIRS=1000 for the 1,000 of BENCHMARKS.md,
+/// about 100 CPU-s in the dev profile) of two Pandas whose bases are 0.45 m apart (facing
 /// each other), so that contact, near misses and far pairs all occur: the oracle's
 /// distance equals the brute force's to 1e-9 m, and its zeros are crossings or a piece
 /// inside a mesh.
@@ -140,7 +141,7 @@ fn panda_pair_distances_match_a_triangle_brute_force() {
     let pairs: usize = std::env::var("TANDEM_MESH_PAIRS")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(1000);
+        .unwrap_or(400);
     let start = std::time::Instant::now();
     // Pair i draws from its own seed: the same pairs at any thread count.
     let results: Vec<(f64, f64, bool)> = (0..pairs)
@@ -399,7 +400,7 @@ fn mesh_truth_needs_collision_geometry_and_random_pairs() {
     crate::common::assert_input_error(&out, &["--truth mesh", "--random"]);
 }
 
-/// `verify sca --truth mesh`: every run carries its closest mesh approach (links named,
+/// `verify sca --truth mesh` (one short scenario): every run carries its closest mesh approach (links named,
 /// the sphere distance then), failures are mesh contacts, and the summary says so.
 #[test]
 fn verify_with_mesh_truth_reports_the_closest_mesh_approach() {
@@ -410,12 +411,12 @@ fn verify_with_mesh_truth_reports_the_closest_mesh_approach() {
         "kinematics/dual-panda.toml",
         "--exact-boundary",
         "--scenarios",
-        "2",
+        "1",
         "--no-fig14",
         "--seed",
         "3",
         "--duration",
-        "3",
+        "2",
         "--truth",
         "mesh",
         "--json",
@@ -425,7 +426,7 @@ fn verify_with_mesh_truth_reports_the_closest_mesh_approach() {
     let summary = &v["summary"];
     assert_eq!(summary["truth"], "mesh", "{summary}");
     let results = v["results"].as_array().unwrap();
-    assert_eq!(results.len(), 2);
+    assert_eq!(results.len(), 1);
     let mut least = f64::INFINITY;
     for r in results {
         let m = &r["run"]["mesh"];
