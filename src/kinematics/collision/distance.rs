@@ -653,30 +653,6 @@ mod tests {
         .distance
     }
 
-    /// Closest points of segments p0-p1 and q0-q1 (Ericson, Real-Time Collision
-    /// Detection, 5.1.9): the analytic answer the capsule distances are checked with.
-    fn segment_distance(p0: Point3<f64>, p1: Point3<f64>, q0: Point3<f64>, q1: Point3<f64>) -> f64 {
-        let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
-        let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
-        let c = d1.dot(&r);
-        let b = d1.dot(&d2);
-        let denom = a * e - b * b;
-        let mut s = if denom > 1e-15 {
-            ((b * f - c * e) / denom).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let mut t = (b * s + f) / e;
-        if t < 0.0 {
-            t = 0.0;
-            s = (-c / a).clamp(0.0, 1.0);
-        } else if t > 1.0 {
-            t = 1.0;
-            s = ((b - c) / a).clamp(0.0, 1.0);
-        }
-        ((p0 + d1 * s) - (q0 + d2 * t)).norm()
-    }
-
     /// Spheres, capsules and boxes at 2,000 random poses each: the oracle against the
     /// closed forms (centre distance; segment distance; the clamped centre in box
     /// coordinates) to 1e-9 m.
@@ -707,7 +683,8 @@ mod tests {
                 )
             };
             let ((a0, a1), (b0, b1)) = (ends(&pa, la), ends(&pb, lb));
-            let want = (segment_distance(a0, a1, b0, b1) - ra - rb).max(0.0);
+            let want =
+                (super::super::mesh::segment_distance(&a0, &a1, &b0, &b1) - ra - rb).max(0.0);
             let got = oracle(
                 &PieceShape::Capsule {
                     radius: ra,
