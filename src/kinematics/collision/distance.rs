@@ -209,19 +209,7 @@ impl Piece {
                     vertices.extend(t.iter().map(|p| Vector::new(p.x, p.y, p.z)));
                     indices.push([base, base + 1, base + 2]);
                 }
-                let (lo, hi) = tris.iter().flatten().fold(
-                    (
-                        Point3::from([f64::INFINITY; 3]),
-                        Point3::from([f64::NEG_INFINITY; 3]),
-                    ),
-                    |(lo, hi), p| (lo.inf(p), hi.sup(p)),
-                );
-                let centre = nalgebra::center(&lo, &hi);
-                let radius = tris
-                    .iter()
-                    .flatten()
-                    .map(|p| (p - centre).norm())
-                    .fold(0.0, f64::max);
+                let (centre, radius) = bounding_sphere(tris.iter().flatten());
                 // A closed convex mesh bounds a convex solid: GJK on its hull is exact,
                 // about a hundred times faster than triangle against triangle, and needs
                 // no inside test.
@@ -281,16 +269,22 @@ struct MeshClusters {
     clusters: Vec<(Point3<f64>, f64, std::ops::Range<usize>)>,
 }
 
-fn bounding_sphere<'a>(
-    points: impl Iterator<Item = &'a Point3<f64>> + Clone,
-) -> (Point3<f64>, f64) {
-    let (lo, hi) = points.clone().fold(
+/// The corners of the axis-aligned box around `points`.
+fn bounds<'a>(points: impl Iterator<Item = &'a Point3<f64>>) -> (Point3<f64>, Point3<f64>) {
+    points.fold(
         (
             Point3::from([f64::INFINITY; 3]),
             Point3::from([f64::NEG_INFINITY; 3]),
         ),
         |(lo, hi), p| (lo.inf(p), hi.sup(p)),
-    );
+    )
+}
+
+/// The box's centre and the largest distance of a point from it.
+fn bounding_sphere<'a>(
+    points: impl Iterator<Item = &'a Point3<f64>> + Clone,
+) -> (Point3<f64>, f64) {
+    let (lo, hi) = bounds(points.clone());
     let c = nalgebra::center(&lo, &hi);
     (c, points.map(|p| (p - c).norm()).fold(0.0, f64::max))
 }
@@ -301,13 +295,7 @@ impl MeshClusters {
         // nothing: split them (the same surface) to a quarter of the mesh's size
         // (Panda links: 0.35 ms per pair of nearby links against 0.49 unsplit, 1.4 at a
         // sixteenth).
-        let (lo, hi) = tris.iter().flatten().fold(
-            (
-                Point3::from([f64::INFINITY; 3]),
-                Point3::from([f64::NEG_INFINITY; 3]),
-            ),
-            |(lo, hi), p| (lo.inf(p), hi.sup(p)),
-        );
+        let (lo, hi) = bounds(tris.iter().flatten());
         let split = super::mesh::subdivide(tris, (hi - lo).norm() / 4.0);
         let tris = &split[..];
         let mut order: Vec<usize> = (0..tris.len()).collect();
