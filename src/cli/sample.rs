@@ -63,8 +63,8 @@ pub struct ScaArgs {
     pub seed: u64,
     /// Which distance decides the labels: the spheres (the setup's [labels] rule) or
     /// the arms' collision geometry (URDF meshes and primitives: collided at or below
-    /// [labels] safety_distance, boundary within mesh_band). Mesh truth labels
-    /// --random pairs.
+    /// [labels] safety_distance, boundary within mesh_band). On the grid it keeps the
+    /// joints, and a collapsed row takes the least distance of the pairs it stands for.
     #[arg(long, value_enum, default_value_t = TruthArg::Spheres)]
     pub truth: TruthArg,
     /// A directory holding ROS packages, for `package://` mesh names (repeatable;

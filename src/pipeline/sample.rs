@@ -71,9 +71,6 @@ impl SampleScaJob {
     }
 
     pub fn check(&self) -> Result<(), PipelineError> {
-        if self.truth == Truth::Mesh && self.random.is_none() {
-            invalid!("--truth mesh: labels grid pairs not yet; give --random N (off-grid pairs)");
-        }
         if self.random.is_some() {
             let grid_only = [
                 ("--brute-force", self.brute_force),
@@ -144,6 +141,8 @@ impl SampleScaJob {
             sample_grid_to_dir(
                 &setup,
                 &self.grid_params()?,
+                self.truth,
+                &PackagePaths::with_ros_package_path(self.package_paths.clone()),
                 &self.output,
                 self.force,
                 &mut |_, d, t| progress.update(d, t),

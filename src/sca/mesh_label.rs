@@ -16,7 +16,9 @@ use std::sync::Arc;
 use nalgebra::Point3;
 
 use super::label::BoundaryLabel;
-use crate::kinematics::collision::distance::{closest_links, ArmShapes, ClosestLinks, PosedPieces};
+use crate::kinematics::collision::distance::{
+    closest_links_to, ArmShapes, ClosestLinks, PosedPieces, Precision,
+};
 use crate::kinematics::collision::{CollisionError, CollisionModel, PackagePaths};
 use crate::kinematics::robot::ChainSource;
 use crate::kinematics::{ArmState, MeshLabelSpec, Setup};
@@ -181,22 +183,54 @@ impl MeshLabeler {
     }
 
     /// The closest links of two posed arms when they are within the band's top
-    /// (`None`: farther apart, not kept).
+    /// (`None`: farther apart, not kept), to the precision a label needs
+    /// ([`Self::label_distance`]).
     pub fn closest(
         &self,
         a: &ArmState,
         b: &ArmState,
         scratch: &mut MeshScratch,
     ) -> Option<ClosestLinks> {
-        self.closest_within(a, b, self.spec.band[1], scratch)
+        self.closest_to(a, b, self.spec.band[1], self.label_precision(), scratch)
     }
 
-    /// The closest links of two posed arms when they are within `cutoff` (m).
+    /// The exact closest links of two posed arms when they are within `cutoff` (m).
     pub fn closest_within(
         &self,
         a: &ArmState,
         b: &ArmState,
         cutoff: f64,
+        scratch: &mut MeshScratch,
+    ) -> Option<ClosestLinks> {
+        self.closest_to(a, b, cutoff, Precision::EXACT, scratch)
+    }
+
+    /// The distance that decides a label, when within `cutoff`: exact at or above the
+    /// band's bottom; below it only known to be below, and at most the safety distance
+    /// exactly when the true distance is. [`Self::classify`] gives it the label of the
+    /// exact distance, at a fraction of the cost (the search stops refining a distance
+    /// that can only be dropped or collided).
+    pub fn label_distance(
+        &self,
+        a: &ArmState,
+        b: &ArmState,
+        cutoff: f64,
+        scratch: &mut MeshScratch,
+    ) -> Option<f64> {
+        self.closest_to(a, b, cutoff, self.label_precision(), scratch)
+            .map(|c| c.distance)
+    }
+
+    fn label_precision(&self) -> Precision {
+        Precision::label(self.spec.band[0], self.spec.safety)
+    }
+
+    fn closest_to(
+        &self,
+        a: &ArmState,
+        b: &ArmState,
+        cutoff: f64,
+        precision: Precision,
         scratch: &mut MeshScratch,
     ) -> Option<ClosestLinks> {
         if self.spheres_cover() && self.sphere_gap(&a.points, &b.points) > cutoff {
@@ -205,12 +239,13 @@ impl MeshLabeler {
         let [pa, pb] = &mut scratch.posed;
         self.shapes[0].pose(&a.chain.frames, pa);
         self.shapes[1].pose(&b.chain.frames, pb);
-        closest_links(
+        closest_links_to(
             &self.shapes[0],
             pa,
             &self.shapes[1],
             pb,
             cutoff,
+            precision,
             &mut scratch.pairs,
         )
     }

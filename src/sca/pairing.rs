@@ -14,11 +14,19 @@
 //! the iiwa, (q1 + 180, -q2), (q3 + 180, -q4) and (q5 + 180, -q6) place every point
 //! alike, and a grid whose step divides 180 holds both partners, so most configuration
 //! pairs would repeat a feature row that is already labelled.
+//!
+//! Under mesh truth ([`GridMeshTruth`]) a row's label comes from the collision geometry
+//! of every configuration pair it stands for: the partners that share sphere centres do
+//! not share meshes (a link turned half a revolution about its axis is another shape),
+//! so the row takes the smallest mesh distance over its members' pairs. A feature row
+//! is collided when any configuration pair behind it is.
 
 use rayon::prelude::*;
 
 use super::grid::ArmGrid;
 use super::label::{BoundaryLabel, PairLabeler};
+use super::mesh_label::{MeshLabeler, MeshScratch};
+use crate::kinematics::ArmState;
 use crate::util::hash::feature_bits;
 
 /// The accepted configurations of one arm with their collision points, computed once.
@@ -387,14 +395,173 @@ pub enum PairingMode {
     BruteForce,
 }
 
+/// The grid configurations each of an arm's (collapsed) configurations stands for.
+#[derive(Debug, Clone)]
+pub struct Members {
+    /// Start of each configuration's members in `grid_index` (one more than the
+    /// configurations).
+    start: Vec<usize>,
+    grid_index: Vec<u64>,
+}
+
+impl Members {
+    /// From the equivalents [`ArmConfigs::collapse`] recorded; `None` when configurations
+    /// were collapsed without joints kept (the members were not recorded).
+    pub fn of(configs: &ArmConfigs) -> Option<Members> {
+        let Some(equivalents) = &configs.equivalents else {
+            if configs.multiplicity.iter().any(|m| *m != 1) {
+                return None;
+            }
+            return Some(Members {
+                start: (0..=configs.len()).collect(),
+                grid_index: configs.grid_index.clone(),
+            });
+        };
+        let owner: Vec<usize> = equivalents
+            .iter()
+            .map(|[_, rep]| {
+                configs
+                    .grid_index
+                    .binary_search(rep)
+                    .expect("a representative is one of the configurations")
+            })
+            .collect();
+        let mut start = vec![0usize; configs.len() + 1];
+        for &d in &owner {
+            start[d + 1] += 1;
+        }
+        for d in 0..configs.len() {
+            start[d + 1] += start[d];
+        }
+        let mut fill = start.clone();
+        let mut grid_index = vec![0u64; equivalents.len()];
+        // Equivalents ascend by grid index, so each configuration's members do too.
+        for ([g, _], d) in equivalents.iter().zip(owner) {
+            grid_index[fill[d]] = *g;
+            fill[d] += 1;
+        }
+        Some(Members { start, grid_index })
+    }
+
+    /// The grid indices configuration `c` stands for, ascending.
+    pub fn of_config(&self, c: usize) -> &[u64] {
+        &self.grid_index[self.start[c]..self.start[c + 1]]
+    }
+}
+
+/// Mesh truth on the grid: both arms' grids (to pose any member configuration) and the
+/// members of every configuration.
+pub struct GridMeshTruth<'a> {
+    pub labeler: &'a MeshLabeler,
+    grids: [&'a ArmGrid<'a>; 2],
+    members: [Members; 2],
+}
+
+impl<'a> GridMeshTruth<'a> {
+    /// `None` when a collapsed arm did not record its members (joints not kept).
+    pub fn new(
+        labeler: &'a MeshLabeler,
+        grids: [&'a ArmGrid<'a>; 2],
+        configs: [&ArmConfigs; 2],
+    ) -> Option<Self> {
+        Some(GridMeshTruth {
+            labeler,
+            grids,
+            members: [Members::of(configs[0])?, Members::of(configs[1])?],
+        })
+    }
+
+    fn scratch(&self) -> MeshBlock {
+        MeshBlock {
+            first: Vec::new(),
+            second: self.grids[1].arm.arm.new_state(),
+            q: self.grids.map(|g| vec![0.0; g.grid.dof()]),
+            scratch: MeshScratch::default(),
+        }
+    }
+
+    /// Poses every member of first-arm configuration `a`.
+    fn pose_first(&self, a: usize, s: &mut MeshBlock) {
+        let grid = self.grids[0];
+        let members = self.members[0].of_config(a);
+        s.first
+            .resize_with(members.len(), || grid.arm.arm.new_state());
+        for (g, state) in members.iter().zip(&mut s.first) {
+            grid.grid.configuration(*g, &mut s.q[0]);
+            grid.arm.arm.forward(&s.q[0], state);
+        }
+    }
+
+    /// The label of the posed first configuration against second-arm configuration `b`:
+    /// the smallest mesh distance over all member pairs, stopping at the first contact.
+    fn label(&self, b: usize, s: &mut MeshBlock) -> Option<BoundaryLabel> {
+        let spec = self.labeler.spec();
+        let grid = self.grids[1];
+        let mut best: Option<f64> = None;
+        for g in self.members[1].of_config(b) {
+            grid.grid.configuration(*g, &mut s.q[1]);
+            grid.arm.arm.forward(&s.q[1], &mut s.second);
+            for first in &s.first {
+                // Only a smaller distance can change the row's label; below the band
+                // only a contact can.
+                let cutoff = match best {
+                    None => spec.band[1],
+                    Some(d) if d < spec.band[0] => spec.safety,
+                    Some(d) => d,
+                };
+                if let Some(d) =
+                    self.labeler
+                        .label_distance(first, &s.second, cutoff, &mut s.scratch)
+                {
+                    best = Some(best.map_or(d, |e| e.min(d)));
+                    if d <= spec.safety {
+                        return Some(BoundaryLabel::Collided);
+                    }
+                }
+            }
+        }
+        self.labeler.classify(best)
+    }
+}
+
+/// One block's buffers for mesh labels.
+struct MeshBlock {
+    /// The posed members of the current first-arm configuration.
+    first: Vec<ArmState>,
+    second: ArmState,
+    q: [Vec<f64>; 2],
+    scratch: MeshScratch,
+}
+
+/// Which distance labels the pairs the enumerator visits.
+pub enum PairTruth<'a> {
+    /// The spheres of the configurations' points.
+    Spheres(&'a PairLabeler),
+    /// The collision geometry of every member configuration.
+    Mesh(GridMeshTruth<'a>),
+}
+
+impl PairTruth<'_> {
+    /// The sphere-centre distance beyond which no pair can be kept. Under mesh truth
+    /// (spheres covering the geometry) with a margin for the f32 rounding by which a
+    /// member's points may differ from its representative's.
+    pub fn reach(&self) -> f64 {
+        match self {
+            PairTruth::Spheres(l) => l.reach(),
+            PairTruth::Mesh(m) => m.labeler.reach() + 1e-5,
+        }
+    }
+}
+
 /// Labels every pair of one first-arm block `first` (a range of indices into `a`)
 /// against all of `b`. `keep` sees every labelled pair and decides whether it is kept
 /// (subsampling); it must be a pure function of its arguments for results to be
-/// independent of threads.
+/// independent of threads. Pruning under mesh truth is exact only when the spheres cover
+/// the geometry ([`MeshLabeler::spheres_cover`]); the caller checks.
 pub struct PairEnumerator<'a> {
     pub first: &'a ArmConfigs,
     pub second: &'a ArmConfigs,
-    pub labeler: &'a PairLabeler,
+    pub truth: PairTruth<'a>,
     index: Option<PointIndex>,
 }
 
@@ -402,17 +569,17 @@ impl<'a> PairEnumerator<'a> {
     pub fn new(
         first: &'a ArmConfigs,
         second: &'a ArmConfigs,
-        labeler: &'a PairLabeler,
+        truth: PairTruth<'a>,
         mode: PairingMode,
     ) -> Self {
         let index = match mode {
-            PairingMode::Pruned => Some(PointIndex::new(second, labeler.reach())),
+            PairingMode::Pruned => Some(PointIndex::new(second, truth.reach())),
             PairingMode::BruteForce => None,
         };
         PairEnumerator {
             first,
             second,
-            labeler,
+            truth,
             index,
         }
     }
@@ -427,11 +594,23 @@ impl<'a> PairEnumerator<'a> {
         let nb = self.second.len();
         let m = self.first.points;
         let mut marks = vec![0u64; nb.div_ceil(64)];
+        let mut mesh = match &self.truth {
+            PairTruth::Mesh(t) => Some((t, t.scratch())),
+            PairTruth::Spheres(_) => None,
+        };
         for a in range {
             let sa = self.first.soa_of(a);
-            let decide = |b: usize, out: &mut BlockResult| {
+            if let Some((t, s)) = &mut mesh {
+                t.pose_first(a, s);
+            }
+            let mut decide = |b: usize, out: &mut BlockResult| {
                 out.examined += 1;
-                if let Some(label) = self.labeler.label(sa, self.second.soa_of(b)) {
+                let label = match (&self.truth, &mut mesh) {
+                    (_, Some((t, s))) => t.label(b, s),
+                    (PairTruth::Spheres(l), None) => l.label(sa, self.second.soa_of(b)),
+                    (PairTruth::Mesh(_), None) => unreachable!("mesh buffers are made above"),
+                };
+                if let Some(label) = label {
                     out.labelled[label.index()] += 1;
                     out.labelled_multiplicity[label.index()] +=
                         self.first.multiplicity[a] * self.second.multiplicity[b];
@@ -466,5 +645,33 @@ impl<'a> PairEnumerator<'a> {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Five grid configurations collapsed into three: the members of each, ascending.
+    #[test]
+    fn members_list_every_configuration_a_row_stands_for() {
+        let mut c = ArmConfigs::empty(1, 1, true);
+        for (g, x) in [(3u64, 0.0), (5, 1.0), (8, 0.0), (9, 2.0), (12, 1.0)] {
+            c.push(g, &[0.0], &[nalgebra::Point3::new(x, 0.0, 0.0)]);
+        }
+        let single = Members::of(&c).unwrap();
+        assert_eq!(single.of_config(3), &[9]);
+        let collapsed = c.collapse();
+        assert_eq!(collapsed.grid_index, vec![3, 5, 9]);
+        let m = Members::of(&collapsed).unwrap();
+        assert_eq!(m.of_config(0), &[3, 8]);
+        assert_eq!(m.of_config(1), &[5, 12]);
+        assert_eq!(m.of_config(2), &[9]);
+        // Collapsed without joints, the members are not known.
+        let mut bare = ArmConfigs::empty(1, 1, false);
+        for g in [1u64, 2] {
+            bare.push(g, &[0.0], &[nalgebra::Point3::origin()]);
+        }
+        assert!(Members::of(&bare.collapse()).is_none());
     }
 }

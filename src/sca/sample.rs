@@ -12,7 +12,9 @@ use rayon::prelude::*;
 use super::grid::{ArmGrid, GridError};
 use super::label::{BoundaryLabel, PairLabeler};
 use super::mesh_label::{MeshLabeler, MeshScratch};
-use super::pairing::{ArmConfigs, BlockResult, KeptPair, PairEnumerator, PairingMode};
+use super::pairing::{
+    ArmConfigs, BlockResult, GridMeshTruth, KeptPair, PairEnumerator, PairTruth, PairingMode,
+};
 use crate::kinematics::{GridAxisSpec, Setup};
 use crate::util::hash::pair_hash;
 
@@ -38,6 +40,10 @@ pub enum SampleError {
     },
     #[error("writing the dataset: {0}")]
     Sink(String),
+    #[error("--truth mesh: the spheres of arm `{arm}` leave its collision geometry uncovered (a vertex {gap:.4} m outside every sphere), so pruning by sphere distance could miss pairs; give --brute-force, or refit the spheres (`tandem robot spheres`)")]
+    MeshPruning { arm: String, gap: f64 },
+    #[error("--truth mesh on the grid needs each distinct configuration's members (sampled with joints kept)")]
+    MeshMembers,
 }
 
 /// Which share of the labelled pairs is written.
@@ -295,6 +301,8 @@ pub struct PreparedPair<'s> {
     /// Accepted configurations per arm before any collapse.
     pub accepted: [u64; 2],
     pub labeler: PairLabeler,
+    /// Labels from the collision geometry instead of the spheres ([`Self::with_mesh`]).
+    pub mesh: Option<MeshLabeler>,
 }
 
 /// Refuses grids whose configurations could not all be held (every one passing the
@@ -378,7 +386,36 @@ impl<'s> PreparedPair<'s> {
             configs,
             accepted,
             labeler,
+            mesh: None,
         })
+    }
+
+    /// Labels pairs by their collision geometry (mesh truth). The configurations must
+    /// have been prepared with joints kept when rows are distinct, so that every row's
+    /// member configurations are known.
+    pub fn with_mesh(mut self, labeler: MeshLabeler) -> Self {
+        self.mesh = Some(labeler);
+        self
+    }
+
+    /// What decides the labels of `mode`'s pairs.
+    fn truth(&self, mode: PairingMode) -> Result<PairTruth<'_>, SampleError> {
+        let Some(mesh) = &self.mesh else {
+            return Ok(PairTruth::Spheres(&self.labeler));
+        };
+        if mode == PairingMode::Pruned && !mesh.spheres_cover() {
+            let gaps = mesh.cover_gap();
+            let k = if gaps[0] >= gaps[1] { 0 } else { 1 };
+            return Err(SampleError::MeshPruning {
+                arm: self.grids[k].arm.arm.name.clone(),
+                gap: gaps[k],
+            });
+        }
+        let grids = [&self.grids[0], &self.grids[1]];
+        let configs = [&self.configs[0], &self.configs[1]];
+        GridMeshTruth::new(mesh, grids, configs)
+            .map(PairTruth::Mesh)
+            .ok_or(SampleError::MeshMembers)
     }
 
     fn names(&self) -> [String; 2] {
@@ -397,7 +434,7 @@ impl<'s> PreparedPair<'s> {
         let start = Instant::now();
         let [a, b] = &self.configs;
         let range = params.shard.map(|s| s.range(a.len())).unwrap_or(0..a.len());
-        let enumerator = PairEnumerator::new(a, b, &self.labeler, params.mode);
+        let enumerator = PairEnumerator::new(a, b, self.truth(params.mode)?, params.mode);
         let seed = params.seed;
         let hash = |x: usize, y: usize| pair_hash(seed, a.grid_index[x], b.grid_index[y]);
         let multiplicity =

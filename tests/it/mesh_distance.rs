@@ -9,16 +9,13 @@ use std::sync::Arc;
 use nalgebra::{IsometryMatrix3, Point3, Translation3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 use tandem::kinematics::collision::distance::{closest_links, ArmShapes, PosedPieces};
-use tandem::kinematics::collision::mesh::{triangle_distance, winding_number, Triangle};
+use tandem::kinematics::collision::mesh::{triangle_distance, unit, winding_number, Triangle};
 use tandem::kinematics::collision::{CollisionModel, PackagePaths, PieceShape};
 use tandem::kinematics::{Arm, Robot};
+use tandem::sca::{MeshLabeler, MeshScratch};
 use tandem::util::SplitMix64;
 
 use crate::common::{ok, root, s};
-
-fn unit(rng: &mut SplitMix64) -> f64 {
-    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-}
 
 struct WorldLink {
     triangles: Vec<Triangle>,
@@ -327,6 +324,17 @@ fn mesh_truth_random_sets_carry_the_labels_of_the_collision_geometry() {
     let text = String::from_utf8(ok(&["dataset", "info", s(&a)]).stdout).unwrap();
     assert!(text.contains("truth: mesh"), "{text}");
 
+    let counts = assert_rows_carry_their_mesh_labels(&a, setup, band);
+    assert!(counts[0] > 20 && counts[1] > 20, "{counts:?}");
+}
+
+/// Every row of the dual-Panda dataset `dir` has the label its stored joint values give
+/// through the exact oracle (to the f32 rounding of the joints); the rows per label.
+fn assert_rows_carry_their_mesh_labels(
+    dir: &std::path::Path,
+    setup: &str,
+    band: [f64; 2],
+) -> [usize; 2] {
     let setup = tandem::kinematics::Setup::from_file(&root().join(setup)).unwrap();
     let model = CollisionModel::load(
         &root().join("kinematics/panda.toml"),
@@ -334,8 +342,8 @@ fn mesh_truth_random_sets_carry_the_labels_of_the_collision_geometry() {
     )
     .unwrap();
     let shapes = ArmShapes::new(&model).unwrap();
-    let joints = npy_f32(&a.join("joints.npy"));
-    let labels = std::fs::read(a.join("labels.npy")).unwrap();
+    let joints = npy_f32(&dir.join("joints.npy"));
+    let labels = std::fs::read(dir.join("labels.npy")).unwrap();
     let labels = &labels[labels.len() - joints.len() / 14..];
     let mut states = [0, 1].map(|k| setup.arms[k].arm.new_state());
     let mut posed = [PosedPieces::default(), PosedPieces::default()];
@@ -370,11 +378,107 @@ fn mesh_truth_random_sets_carry_the_labels_of_the_collision_geometry() {
         }
         counts[(*l as i8 == 1) as usize] += 1;
     }
+    counts
+}
+
+/// `sample sca --truth mesh` on a coarse dual-Panda grid: pruned by the sphere index and
+/// brute force (every pair through the oracle) write the same bytes, so pruning loses no
+/// pair; threads do not matter; joints are kept; every row's label is its geometry's.
+#[test]
+fn mesh_truth_grid_pruned_equals_brute_force() {
+    let d = tempfile::tempdir().unwrap();
+    let setup = "kinematics/dual-panda.toml";
+    let runs = [
+        ("pruned", "2", false),
+        ("brute", "1", true),
+        ("pruned1", "1", false),
+    ];
+    for (name, threads, brute) in runs {
+        let dir = d.path().join(name);
+        let mut args = vec![
+            "-q",
+            "sample",
+            "sca",
+            setup,
+            "--step",
+            "90",
+            "--truth",
+            "mesh",
+            "-o",
+            s(&dir),
+            "--threads",
+            threads,
+        ];
+        if brute {
+            args.push("--brute-force");
+        }
+        ok(&args);
+    }
+    let (pruned, brute) = (d.path().join("pruned"), d.path().join("brute"));
+    for f in ["features.npy", "labels.npy", "joints.npy", "pairs.npy"] {
+        let want = std::fs::read(pruned.join(f)).unwrap();
+        assert_eq!(
+            want,
+            std::fs::read(brute.join(f)).unwrap(),
+            "{f}: brute force"
+        );
+        let one = std::fs::read(d.path().join("pruned1").join(f)).unwrap();
+        assert_eq!(want, one, "{f}: 1 thread");
+    }
+    let info: serde_json::Value =
+        serde_json::from_slice(&ok(&["dataset", "info", s(&pruned), "--json"]).stdout).unwrap();
+    assert!(info["truth"]["mesh"].is_object(), "{info}");
+    let counts = assert_rows_carry_their_mesh_labels(&pruned, setup, [0.10, 0.13]);
     assert!(counts[0] > 20 && counts[1] > 20, "{counts:?}");
 }
 
+/// A label needs the distance exactly only where it decides (at or above the band's
+/// bottom, and whether it is at most the safety distance): the label search refines no
+/// further, and must give every pair the label of the exact distance.
 #[test]
-fn mesh_truth_needs_collision_geometry_and_random_pairs() {
+fn label_precision_gives_the_labels_of_the_exact_distance() {
+    let setup =
+        tandem::kinematics::Setup::from_file(&root().join("kinematics/dual-panda.toml")).unwrap();
+    let labeler = MeshLabeler::new(&setup, 0, &PackagePaths::default()).unwrap();
+    let band = labeler.spec().band;
+    let mut rng = SplitMix64::new(41);
+    let mut states = [0, 1].map(|k| setup.arms[k].arm.new_state());
+    let mut scratch = MeshScratch::default();
+    // Collided, dropped below the band, boundary, beyond the band.
+    let mut seen = [0usize; 4];
+    for _ in 0..5000 {
+        for (k, state) in states.iter_mut().enumerate() {
+            let arm = &setup.arms[k].arm;
+            let q: Vec<f64> = arm
+                .robot
+                .chain()
+                .joints()
+                .iter()
+                .map(|j| j.limits.lower + (j.limits.upper - j.limits.lower) * unit(&mut rng))
+                .collect();
+            arm.forward(&q, state);
+        }
+        let exact = labeler.closest_within(&states[0], &states[1], band[1], &mut scratch);
+        let fast = labeler.label_distance(&states[0], &states[1], band[1], &mut scratch);
+        let want = labeler.classify(exact.map(|c| c.distance));
+        assert_eq!(
+            labeler.classify(fast),
+            want,
+            "exact {exact:?}, label distance {fast:?}"
+        );
+        let k = match exact.map(|c| c.distance) {
+            Some(d) if d <= 0.0 => 0,
+            Some(d) if d < band[0] => 1,
+            Some(_) => 2,
+            None => 3,
+        };
+        seen[k] += 1;
+    }
+    assert!(seen.iter().all(|n| *n >= 10), "{seen:?}");
+}
+
+#[test]
+fn mesh_truth_needs_collision_geometry() {
     let d = tempfile::tempdir().unwrap();
     let out = crate::common::tandem(&[
         "sample",
@@ -391,13 +495,15 @@ fn mesh_truth_needs_collision_geometry_and_random_pairs() {
     let out = crate::common::tandem(&[
         "sample",
         "sca",
-        "kinematics/dual-panda.toml",
+        "kinematics/dual-iiwa.toml",
+        "--step",
+        "90",
         "--truth",
         "mesh",
         "-o",
         s(&d.path().join("y")),
     ]);
-    crate::common::assert_input_error(&out, &["--truth mesh", "--random"]);
+    crate::common::assert_input_error(&out, &["arm `left`", "DH parameters"]);
 }
 
 /// `verify sca --truth mesh` (one short scenario): every run carries its closest mesh approach (links named,

@@ -64,10 +64,15 @@ pub struct WrittenDataset {
 }
 
 /// Samples every arm pair of `setup` on the grid and writes one dataset per pair under
-/// `dest` (see [`pair_path`]), atomically. `progress(pair, done, total)`.
+/// `dest` (see [`pair_path`]), atomically. `truth` picks the labels' distance (mesh:
+/// `package://` names through `packages`; joints are then always kept, so every row's
+/// configurations can be checked against the geometry). `progress(pair, done, total)`.
+#[allow(clippy::too_many_arguments)]
 pub fn sample_grid_to_dir(
     setup: &Setup,
     params: &GridSampleParams,
+    truth: Truth,
+    packages: &PackagePaths,
     dest: &Path,
     force: bool,
     progress: &mut dyn FnMut(usize, u64, u64),
@@ -75,17 +80,26 @@ pub fn sample_grid_to_dir(
     params
         .check()
         .map_err(|e| DatasetError::Usage(e.to_string()))?;
+    let mut params = params.clone();
+    params.keep_joints |= truth == Truth::Mesh;
+    let params = &params;
     let out = create_dataset_dir(dest, force)?;
     let mut written = Vec::new();
     for pair in 0..setup.pairs.len() {
-        let prep = PreparedPair::new(setup, pair, params.step, params.keep_joints, params.rows)
+        let mut prep = PreparedPair::new(setup, pair, params.step, params.keep_joints, params.rows)
             .map_err(|e| DatasetError::Usage(e.to_string()))?;
-        let meta = ScaMeta::new(
+        let mut meta = ScaMeta::new(
             setup,
             pair,
             grid_sampling(params, &prep),
             params.keep_joints,
         );
+        if truth == Truth::Mesh {
+            let labeler = MeshLabeler::new(setup, pair, packages)
+                .map_err(|e| DatasetError::Usage(e.to_string()))?;
+            meta.truth = labeler.truth();
+            prep = prep.with_mesh(labeler);
+        }
         let dir = pair_path(setup, pair, out.path());
         let mut writer = ScaWriter::create(&dir, &meta)?;
         let summary = prep

@@ -25,7 +25,7 @@ use nalgebra::{IsometryMatrix3, Point3, Vector3};
 use parry3d_f64::math::{Pose, Rotation, Vector};
 use parry3d_f64::shape::{Ball, Cuboid, Cylinder, Segment, SharedShape, TriMesh};
 
-use super::mesh::{triangle_distance, winding_number, Triangle};
+use super::mesh::{triangle_distance_below, unit_normal, winding_number, Triangle};
 use super::{CollisionModel, PieceShape};
 
 /// Why a collision model cannot give exact distances.
@@ -58,6 +58,10 @@ struct Piece {
     mesh: Option<Arc<Vec<Triangle>>>,
     /// The same triangles in spatial clusters, for mesh-against-mesh distances.
     clusters: Option<Arc<MeshClusters>>,
+    /// The convex hull of a non-convex mesh: its distance to another piece (or hull) is
+    /// a lower bound of the mesh's, found by GJK in microseconds, so a far pair of
+    /// meshes is dismissed without a triangle.
+    hull: Option<SharedShape>,
     /// A point of the piece (piece coordinates): the test point of the inside test.
     probe: Point3<f64>,
     /// Bounding sphere, piece coordinates.
@@ -157,6 +161,7 @@ impl Piece {
         let origin = Point3::origin();
         let mut margin = 0.0;
         let mut clusters = None;
+        let mut hull = None;
         let (shape, mesh, probe, centre, radius) = match shape {
             PieceShape::Box { size } => {
                 let h = Vector3::from(*size) / 2.0;
@@ -196,6 +201,7 @@ impl Piece {
                     margin: 0.0,
                     mesh: None,
                     clusters: None,
+                    hull: None,
                     probe: origin,
                     centre: origin,
                     radius: r,
@@ -223,12 +229,14 @@ impl Piece {
                             margin: 0.0,
                             mesh: None,
                             clusters: None,
+                            hull: None,
                             probe: tris[0][0],
                             centre,
                             radius,
                         });
                     }
                 }
+                hull = SharedShape::convex_hull(&vertices);
                 let mesh = TriMesh::new(vertices, indices).map_err(|e| e.to_string())?;
                 clusters = Some(Arc::new(MeshClusters::new(tris)));
                 (
@@ -248,10 +256,66 @@ impl Piece {
             margin,
             mesh,
             clusters,
+            hull,
             probe,
             centre,
             radius,
         })
+    }
+
+    /// The shape whose distance bounds this piece's from below (itself, or its hull).
+    fn bounding_shape(&self) -> &dyn parry3d_f64::shape::Shape {
+        self.hull.as_deref().unwrap_or(self.shape.as_ref())
+    }
+}
+
+/// What a distance query must get right. An exact query measures every distance; a
+/// label only needs the distance exactly where it decides between labels: at or above
+/// `floor` (the band's bottom), and below it only whether it is at most `contact` (the
+/// safety distance). Once a distance below the floor is found, the search looks only
+/// for pairs within `contact`, which is what makes a label cheaper than a distance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Precision {
+    floor: f64,
+    contact: f64,
+}
+
+impl Precision {
+    /// Every distance exact.
+    pub const EXACT: Precision = Precision {
+        floor: f64::NEG_INFINITY,
+        contact: f64::NEG_INFINITY,
+    };
+
+    /// Exact at or above `floor`; below it, exact enough to tell `<= contact` from
+    /// `> contact` (`contact <= floor`).
+    pub fn label(floor: f64, contact: f64) -> Precision {
+        Precision {
+            floor,
+            contact: contact.min(floor),
+        }
+    }
+
+    /// The bound to search on with once `best` is found.
+    #[inline]
+    fn bound(&self, best: f64) -> f64 {
+        if best < self.floor {
+            // Strictly above contact, so that a pair exactly at it is still found.
+            next_up(self.contact).min(best)
+        } else {
+            best
+        }
+    }
+}
+
+/// The next f64 above `x` (finite `x`).
+fn next_up(x: f64) -> f64 {
+    if x == 0.0 {
+        f64::from_bits(1)
+    } else if x > 0.0 {
+        f64::from_bits(x.to_bits() + 1)
+    } else {
+        f64::from_bits(x.to_bits() - 1)
     }
 }
 
@@ -265,6 +329,9 @@ const CLUSTER: usize = 16;
 struct MeshClusters {
     /// Reordered so that each cluster's triangles are contiguous.
     tris: Vec<Triangle>,
+    normals: Vec<Vector3<f64>>,
+    /// Each triangle's axis-aligned box (this mesh's coordinates).
+    boxes: Vec<(Point3<f64>, Point3<f64>)>,
     spheres: Vec<(Point3<f64>, f64)>,
     clusters: Vec<(Point3<f64>, f64, std::ops::Range<usize>)>,
 }
@@ -338,6 +405,8 @@ impl MeshClusters {
             })
             .collect();
         MeshClusters {
+            normals: tris.iter().map(unit_normal).collect(),
+            boxes: tris.iter().map(|t| bounds(t.iter())).collect(),
             tris,
             spheres,
             clusters,
@@ -348,7 +417,13 @@ impl MeshClusters {
     /// `rel` (other's coordinates to this one's), or infinity when nothing is closer
     /// than `bound`. Cluster and triangle pairs are skipped only when their
     /// bounding spheres are at least the best distance so far apart.
-    fn distance(&self, rel: &IsometryMatrix3<f64>, other: &MeshClusters, bound: f64) -> f64 {
+    fn distance(
+        &self,
+        rel: &IsometryMatrix3<f64>,
+        other: &MeshClusters,
+        bound: f64,
+        precision: Precision,
+    ) -> f64 {
         let other_centres: Vec<Point3<f64>> =
             other.clusters.iter().map(|(c, _, _)| rel * c).collect();
         let mut pairs = Vec::new();
@@ -360,32 +435,47 @@ impl MeshClusters {
                 }
             }
         }
-        pairs.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
-        let mut best = bound;
-        let mut found = false;
-        let mut moved: Vec<Option<(Triangle, Point3<f64>)>> = vec![None; other.tris.len()];
+        pairs.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        // `best` is the least distance found, `bound` what a pair must beat to matter.
+        let mut bound = bound;
+        let mut best = f64::INFINITY;
+        let mut moved: Vec<Option<MovedTriangle>> = vec![None; other.tris.len()];
         for (gap, i, j) in pairs {
-            if gap >= best {
+            if gap >= bound {
                 break;
             }
             let (_, _, ri) = &self.clusters[i];
             let (cj, rj) = (other_centres[j], other.clusters[j].1);
             for a in ri.clone() {
                 let (ca, ra) = self.spheres[a];
-                if (ca - cj).norm() - ra - rj >= best {
+                if (ca - cj).norm() - ra - rj >= bound {
                     continue;
                 }
                 for b in other.clusters[j].2.clone() {
-                    let (tb, cb) = *moved[b].get_or_insert_with(|| {
-                        (other.tris[b].map(|p| rel * p), rel * other.spheres[b].0)
+                    let m = moved[b].get_or_insert_with(|| {
+                        let t = other.tris[b].map(|p| rel * p);
+                        MovedTriangle {
+                            bounds: bounds(t.iter()),
+                            tri: t,
+                            normal: rel * other.normals[b],
+                            centre: rel * other.spheres[b].0,
+                        }
                     });
-                    if (ca - cb).norm() - ra - other.spheres[b].1 >= best {
+                    if (ca - m.centre).norm() - ra - other.spheres[b].1 >= bound
+                        || box_gap(&self.boxes[a], &m.bounds) >= bound
+                    {
                         continue;
                     }
-                    let d = triangle_distance(&self.tris[a], &tb);
-                    if d < best {
-                        best = d;
-                        found = true;
+                    let d = triangle_distance_below(
+                        &self.tris[a],
+                        &self.normals[a],
+                        &m.tri,
+                        &m.normal,
+                        bound,
+                    );
+                    if d < bound {
+                        best = best.min(d);
+                        bound = precision.bound(best);
                     }
                     if best == 0.0 {
                         return 0.0;
@@ -393,12 +483,28 @@ impl MeshClusters {
                 }
             }
         }
-        if found {
-            best
-        } else {
-            f64::INFINITY
-        }
+        best
     }
+}
+
+/// A triangle of the other mesh in this mesh's coordinates.
+#[derive(Debug, Clone, Copy)]
+struct MovedTriangle {
+    tri: Triangle,
+    normal: Vector3<f64>,
+    centre: Point3<f64>,
+    bounds: (Point3<f64>, Point3<f64>),
+}
+
+/// The distance between two axis-aligned boxes (0 when they overlap).
+#[inline]
+fn box_gap(a: &(Point3<f64>, Point3<f64>), b: &(Point3<f64>, Point3<f64>)) -> f64 {
+    let mut g2 = 0.0;
+    for k in 0..3 {
+        let g = (b.0[k] - a.1[k]).max(a.0[k] - b.1[k]).max(0.0);
+        g2 += g * g;
+    }
+    g2.sqrt()
 }
 
 /// Whether a closed mesh is convex: every vertex on the inner side of every face's
@@ -464,6 +570,21 @@ pub fn closest_links(
     cutoff: f64,
     scratch: &mut Vec<(f64, u32, u32)>,
 ) -> Option<ClosestLinks> {
+    closest_links_to(a, pa, b, pb, cutoff, Precision::EXACT, scratch)
+}
+
+/// [`closest_links`] to `precision`: below its floor the distance returned is only
+/// known to be below the floor, and at most its contact distance exactly when the true
+/// one is (the links are those of the distance returned).
+pub fn closest_links_to(
+    a: &ArmShapes,
+    pa: &PosedPieces,
+    b: &ArmShapes,
+    pb: &PosedPieces,
+    cutoff: f64,
+    precision: Precision,
+    scratch: &mut Vec<(f64, u32, u32)>,
+) -> Option<ClosestLinks> {
     scratch.clear();
     for (i, (p, ci)) in a.pieces.iter().zip(&pa.centre).enumerate() {
         for (j, (q, cj)) in b.pieces.iter().zip(&pb.centre).enumerate() {
@@ -473,10 +594,11 @@ pub fn closest_links(
             }
         }
     }
-    scratch.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+    // A total order (ties by index), so the unstable sort is deterministic.
+    scratch.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
     let mut best: Option<ClosestLinks> = None;
     for &(gap, i, j) in scratch.iter() {
-        let bound = best.map_or(cutoff, |b| b.distance);
+        let bound = best.map_or(cutoff, |b| precision.bound(b.distance));
         if gap > bound || best.is_some_and(|b| b.distance == 0.0) {
             break;
         }
@@ -489,6 +611,7 @@ pub fn closest_links(
             pb,
             j as usize,
             bound,
+            precision,
         );
         if d <= cutoff && best.is_none_or(|b| d < b.distance) {
             best = Some(ClosestLinks {
@@ -511,18 +634,29 @@ fn piece_distance(
     pb: &PosedPieces,
     j: usize,
     bound: f64,
+    precision: Precision,
 ) -> f64 {
     let (q_iso, q_pose) = (&pb.iso[j], &pb.pose[j]);
+    let gjk = |ps: &dyn parry3d_f64::shape::Shape, qs: &dyn parry3d_f64::shape::Shape| {
+        parry3d_f64::query::distance(p_pose, ps, q_pose, qs)
+            .map(|d| (d.distance - p.margin - q.margin).max(0.0))
+            .unwrap_or_else(|_| {
+                unreachable!("parry measures the distance between any two of these shapes")
+            })
+    };
+    // Hulls contain the meshes: pieces whose hulls are `bound` apart are too (and a
+    // piece inside the other's mesh is inside its hull, at hull distance 0).
+    if (p.hull.is_some() || q.hull.is_some())
+        && gjk(p.bounding_shape(), q.bounding_shape()) >= bound
+    {
+        return f64::INFINITY;
+    }
     let d = match (&p.clusters, &q.clusters) {
         // parry's composite-against-shape query bounds the second mesh by one box and
         // so visits most triangles of the first (3 ms per Panda link pair): compare
         // the two meshes cluster pair by cluster pair instead.
-        (Some(cp), Some(cq)) => cp.distance(&(p_iso.inverse() * q_iso), cq, bound),
-        _ => parry3d_f64::query::distance(p_pose, p.shape.as_ref(), q_pose, q.shape.as_ref())
-            .map(|d| (d.distance - p.margin - q.margin).max(0.0))
-            .unwrap_or_else(|_| {
-                unreachable!("parry measures the distance between any two of these shapes")
-            }),
+        (Some(cp), Some(cq)) => cp.distance(&(p_iso.inverse() * q_iso), cq, bound, precision),
+        _ => gjk(p.shape.as_ref(), q.shape.as_ref()),
     };
     if d > 0.0 && (inside(q, q_iso, p, p_iso) || inside(p, p_iso, q, q_iso)) {
         return 0.0;

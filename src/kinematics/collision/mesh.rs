@@ -344,6 +344,64 @@ pub fn triangle_distance(a: &Triangle, b: &Triangle) -> f64 {
             return 0.0;
         }
     }
+    closest_features(a, b)
+}
+
+/// The unit normal of a triangle (zero for a degenerate one).
+pub fn unit_normal(t: &Triangle) -> Vector3<f64> {
+    let n = (t[1] - t[0]).cross(&(t[2] - t[0]));
+    let len = n.norm();
+    if len > 1e-300 {
+        n / len
+    } else {
+        Vector3::zeros()
+    }
+}
+
+/// [`triangle_distance`] when it is below `bound`; otherwise possibly only a lower bound
+/// that is at least `bound`. `na` and `nb` are the triangles' [`unit_normal`]s. A
+/// triangle wholly on one side of the other's plane is at least its nearest vertex's
+/// height above that plane away and cannot cross the other: most triangle pairs of two
+/// nearby meshes are dismissed by these six dot products.
+pub fn triangle_distance_below(
+    a: &Triangle,
+    na: &Vector3<f64>,
+    b: &Triangle,
+    nb: &Vector3<f64>,
+    bound: f64,
+) -> f64 {
+    // The least height of `t` above the plane (n, o) when all of `t` is strictly on one
+    // side of it.
+    let height = |n: &Vector3<f64>, o: &Point3<f64>, t: &Triangle| {
+        let h = t.map(|p| n.dot(&(p - o)));
+        if h.iter().all(|x| *x > 0.0) {
+            Some(h[0].min(h[1]).min(h[2]))
+        } else if h.iter().all(|x| *x < 0.0) {
+            Some(-(h[0].max(h[1]).max(h[2])))
+        } else {
+            None
+        }
+    };
+    let above_a = height(na, &a[0], b);
+    let above_b = height(nb, &b[0], a);
+    let separated = match (above_a, above_b) {
+        (Some(x), Some(y)) => Some(x.max(y)),
+        (x, y) => x.or(y),
+    };
+    if let Some(h) = separated {
+        if h >= bound {
+            return h;
+        }
+    } else if (0..3).any(|k| {
+        segment_crosses(&a[k], &a[(k + 1) % 3], b) || segment_crosses(&b[k], &b[(k + 1) % 3], a)
+    }) {
+        return 0.0;
+    }
+    closest_features(a, b)
+}
+
+/// The least of the six vertex-face and nine edge-edge distances.
+fn closest_features(a: &Triangle, b: &Triangle) -> f64 {
     let mut d = f64::INFINITY;
     for p in a {
         d = d.min((p - closest_on_triangle(p, b)).norm());
