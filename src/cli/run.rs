@@ -10,6 +10,7 @@ use tandem::pipeline::run::{gate_hints, RunObserver};
 use tandem::pipeline::{Job, JobOutput, PipelineError, RunOptions};
 use tandem::sca::GridSummary;
 
+use super::sample::TruthArg;
 use super::{GlobalArgs, Outcome, Progress};
 
 #[derive(Debug, clap::Args)]
@@ -107,6 +108,13 @@ pub struct RunArgs {
     /// training where each is provably the run's fit (same data, parameters, version).
     #[arg(long, value_name = "DIR")]
     from_models: Option<PathBuf>,
+    /// Which distance labels the SCA datasets and fails a closed-loop scenario: the
+    /// spheres, or the arms' collision geometry (URDF robots; `sample sca --truth`).
+    #[arg(long, value_enum, default_value_t = TruthArg::Spheres)]
+    truth: TruthArg,
+    /// A directory holding ROS packages, for `package://` mesh names (repeatable).
+    #[arg(long = "package-path", value_name = "DIR")]
+    package_paths: Vec<PathBuf>,
     /// Print a JSON summary.
     #[arg(long)]
     json: bool,
@@ -141,6 +149,8 @@ impl RunArgs {
             seed: self.seed,
             force: self.force,
             from_models: self.from_models.clone(),
+            truth: self.truth.into(),
+            package_paths: self.package_paths.clone(),
         }
     }
 }

@@ -471,8 +471,8 @@ pub fn boundary_metrics_json(
     serde_json::json!({
         "fpr": e.fpr, "tpr": e.tpr, "acc": e.acc, "f1": e.f1, "n_sv": e.n_sv,
         "confusion": e.confusion, "rows": e.rows, "seconds": e.seconds,
-        "throughput": e.throughput, "gates": gates, "passed": verdict.passed,
-        "failures": verdict.failures,
+        "throughput": e.throughput, "truth": e.truth, "gates": gates,
+        "passed": verdict.passed, "failures": verdict.failures,
     })
 }
 

@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::train::parse_k_range;
 use super::{invalid, PipelineError};
+use crate::sca::Truth;
 
 /// What a user asks of a run; `None` takes the default (or `--quick`'s).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -56,6 +57,12 @@ pub struct RunOptions {
     /// `workspace-<arm>.tndm`) where each is provably the fit the run would make.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub from_models: Option<PathBuf>,
+    /// Which distance labels the SCA datasets and fails a closed-loop scenario.
+    #[serde(default, skip_serializing_if = "Truth::is_spheres")]
+    pub truth: Truth,
+    /// Where `package://` mesh names are looked for (mesh truth).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub package_paths: Vec<PathBuf>,
 }
 
 /// What the run makes, after `--quick` and the overrides are applied.
@@ -93,6 +100,9 @@ pub struct RunPlan {
     /// `tandem eval`'s default, 0.98, meant for the reference's 9-value grid).
     pub min_reachable_above: Option<f64>,
     pub ds: bool,
+    /// Which distance decides every label and closed-loop failure of the run.
+    #[serde(default, skip_serializing_if = "Truth::is_spheres")]
+    pub truth: Truth,
 }
 
 impl RunPlan {
@@ -142,6 +152,7 @@ impl RunPlan {
             // 5, 7; dual-iiwa left arm, measured), not 98%.
             min_reachable_above: a.min_reachable_above.or(q.then_some(0.94)),
             ds: !a.no_ds,
+            truth: a.truth,
         }
     }
 

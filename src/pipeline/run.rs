@@ -31,7 +31,7 @@ use super::{
 use crate::dataset::workspace::{moving_joints, RandomDraws};
 use crate::dataset::{write_file_atomic, ScaDataset};
 use crate::kinematics::Setup;
-use crate::sca::{grid_summary, GridSummary};
+use crate::sca::{grid_summary, GridSummary, Truth};
 
 /// One stage as it ended.
 #[derive(Debug, Clone, Serialize)]
@@ -400,6 +400,8 @@ pub fn run(
     sample.step_deg = Some(plan.step);
     sample.max_per_label = plan.max_per_label;
     sample.seed = seed(1);
+    sample.truth = plan.truth;
+    sample.package_paths = options.package_paths.clone();
     sample.force = true;
     r.stage("sca-dataset", Job::SampleSca(sample))?;
     let mut grid_halves = Vec::new();
@@ -422,6 +424,8 @@ pub fn run(
         let mut sample = SampleScaJob::new(&setup_path, &rnd);
         sample.random = Some(plan.random_pairs);
         sample.seed = seed(9);
+        sample.truth = plan.truth;
+        sample.package_paths = options.package_paths.clone();
         sample.force = true;
         r.stage("sca-random", Job::SampleSca(sample))?;
         for (p, halves) in pairs.iter().zip(&mut random_halves) {
@@ -489,6 +493,8 @@ pub fn run(
         job.max_failures = plan.max_failures;
         job.fig14 = plan.fig14;
         job.targets = plan.verify_targets.clone();
+        job.truth = plan.truth;
+        job.package_paths = options.package_paths.clone();
         job.force = true;
         r.stage("verify", Job::Verify(job))?;
     }
@@ -663,6 +669,18 @@ fn assemble_report(
         plan.workspace_values_few_joints,
         plan.workspace_heldout_points,
         plan.gmm_k
+    );
+    let truth = match plan.truth {
+        Truth::Spheres => "the spheres (the setup's `[labels]` rule on sphere distances)",
+        Truth::Mesh => {
+            "the arms' collision geometry (mesh truth: exact distances between the URDF \
+             collision pieces, the setup's `mesh_band` and `safety_distance`)"
+        }
+    };
+    let _ = writeln!(
+        t,
+        "Truth of every figure: every SCA label (training, FPR and TPR) and every \
+         closed-loop failure comes from {truth}.\n"
     );
     let _ = writeln!(
         t,

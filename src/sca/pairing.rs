@@ -585,10 +585,14 @@ impl<'a> PairEnumerator<'a> {
     }
 
     /// Decides all pairs of first-arm configurations `range` (ascending output).
+    /// `may_keep` says, before a pair is labelled, whether `keep` could keep it under
+    /// some label; under mesh truth a pair it rules out is not labelled at all (a mesh
+    /// label costs a thousand sphere labels), and is not counted as labelled either.
     pub fn block(
         &self,
         range: std::ops::Range<usize>,
         keep: &(dyn Fn(usize, usize, BoundaryLabel) -> bool + Sync),
+        may_keep: &(dyn Fn(usize, usize) -> bool + Sync),
     ) -> BlockResult {
         let mut out = BlockResult::default();
         let nb = self.second.len();
@@ -604,10 +608,18 @@ impl<'a> PairEnumerator<'a> {
                 t.pose_first(a, s);
             }
             let mut decide = |b: usize, out: &mut BlockResult| {
-                out.examined += 1;
                 let label = match (&self.truth, &mut mesh) {
-                    (_, Some((t, s))) => t.label(b, s),
-                    (PairTruth::Spheres(l), None) => l.label(sa, self.second.soa_of(b)),
+                    (_, Some((t, s))) => {
+                        if !may_keep(a, b) {
+                            return;
+                        }
+                        out.examined += 1;
+                        t.label(b, s)
+                    }
+                    (PairTruth::Spheres(l), None) => {
+                        out.examined += 1;
+                        l.label(sa, self.second.soa_of(b))
+                    }
                     (PairTruth::Mesh(_), None) => unreachable!("mesh buffers are made above"),
                 };
                 if let Some(label) = label {

@@ -277,7 +277,8 @@ pub struct SampleSummary {
     pub decided: u64,
     /// Pairs whose label was computed.
     pub examined: u64,
-    /// Labelled pairs before subsampling: collided, boundary.
+    /// Labelled pairs before subsampling: collided, boundary. Under mesh truth with a
+    /// subsample, only the pairs the subsample could keep are labelled (and counted).
     pub labelled: [u64; 2],
     /// Pairs written: collided, boundary.
     pub kept: [u64; 2],
@@ -495,18 +496,22 @@ impl<'s> PreparedPair<'s> {
             });
             for window in blocks.chunks(WINDOW) {
                 let limits = bottom.as_ref().map(|h| h.each_ref().map(BottomK::limit));
-                let keep =
-                    |x: usize, y: usize, label: BoundaryLabel| match (params.subsample, limits) {
-                        (Subsample::All, _) => true,
-                        (Subsample::KeepFraction(f), _) => {
-                            (hash(x, y) as f64) < f * 18_446_744_073_709_551_616.0
-                        }
-                        (Subsample::MaxPerLabel(_), Some(l)) => hash(x, y) <= l[label.index()],
-                        (Subsample::MaxPerLabel(_), None) => true,
-                    };
+                // Whether some label could keep the pair (the limits only fall, so a
+                // pair ruled out now would not be chosen at the end either).
+                let may_keep = |x: usize, y: usize| match (params.subsample, limits) {
+                    (Subsample::All, _) | (Subsample::MaxPerLabel(_), None) => true,
+                    (Subsample::KeepFraction(f), _) => {
+                        (hash(x, y) as f64) < f * 18_446_744_073_709_551_616.0
+                    }
+                    (Subsample::MaxPerLabel(_), Some(l)) => hash(x, y) <= l[0].max(l[1]),
+                };
+                let keep = |x: usize, y: usize, label: BoundaryLabel| match limits {
+                    Some(l) => hash(x, y) <= l[label.index()],
+                    None => may_keep(x, y),
+                };
                 let results: Vec<BlockResult> = window
                     .par_iter()
-                    .map(|r| enumerator.block(r.clone(), &keep))
+                    .map(|r| enumerator.block(r.clone(), &keep, &may_keep))
                     .collect();
                 for block in &results {
                     summary.examined += block.examined;

@@ -430,6 +430,55 @@ fn mesh_truth_grid_pruned_equals_brute_force() {
     assert!(info["truth"]["mesh"].is_object(), "{info}");
     let counts = assert_rows_carry_their_mesh_labels(&pruned, setup, [0.10, 0.13]);
     assert!(counts[0] > 20 && counts[1] > 20, "{counts:?}");
+
+    // With --max-per-label only pairs whose hash could still be chosen are labelled;
+    // the rows must be those of labelling every pair and then choosing.
+    let few = d.path().join("few");
+    ok(&[
+        "-q",
+        "sample",
+        "sca",
+        setup,
+        "--step",
+        "90",
+        "--truth",
+        "mesh",
+        "--max-per-label",
+        "40",
+        "--seed",
+        "5",
+        "-o",
+        s(&few),
+    ]);
+    let rows = |dir: &std::path::Path| {
+        let pairs = npy_u64(&dir.join("pairs.npy"));
+        let labels = std::fs::read(dir.join("labels.npy")).unwrap();
+        let labels = labels[labels.len() - pairs.len() / 2..].to_vec();
+        (0..labels.len())
+            .map(|r| ([pairs[2 * r], pairs[2 * r + 1]], labels[r] as i8))
+            .collect::<Vec<_>>()
+    };
+    let mut want = Vec::new();
+    for label in [-1i8, 1] {
+        let mut of_label: Vec<_> = rows(&pruned)
+            .into_iter()
+            .filter(|(_, l)| *l == label)
+            .map(|(g, l)| (tandem::sca::pair_hash(5, g[0], g[1]), g, l))
+            .collect();
+        of_label.sort();
+        want.extend(of_label.into_iter().take(40).map(|(_, g, l)| (g, l)));
+    }
+    want.sort();
+    assert_eq!(rows(&few), want);
+}
+
+fn npy_u64(path: &std::path::Path) -> Vec<u64> {
+    let bytes = std::fs::read(path).unwrap();
+    let header = 10 + u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
+    bytes[header..]
+        .chunks(8)
+        .map(|c| u64::from_le_bytes(c.try_into().unwrap()))
+        .collect()
 }
 
 /// A label needs the distance exactly only where it decides (at or above the band's
@@ -559,4 +608,99 @@ fn verify_with_mesh_truth_reports_the_closest_mesh_approach() {
         "mesh",
     ]);
     crate::common::assert_input_error(&out, &["mesh truth", "DH parameters"]);
+}
+
+/// `tandem run --truth mesh` on the dual Panda (tiny budgets): both sampling stages and
+/// the closed loop use the collision geometry, the split and subsampled sets keep the
+/// truth, every evaluation names it, and the report states the truth of every figure.
+#[test]
+fn run_with_mesh_truth_labels_and_judges_by_the_geometry() {
+    let d = tempfile::tempdir().unwrap();
+    let run = d.path().join("run");
+    let out = ok(&[
+        "run",
+        "--json",
+        "--setup",
+        "kinematics/dual-panda.toml",
+        "--truth",
+        "mesh",
+        "--step",
+        "90",
+        "--max-per-label",
+        "200",
+        "--kmax",
+        "100",
+        "--random-pairs",
+        "20000",
+        "--random-train-points",
+        "100",
+        "--scenarios",
+        "1",
+        "--max-failures",
+        "1",
+        "--no-fig14",
+        "--no-ds",
+        "--workspace-values",
+        "6",
+        "--workspace-heldout",
+        "2000",
+        "--gmm-k",
+        "4..6",
+        "--max-fpr",
+        "1",
+        "--min-tpr",
+        "0",
+        "--min-reachable-above",
+        "0.05",
+        "--out",
+        s(&run),
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let command = |name: &str| {
+        v["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["name"] == name)
+            .unwrap_or_else(|| panic!("no stage {name}: {v}"))["command"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
+    for stage in ["sca-dataset", "sca-random", "verify"] {
+        assert!(
+            command(stage).contains("--truth mesh"),
+            "{stage}: {}",
+            command(stage)
+        );
+    }
+    for set in ["sca-90deg-train", "sca-90deg-test", "sca-random-train-100"] {
+        let info: serde_json::Value = serde_json::from_slice(
+            &ok(&[
+                "dataset",
+                "info",
+                s(&run.join("datasets").join(set)),
+                "--json",
+            ])
+            .stdout,
+        )
+        .unwrap();
+        assert!(info["truth"]["mesh"].is_object(), "{set}: {info}");
+    }
+    for section in ["boundary", "boundary-offgrid"] {
+        let path = run.join("report").join(format!("{section}.json"));
+        let e: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        assert!(e["truth"]["mesh"].is_object(), "{section}: {e}");
+    }
+    let verify: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("report/verify.json")).unwrap())
+            .unwrap();
+    assert_eq!(verify["summary"]["truth"], "mesh", "{}", verify["summary"]);
+    let report = std::fs::read_to_string(run.join("report.md")).unwrap();
+    assert!(
+        report.contains("Truth of every figure") && report.contains("collision geometry"),
+        "{report}"
+    );
+    assert!(report.contains("labels from"), "{report}");
 }
