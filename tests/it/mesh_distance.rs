@@ -119,7 +119,20 @@ fn brute_inside(a: &[WorldLink], b: &[WorldLink]) -> bool {
 /// inside a mesh.
 #[test]
 fn panda_pair_distances_match_a_triangle_brute_force() {
-    let path = root().join("kinematics/panda.toml");
+    check_against_brute_force("kinematics/panda.toml", 0.45, 400);
+}
+
+/// The same on the iiwa 14's published collision meshes (ROS-Industrial's), bases
+/// 0.6 m apart.
+#[test]
+fn iiwa14_pair_distances_match_a_triangle_brute_force() {
+    check_against_brute_force("kinematics/iiwa14-mesh.toml", 0.6, 200);
+}
+
+/// `pairs` (or `TANDEM_MESH_PAIRS`) random configuration pairs of two copies of `robot_file`
+/// facing each other `apart` metres away: the oracle against the brute force.
+fn check_against_brute_force(robot_file: &str, apart: f64, pairs: usize) {
+    let path = root().join(robot_file);
     let model = CollisionModel::load(&path, &PackagePaths::default()).unwrap();
     let shapes = ArmShapes::new(&model).unwrap();
     let robot = Arc::new(Robot::from_file(&path).unwrap());
@@ -129,7 +142,7 @@ fn panda_pair_distances_match_a_triangle_brute_force() {
             "b",
             robot.clone(),
             IsometryMatrix3::from_parts(
-                Translation3::new(0.0, -0.45, 0.0),
+                Translation3::new(0.0, -apart, 0.0),
                 UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::PI)
                     .to_rotation_matrix(),
             ),
@@ -138,7 +151,7 @@ fn panda_pair_distances_match_a_triangle_brute_force() {
     let pairs: usize = std::env::var("TANDEM_MESH_PAIRS")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(400);
+        .unwrap_or(pairs);
     let start = std::time::Instant::now();
     // Pair i draws from its own seed: the same pairs at any thread count.
     let results: Vec<(f64, f64, bool)> = (0..pairs)
@@ -194,7 +207,7 @@ fn panda_pair_distances_match_a_triangle_brute_force() {
         }
     }
     eprintln!(
-        "{pairs} pairs: {contacts} contacts, {near} within 0.1 m, worst difference {worst:e} m, {:.1} s",
+        "{robot_file}: {pairs} pairs: {contacts} contacts, {near} within 0.1 m, worst difference {worst:e} m, {:.1} s",
         start.elapsed().as_secs_f64()
     );
     assert!(
@@ -703,4 +716,34 @@ fn run_with_mesh_truth_labels_and_judges_by_the_geometry() {
         "{report}"
     );
     assert!(report.contains("labels from"), "{report}");
+}
+
+/// The shipped iiwa 14 with collision meshes: every link's mesh loads (8 pieces), its
+/// fitted spheres cover them (so mesh truth may prune by sphere distance),
+/// and its flange is where the DH table puts it (0.36 + 0.42 + 0.40 + 0.126 m above the
+/// base when stretched out).
+#[test]
+fn the_iiwa14_mesh_cell_has_covered_collision_geometry() {
+    let setup =
+        tandem::kinematics::Setup::from_file(&root().join("kinematics/dual-iiwa14-mesh.toml"))
+            .unwrap();
+    let labeler = MeshLabeler::new(&setup, 0, &PackagePaths::default()).unwrap();
+    assert!(
+        labeler.spheres_cover(),
+        "cover gap {:?}",
+        labeler.cover_gap()
+    );
+    for shapes in labeler.shapes() {
+        assert_eq!(shapes.piece_count(), 8);
+        // The wrist links' meshes are closed and convex: exact hulls, not triangles.
+        assert_eq!(shapes.convex_piece_count(), 2);
+    }
+    let arm = &setup.arms[0].arm;
+    let mut state = arm.new_state();
+    arm.forward(&[0.0; 7], &mut state);
+    let flange = state.end_effector();
+    assert!(
+        (flange.z - 1.306).abs() < 1e-9 && flange.x.abs() < 1e-9,
+        "{flange}"
+    );
 }
