@@ -406,8 +406,7 @@ fn mesh_truth_grid_pruned_equals_brute_force() {
         ("brute", "1", true),
         ("pruned1", "1", false),
     ];
-    for (name, threads, brute) in runs {
-        let dir = d.path().join(name);
+    let sample90 = |dir: &std::path::Path, extra: &[&str]| {
         let mut args = vec![
             "-q",
             "sample",
@@ -418,14 +417,17 @@ fn mesh_truth_grid_pruned_equals_brute_force() {
             "--truth",
             "mesh",
             "-o",
-            s(&dir),
-            "--threads",
-            threads,
+            s(dir),
         ];
-        if brute {
-            args.push("--brute-force");
-        }
+        args.extend_from_slice(extra);
         ok(&args);
+    };
+    for (name, threads, brute) in runs {
+        let mut extra = vec!["--threads", threads];
+        if brute {
+            extra.push("--brute-force");
+        }
+        sample90(&d.path().join(name), &extra);
     }
     let (pruned, brute) = (d.path().join("pruned"), d.path().join("brute"));
     for f in ["features.npy", "labels.npy", "joints.npy", "pairs.npy"] {
@@ -447,22 +449,7 @@ fn mesh_truth_grid_pruned_equals_brute_force() {
     // With --max-per-label only pairs whose hash could still be chosen are labelled;
     // the rows must be those of labelling every pair and then choosing.
     let few = d.path().join("few");
-    ok(&[
-        "-q",
-        "sample",
-        "sca",
-        setup,
-        "--step",
-        "90",
-        "--truth",
-        "mesh",
-        "--max-per-label",
-        "40",
-        "--seed",
-        "5",
-        "-o",
-        s(&few),
-    ]);
+    sample90(&few, &["--max-per-label", "40", "--seed", "5"]);
     let rows = |dir: &std::path::Path| {
         let pairs = npy_u64(&dir.join("pairs.npy"));
         let labels = std::fs::read(dir.join("labels.npy")).unwrap();
