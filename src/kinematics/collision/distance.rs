@@ -296,6 +296,12 @@ impl Precision {
         }
     }
 
+    /// Whether a distance `best` already decides the answer (a label's contact).
+    #[inline]
+    fn reached(&self, best: f64) -> bool {
+        best <= self.contact
+    }
+
     /// The bound to search on with once `best` is found.
     #[inline]
     fn bound(&self, best: f64) -> f64 {
@@ -477,8 +483,8 @@ impl MeshClusters {
                         best = best.min(d);
                         bound = precision.bound(best);
                     }
-                    if best == 0.0 {
-                        return 0.0;
+                    if best == 0.0 || precision.reached(best) {
+                        return best;
                     }
                 }
             }
@@ -599,7 +605,9 @@ pub fn closest_links_to(
     let mut best: Option<ClosestLinks> = None;
     for &(gap, i, j) in scratch.iter() {
         let bound = best.map_or(cutoff, |b| precision.bound(b.distance));
-        if gap > bound || best.is_some_and(|b| b.distance == 0.0) {
+        // Nothing changes the answer once the arms touch (or, for a label, come within
+        // the contact distance).
+        if gap > bound || best.is_some_and(|b| b.distance == 0.0 || precision.reached(b.distance)) {
             break;
         }
         let (p, q) = (&a.pieces[i as usize], &b.pieces[j as usize]);
