@@ -224,11 +224,31 @@ fn cpp_and_python_recipes_give_the_same_gamma() {
         &docs,
         "python3 docs/recipes/gamma.py boundary.json rows\n```",
     );
+    // The same rows, labels and verdicts; Gamma to 1e-9: numpy's matrix product (the
+    // squared distances) rounds differently across numpy versions and CPUs (13 digits
+    // of one row moved by 4e-12 between numpy releases).
+    let printed_lines: Vec<&str> = printed.lines().collect();
     assert_eq!(
-        printed.lines().collect::<Vec<_>>(),
-        shown,
-        "docs/RECIPES.md shows another output of gamma.py"
+        printed_lines.len(),
+        shown.len(),
+        "{printed_lines:?} vs {shown:?}"
     );
+    for (p, d) in printed_lines.iter().zip(&shown) {
+        let (p, d): (Vec<&str>, Vec<&str>) = (
+            p.split_whitespace().collect(),
+            d.split_whitespace().collect(),
+        );
+        assert_eq!(
+            (p[0], p[2]),
+            (d[0], d[2]),
+            "docs/RECIPES.md shows another row"
+        );
+        let (gp, gd): (f64, f64) = (p[1].parse().unwrap(), d[1].parse().unwrap());
+        assert!(
+            (gp - gd).abs() <= 1e-9 * gd.abs().max(1.0),
+            "docs/RECIPES.md shows Gamma {gd}, gamma.py printed {gp}"
+        );
+    }
     // The recipes' sources are shown as they are.
     for src in [
         "docs/recipes/svmgrad_gamma.cpp",
