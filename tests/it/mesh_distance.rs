@@ -734,3 +734,55 @@ fn the_iiwa14_mesh_cell_has_covered_collision_geometry() {
         "{flange}"
     );
 }
+
+/// Spheres that leave the meshes uncovered cannot prune mesh labels: grid sampling says
+/// so on one line and names `--brute-force` (exit 2), before anything is written.
+#[test]
+fn mesh_truth_refuses_to_prune_by_spheres_that_do_not_cover() {
+    let d = tempfile::tempdir().unwrap();
+    let urdf =
+        root().join("kinematics/example-robot-data/robots/panda_description/urdf/panda.urdf");
+    let robot = d.path().join("panda-one-ball.toml");
+    std::fs::write(
+        &robot,
+        format!(
+            "name = \"panda-one-ball\"\n[units]\nangle = \"deg\"\nlength = \"m\"\n\
+             [urdf]\nfile = \"{}\"\nbase_link = \"panda_link0\"\ntip_link = \"panda_link8\"\nhold = {{ panda_finger_joint1 = 0.04 }}\n\
+             [[point]]\nname = \"elbow\"\nat = {{ link = \"panda_link4\" }}\nradius = 0.05\n",
+            urdf.display()
+        ),
+    )
+    .unwrap();
+    let setup = d.path().join("cell.toml");
+    std::fs::write(
+        &setup,
+        "name = \"one-ball\"\n[units]\nangle = \"deg\"\nlength = \"m\"\n[grid]\n\
+         panda_joint1 = { step = 90 }\npanda_joint2 = { step = 90 }\n\
+         panda_joint3 = { fixed = 0 }\npanda_joint4 = { values = [-90] }\n\
+         panda_joint5 = { fixed = 0 }\npanda_joint6 = { fixed = 90 }\n\
+         panda_joint7 = { fixed = 0 }\n\
+         [[arm]]\nname = \"left\"\nrobot = \"panda-one-ball.toml\"\n\
+         base = { xyz = [0.0, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }\n\
+         [[arm]]\nname = \"right\"\nrobot = \"panda-one-ball.toml\"\n\
+         base = { xyz = [0.0, -1.0, 0.0], rpy = [0.0, 0.0, 0.0] }\n\
+         [[pair]]\narms = [\"left\", \"right\"]\n\
+         [labels]\nrule = \"paper\"\nboundary = [0.2, 0.23]\nmesh_band = [0.1, 0.13]\n",
+    )
+    .unwrap();
+    let out_dir = d.path().join("out");
+    let out = crate::common::tandem(&[
+        "sample",
+        "sca",
+        s(&setup),
+        "--truth",
+        "mesh",
+        "-o",
+        s(&out_dir),
+    ]);
+    crate::common::assert_input_error(&out, &["arm `", "--brute-force", "outside every sphere"]);
+    assert!(
+        !out_dir.exists(),
+        "a refused run left {}",
+        out_dir.display()
+    );
+}
