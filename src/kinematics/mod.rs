@@ -22,3 +22,14 @@ pub use setup::{
 
 pub mod collision;
 pub mod spheres;
+
+/// A configuration drawn uniformly within every joint's limits: the random poses the
+/// sphere-cover check and the geometry tests use.
+pub fn uniform_configuration(robot: &Robot, rng: &mut crate::util::SplitMix64) -> Vec<f64> {
+    robot
+        .chain()
+        .joints()
+        .iter()
+        .map(|j| j.limits.lower + (j.limits.upper - j.limits.lower) * collision::mesh::unit(rng))
+        .collect()
+}

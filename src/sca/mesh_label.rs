@@ -296,17 +296,7 @@ fn cover_gap_of(model: &CollisionModel, arm: &crate::kinematics::SetupArm) -> f6
     let mut state = arm.arm.new_state();
     let mut worst: f64 = 0.0;
     for _ in 0..200 {
-        let q: Vec<f64> = arm
-            .arm
-            .robot
-            .chain()
-            .joints()
-            .iter()
-            .map(|j| {
-                let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-                j.limits.lower + (j.limits.upper - j.limits.lower) * u
-            })
-            .collect();
+        let q = crate::kinematics::uniform_configuration(&arm.arm.robot, &mut rng);
         arm.arm.forward(&q, &mut state);
         for (frame, vs) in &vertices {
             let f = state.chain.frames[*frame];

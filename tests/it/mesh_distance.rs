@@ -9,9 +9,9 @@ use std::sync::Arc;
 use nalgebra::{IsometryMatrix3, Point3, Translation3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 use tandem::kinematics::collision::distance::{closest_links, ArmShapes, PosedPieces};
-use tandem::kinematics::collision::mesh::{triangle_distance, unit, winding_number, Triangle};
+use tandem::kinematics::collision::mesh::{triangle_distance, winding_number, Triangle};
 use tandem::kinematics::collision::{CollisionModel, PackagePaths, PieceShape};
-use tandem::kinematics::{Arm, Robot};
+use tandem::kinematics::{uniform_configuration, Arm, Robot};
 use tandem::sca::{MeshLabeler, MeshScratch};
 use tandem::util::SplitMix64;
 
@@ -160,13 +160,7 @@ fn check_against_brute_force(robot_file: &str, apart: f64, pairs: usize) {
             let mut rng = SplitMix64::new(18 + i as u64);
             let mut states = arms.each_ref().map(|a| a.new_state());
             for (arm, state) in arms.iter().zip(&mut states) {
-                let q: Vec<f64> = arm
-                    .robot
-                    .chain()
-                    .joints()
-                    .iter()
-                    .map(|j| j.limits.lower + (j.limits.upper - j.limits.lower) * unit(&mut rng))
-                    .collect();
+                let q = uniform_configuration(&arm.robot, &mut rng);
                 arm.forward(&q, state);
             }
             let mut posed = [PosedPieces::default(), PosedPieces::default()];
@@ -242,13 +236,7 @@ fn a_cutoff_keeps_exactly_the_pairs_within_it() {
     let (mut within, mut beyond) = (0, 0);
     for _ in 0..500 {
         for (arm, state) in arms.iter().zip(&mut states) {
-            let q: Vec<f64> = arm
-                .robot
-                .chain()
-                .joints()
-                .iter()
-                .map(|j| j.limits.lower + (j.limits.upper - j.limits.lower) * unit(&mut rng))
-                .collect();
+            let q = uniform_configuration(&arm.robot, &mut rng);
             arm.forward(&q, state);
         }
         for k in 0..2 {
@@ -498,13 +486,7 @@ fn label_precision_gives_the_labels_of_the_exact_distance() {
     for _ in 0..5000 {
         for (k, state) in states.iter_mut().enumerate() {
             let arm = &setup.arms[k].arm;
-            let q: Vec<f64> = arm
-                .robot
-                .chain()
-                .joints()
-                .iter()
-                .map(|j| j.limits.lower + (j.limits.upper - j.limits.lower) * unit(&mut rng))
-                .collect();
+            let q = uniform_configuration(&arm.robot, &mut rng);
             arm.forward(&q, state);
         }
         let exact = labeler.closest_within(&states[0], &states[1], band[1], &mut scratch);
