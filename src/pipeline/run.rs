@@ -763,6 +763,11 @@ pub fn gate_hints(failed: &[&str]) -> Vec<&'static str> {
             "the failing scenarios' traces in report/verify-plots: a boundary with lower \
              off-grid FPR (above), or `--no-fig14` when the cell is not the default placement",
         );
+        hints.push(
+            "a larger controller barrier for the same boundary (`tandem verify sca SETUP \
+             MODEL --barrier 2` or 3; on the dual Panda under mesh truth it took the default \
+             boundary from 5 to 1 to 0 contacts in 1,001 runs)",
+        );
     }
     if failed.iter().any(|f| f.starts_with("workspace")) {
         hints.push("a denser workspace grid (`--workspace-values`) or a wider `--gmm-k` range");
