@@ -70,6 +70,12 @@ pub struct RunArgs {
     /// Gate: scenarios in which spheres may overlap (default 0; quick 5, a small model).
     #[arg(long, value_name = "N")]
     max_failures: Option<usize>,
+    /// Closed loop: the Gamma barrier of the controller's constraint (`verify sca
+    /// --barrier`; default the paper's 1, Gamma held at 2); a larger value is a safety
+    /// margin (on the dual Panda under mesh truth, 3 took the default boundary's mesh
+    /// contacts from 5 to 0 in 1,001 runs).
+    #[arg(long, value_name = "B")]
+    barrier: Option<f64>,
     /// Leave the paper's Fig. 14 case out of the closed loop: its start and targets are
     /// those of the default placement and mean nothing on another cell.
     #[arg(long)]
@@ -138,6 +144,7 @@ impl RunArgs {
             min_tpr: self.min_tpr,
             scenarios: self.scenarios,
             max_failures: self.max_failures,
+            barrier: self.barrier,
             no_fig14: self.no_fig14,
             verify_targets: self.verify_targets.clone(),
             workspace_values: self.workspace_values,

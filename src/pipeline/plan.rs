@@ -37,6 +37,9 @@ pub struct RunOptions {
     pub min_tpr: Option<f64>,
     pub scenarios: Option<usize>,
     pub max_failures: Option<usize>,
+    /// The closed loop's Gamma barrier (`verify sca --barrier`; default the paper's 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub barrier: Option<f64>,
     pub no_fig14: bool,
     /// Scenarios of one's own for the closed-loop stage (`verify sca --targets`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -81,6 +84,9 @@ pub struct RunPlan {
     pub min_tpr: f64,
     pub scenarios: usize,
     pub max_failures: usize,
+    /// The closed loop's Gamma barrier: Gamma is held at `barrier + 1` (the paper: 1).
+    #[serde(default = "paper_barrier", skip_serializing_if = "is_paper_barrier")]
+    pub barrier: f64,
     pub fig14: bool,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub verify_targets: Option<PathBuf>,
@@ -103,6 +109,17 @@ pub struct RunPlan {
     /// Which distance decides every label and closed-loop failure of the run.
     #[serde(default, skip_serializing_if = "Truth::is_spheres")]
     pub truth: Truth,
+}
+
+/// Eq. (17d)'s barrier in the paper: Gamma held at 2 and above.
+const PAPER_BARRIER: f64 = 1.0;
+
+fn paper_barrier() -> f64 {
+    PAPER_BARRIER
+}
+
+fn is_paper_barrier(b: &f64) -> bool {
+    *b == PAPER_BARRIER
 }
 
 impl RunPlan {
@@ -133,6 +150,7 @@ impl RunPlan {
             // so that a regression of the controller or of the learner still fails it;
             // the default model is held to 0.
             max_failures: a.max_failures.unwrap_or(if q { 5 } else { 0 }),
+            barrier: a.barrier.unwrap_or(PAPER_BARRIER),
             fig14: !a.no_fig14,
             verify_targets: a.verify_targets.clone(),
             workspace_values,
@@ -162,6 +180,9 @@ impl RunPlan {
         }
         if !self.gamma_offset.is_finite() {
             invalid!("--gamma-offset: expected a finite number");
+        }
+        if !(self.barrier.is_finite() && self.barrier >= 0.0) {
+            invalid!("--barrier: expected a finite number >= 0 (the paper's is 1)");
         }
         if self.workspace_values < 3 {
             invalid!("--workspace-values: expected at least 3");

@@ -491,6 +491,7 @@ pub fn run(
             VerifyJob::new(&setup_path, boundaries, plan.scenarios).with_section(&report, "verify");
         job.seed = seed(12);
         job.max_failures = plan.max_failures;
+        job.barrier = plan.barrier;
         job.fig14 = plan.fig14;
         job.targets = plan.verify_targets.clone();
         job.truth = plan.truth;
@@ -650,7 +651,7 @@ fn assemble_report(
     let _ = writeln!(
         t,
         "SCA grid {} deg and {} random off-grid pairs drawn, boundary k_max {}, gates \
-         FPR <= {} and TPR >= {}; closed loop: {} random scenarios{}{}, at most {} \
+         FPR <= {} and TPR >= {}; closed loop: {} random scenarios{}{}{}, at most {} \
          failing; workspace grid {} values per joint ({} where at most four joints move \
          the end effector), {} random held-out configurations, K in {}.\n",
         plan.step,
@@ -664,6 +665,16 @@ fn assemble_report(
             .as_ref()
             .map(|t| format!(" + those of `{}`", t.display()))
             .unwrap_or_default(),
+        // Named only when it is not the paper's.
+        if plan.barrier != 1.0 {
+            format!(
+                " with barrier {} (Gamma held at {})",
+                plan.barrier,
+                plan.barrier + 1.0
+            )
+        } else {
+            String::new()
+        },
         plan.max_failures,
         plan.workspace_values,
         plan.workspace_values_few_joints,
@@ -764,9 +775,9 @@ pub fn gate_hints(failed: &[&str]) -> Vec<&'static str> {
              off-grid FPR (above), or `--no-fig14` when the cell is not the default placement",
         );
         hints.push(
-            "a larger controller barrier for the same boundary (`tandem verify sca SETUP \
-             MODEL --barrier 2` or 3; on the dual Panda under mesh truth it took the default \
-             boundary from 5 to 1 to 0 contacts in 1,001 runs)",
+            "a larger controller barrier for the same boundary (`--barrier 2` or 3; on the \
+             dual Panda under mesh truth it took the default boundary from 5 to 1 to 0 \
+             contacts in 1,001 runs)",
         );
     }
     if failed.iter().any(|f| f.starts_with("workspace")) {

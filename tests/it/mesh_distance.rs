@@ -592,8 +592,8 @@ fn verify_with_mesh_truth_reports_the_closest_mesh_approach() {
     crate::common::assert_input_error(&out, &["mesh truth", "DH parameters"]);
 }
 
-/// `tandem run --truth mesh` on the dual Panda (tiny budgets): both sampling stages and
-/// the closed loop use the collision geometry, the split and subsampled sets keep the
+/// `tandem run --truth mesh --barrier 3` on the dual Panda (tiny budgets): both sampling
+/// stages and the closed loop (at that barrier) use the collision geometry, the split and subsampled sets keep the
 /// truth, every evaluation names it, and the report states the truth of every figure.
 #[test]
 fn run_with_mesh_truth_labels_and_judges_by_the_geometry() {
@@ -622,6 +622,8 @@ fn run_with_mesh_truth_labels_and_judges_by_the_geometry() {
         "1",
         "--no-fig14",
         "--no-ds",
+        "--barrier",
+        "3",
         "--workspace-values",
         "6",
         "--workspace-heldout",
@@ -656,6 +658,11 @@ fn run_with_mesh_truth_labels_and_judges_by_the_geometry() {
             command(stage)
         );
     }
+    assert!(
+        command("verify").contains("--barrier 3"),
+        "{}",
+        command("verify")
+    );
     for set in ["sca-90deg-train", "sca-90deg-test", "sca-random-train-100"] {
         let info: serde_json::Value = serde_json::from_slice(
             &ok(&[
@@ -685,6 +692,10 @@ fn run_with_mesh_truth_labels_and_judges_by_the_geometry() {
         "{report}"
     );
     assert!(report.contains("labels from"), "{report}");
+    assert!(
+        report.contains("with barrier 3 (Gamma held at 4)"),
+        "{report}"
+    );
 }
 
 /// The shipped iiwa 14 with collision meshes: every link's mesh loads (8 pieces), its
