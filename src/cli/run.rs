@@ -73,7 +73,7 @@ pub struct RunArgs {
     /// Closed loop: the Gamma barrier of the controller's constraint (`verify sca
     /// --barrier`; default the paper's 1, Gamma held at 2); a larger value is a safety
     /// margin (on the dual Panda under mesh truth, 3 took the default boundary's mesh
-    /// contacts from 5 to 0 in 1,001 runs).
+    /// contacts from 5 to 0 in 1,001 runs at one seed, 2 at another).
     #[arg(long, value_name = "B")]
     barrier: Option<f64>,
     /// Leave the paper's Fig. 14 case out of the closed loop: its start and targets are

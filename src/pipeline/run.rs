@@ -777,7 +777,7 @@ pub fn gate_hints(failed: &[&str]) -> Vec<&'static str> {
         hints.push(
             "a larger controller barrier for the same boundary (`--barrier 2` or 3; on the \
              dual Panda under mesh truth it took the default boundary from 5 to 1 to 0 \
-             contacts in 1,001 runs)",
+             contacts in 1,001 runs at one seed, 2 at another)",
         );
     }
     if failed.iter().any(|f| f.starts_with("workspace")) {
