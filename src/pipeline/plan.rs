@@ -12,6 +12,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use super::train::parse_k_range;
+use super::verify::PAPER_BARRIER;
 use super::{invalid, PipelineError};
 use crate::sca::Truth;
 
@@ -111,9 +112,6 @@ pub struct RunPlan {
     pub truth: Truth,
 }
 
-/// Eq. (17d)'s barrier in the paper: Gamma held at 2 and above.
-const PAPER_BARRIER: f64 = 1.0;
-
 fn paper_barrier() -> f64 {
     PAPER_BARRIER
 }
@@ -123,6 +121,11 @@ fn is_paper_barrier(b: &f64) -> bool {
 }
 
 impl RunPlan {
+    /// Whether the closed loop runs at the paper's barrier.
+    pub fn barrier_is_papers(&self) -> bool {
+        is_paper_barrier(&self.barrier)
+    }
+
     pub fn new(a: &RunOptions) -> Self {
         let q = a.quick;
         let workspace_values = a.workspace_values.unwrap_or(if q { 6 } else { 9 });

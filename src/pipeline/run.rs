@@ -666,7 +666,7 @@ fn assemble_report(
             .map(|t| format!(" + those of `{}`", t.display()))
             .unwrap_or_default(),
         // Named only when it is not the paper's.
-        if plan.barrier != 1.0 {
+        if !plan.barrier_is_papers() {
             format!(
                 " with barrier {} (Gamma held at {})",
                 plan.barrier,

@@ -27,6 +27,9 @@ pub const VERIFY_PLOT_FILES: [&str; 4] = [
     "fig14-gamma.svg",
 ];
 
+/// Eq. (17d)'s barrier in the paper: the controller holds Gamma at 2 and above.
+pub const PAPER_BARRIER: f64 = 1.0;
+
 /// `tandem verify sca`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VerifyJob {
@@ -94,7 +97,7 @@ impl VerifyJob {
             no_gamma: false,
             fig14: true,
             targets: None,
-            barrier: 1.0,
+            barrier: PAPER_BARRIER,
             duration: 10.0,
             max_failures: 0,
             worst: 5,

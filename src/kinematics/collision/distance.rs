@@ -314,7 +314,8 @@ impl Precision {
     }
 }
 
-/// The next f64 above `x` (finite `x`).
+/// The next f64 above `x` (finite `x`): `f64::next_up` is newer than the crate's MSRV
+/// (1.85).
 fn next_up(x: f64) -> f64 {
     if x == 0.0 {
         f64::from_bits(1)
