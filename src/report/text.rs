@@ -141,6 +141,26 @@ pub fn setup_summary(setup: &Setup, summary: &GridSummary) -> String {
             " of surface distance (centre distance minus the pair's radii)"
         }
     );
+    // URDF arms can be judged by their collision geometry instead (`--truth mesh`).
+    let urdf = setup
+        .arms
+        .iter()
+        .all(|a| matches!(a.arm.robot.source, ChainSource::Urdf { .. }));
+    if let (true, Some(m)) = (urdf, setup.labels.mesh) {
+        // A centre band less the radii sum carries float noise (0.3 - 0.2): print to the nm.
+        let nm = |x: f64| (x * 1e9).round() / 1e9;
+        let collided = if m.safety == 0.0 {
+            "on contact".to_string()
+        } else {
+            format!("at or below {} m", nm(m.safety))
+        };
+        let _ = writeln!(
+            t,
+            "mesh truth (--truth mesh): collided {collided}, boundary band [{}, {}] m of collision-geometry distance",
+            nm(m.band[0]),
+            nm(m.band[1])
+        );
+    }
     t
 }
 

@@ -1,7 +1,7 @@
 //! The `tandem` binary end to end: fixtures through the CLI, and bad input giving one
 //! line that names the file and field, exit code 2, never a panic.
 
-use crate::common::{assert_input_error, root, tandem};
+use crate::common::{assert_input_error, ok, root, tandem};
 
 use std::path::Path;
 use std::process::Command;
@@ -93,6 +93,28 @@ fn fk_in_degrees_equals_fk_in_radians() {
     for k in 0..3 {
         assert!((ea[k] - eb[k]).abs() < 1e-12);
     }
+}
+
+/// `setup check` names the mesh-truth thresholds of a cell of URDF arms (here the default
+/// cell with the derived iiwa 7 geometry: the sphere band less the radii sum) beside the
+/// sphere rule, and leaves them out for DH arms, which have no geometry to judge by.
+#[test]
+fn setup_check_names_the_mesh_truth_of_urdf_cells() {
+    let text = |args: &[&str]| String::from_utf8(ok(args).stdout).unwrap();
+    let mesh = text(&["setup", "check", "kinematics/dual-iiwa-mesh.toml"]);
+    assert!(
+        mesh.contains(
+            "mesh truth (--truth mesh): collided on contact, boundary band [0.1, 0.13] m of collision-geometry distance"
+        ),
+        "{mesh}"
+    );
+    // The same arm poses as the default cell: the same grid counts after the filters.
+    assert!(
+        mesh.contains("18x13x18x13x2x3x1  328536          133328"),
+        "{mesh}"
+    );
+    let dh = text(&["setup", "check", "kinematics/dual-iiwa.toml"]);
+    assert!(!dh.contains("mesh truth"), "{dh}");
 }
 
 #[test]

@@ -779,3 +779,74 @@ fn mesh_truth_refuses_to_prune_by_spheres_that_do_not_cover() {
         out_dir.display()
     );
 }
+
+/// The derived iiwa 7 (iiwa 7 link lengths, the iiwa 14's meshes): the default cell with
+/// it has the default cell's features at the same q (1e-12 m at 200 random pairs of
+/// configurations), so the default boundary can be judged against its meshes; all 8
+/// link meshes load, link_1 and link_3 shortened so that their joint housings sit on
+/// the iiwa 7's joint axes (their tops scaled by 0.34/0.36 and 0.40/0.42).
+#[test]
+fn the_derived_iiwa7_has_the_default_cells_features_and_meshes() {
+    use tandem::kinematics::Setup;
+    let dh = Setup::from_file(&root().join("kinematics/dual-iiwa.toml")).unwrap();
+    let mesh = Setup::from_file(&root().join("kinematics/dual-iiwa-mesh.toml")).unwrap();
+    let (a, b) = (dh.arm_pair(0), mesh.arm_pair(0));
+    assert_eq!(a.feature_dim(), b.feature_dim());
+    let mut rng = SplitMix64::new(7);
+    let (mut s1, mut s2) = (a.first.new_state(), a.second.new_state());
+    let (mut t1, mut t2) = (b.first.new_state(), b.second.new_state());
+    let (mut fa, mut fb) = (vec![0.0; a.feature_dim()], vec![0.0; b.feature_dim()]);
+    let mut worst = 0.0f64;
+    for _ in 0..200 {
+        let qi = uniform_configuration(&a.first.robot, &mut rng);
+        let qj = uniform_configuration(&a.second.robot, &mut rng);
+        a.features(&qi, &qj, &mut s1, &mut s2, &mut fa);
+        b.features(&qi, &qj, &mut t1, &mut t2, &mut fb);
+        for (x, y) in fa.iter().zip(&fb) {
+            worst = worst.max((x - y).abs());
+        }
+    }
+    assert!(worst < 1e-12, "features differ by {worst} m");
+    let labeler = MeshLabeler::new(&mesh, 0, &PackagePaths::default()).unwrap();
+    for shapes in labeler.shapes() {
+        assert_eq!(shapes.piece_count(), 8);
+    }
+    // The six 0.10 m spheres of the paper's layout leave the links' housings uncovered;
+    // the 12 fitted to the meshes (`dual-iiwa-mesh-fitted.toml`) cover them.
+    assert!(!labeler.spheres_cover());
+    let fitted = Setup::from_file(&root().join("kinematics/dual-iiwa-mesh-fitted.toml")).unwrap();
+    let labeler = MeshLabeler::new(&fitted, 0, &PackagePaths::default()).unwrap();
+    assert!(
+        labeler.spheres_cover(),
+        "cover gap {:?}",
+        labeler.cover_gap()
+    );
+    // Each link's mesh is the iiwa 14's, scaled along z by 0.34/0.36 (link_1) and
+    // 0.40/0.42 (link_3), unscaled elsewhere: compare the vertices' heights in link frames.
+    let load = |file: &str| CollisionModel::load(&root().join(file), &PackagePaths::default());
+    let (seven, fourteen) = (
+        load("kinematics/iiwa7-mesh.toml").unwrap(),
+        load("kinematics/iiwa14-mesh.toml").unwrap(),
+    );
+    let top = |m: &CollisionModel, link: &str| {
+        let g = m.links.iter().find(|l| l.link == link).unwrap();
+        let inverse = g.pieces[0].pose.inverse();
+        g.vertices()
+            .iter()
+            .map(|v| (inverse * v).z)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    for (link, scale) in [
+        ("base_link", 1.0),
+        ("link_1", 0.34 / 0.36),
+        ("link_2", 1.0),
+        ("link_3", 0.40 / 0.42),
+        ("link_7", 1.0),
+    ] {
+        let (a, b) = (top(&seven, link), top(&fourteen, link));
+        assert!(
+            (a - scale * b).abs() < 1e-9,
+            "{link}: top {a} vs {b} x {scale}"
+        );
+    }
+}
