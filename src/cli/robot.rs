@@ -63,6 +63,10 @@ pub struct SpheresArgs {
     budget: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Grow every fitted sphere by this margin (m): labels on the padded spheres call a
+    /// pair collided this much before the fitted spheres touch.
+    #[arg(long, value_name = "M", default_value_t = 0.0)]
+    pad: f64,
     /// Where `package://` meshes are looked for after the URDF's tree (repeatable).
     #[arg(long = "package-path", value_name = "DIR")]
     package_paths: Vec<PathBuf>,
@@ -92,7 +96,8 @@ pub fn run(cmd: RobotCommand, global: &GlobalArgs) -> Result<Outcome> {
         },
         RobotCommand::Fk { file, q, deg, json } => fk(&file, &q, deg, json),
         RobotCommand::Spheres(a) => {
-            let job = FitSpheresJob::new(a.file, a.budget, a.seed, a.package_paths, a.force);
+            let job =
+                FitSpheresJob::new(a.file, a.budget, a.seed, a.package_paths, a.force).pad(a.pad);
             let written = job.run(&mut super::Progress::new(global.quiet || a.json))?;
             if a.json || !global.quiet {
                 out!("{}", spheres_output(&written, a.json));

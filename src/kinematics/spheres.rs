@@ -59,6 +59,10 @@ pub struct FitParams {
     pub check_samples: usize,
     /// Samples per link for the overshoot volume.
     pub volume_samples: usize,
+    /// Added to every fitted radius (m, >= 0): a safety margin the labels then carry
+    /// (labels on padded spheres call a pair collided `pad` m before the fitted spheres
+    /// touch). The checks and volumes are of the padded spheres.
+    pub pad: f64,
 }
 
 impl FitParams {
@@ -68,7 +72,13 @@ impl FitParams {
             seed,
             check_samples: 5000,
             volume_samples: 20000,
+            pad: 0.0,
         }
+    }
+
+    pub fn pad(mut self, pad: f64) -> Self {
+        self.pad = pad;
+        self
     }
 }
 
@@ -85,6 +95,8 @@ pub struct SphereFit {
 pub enum SpheresError {
     #[error("--budget {budget}: the robot has {links} links with collision geometry and each needs at least one sphere")]
     BudgetTooSmall { budget: usize, links: usize },
+    #[error("--pad {0}: expected a margin in m, finite and >= 0")]
+    BadPad(f64),
 }
 
 /// The least relative shrink of a link's sphere union that earns it one more sphere.
@@ -102,6 +114,9 @@ pub fn fit(
     progress: &mut dyn Progress,
 ) -> Result<SphereFit, SpheresError> {
     let n = model.links.len();
+    if !(params.pad.is_finite() && params.pad >= 0.0) {
+        return Err(SpheresError::BadPad(params.pad));
+    }
     if params.budget < n {
         return Err(SpheresError::BudgetTooSmall {
             budget: params.budget,
@@ -141,6 +156,9 @@ pub fn fit(
         progress.update(used as u64, params.budget as u64);
     }
     progress.finish();
+    for sphere in current.iter_mut().flatten() {
+        sphere.radius += params.pad;
+    }
     progress.start("links checked");
     let t0 = std::time::Instant::now();
     let mut links = Vec::with_capacity(n);
@@ -398,6 +416,9 @@ pub fn sidecar_text(fit: &SphereFit, frame_names: &[String], command: &str) -> S
         "method = \"kmeans-enclosing-balls\"\nbudget = {}\nseed = {}\n",
         fit.params.budget, fit.params.seed
     ));
+    if fit.params.pad > 0.0 {
+        s.push_str(&format!("pad = {:?}\n", fit.params.pad));
+    }
     for l in &fit.links {
         for (i, sp) in l.spheres.iter().enumerate() {
             let c = sp.centre;

@@ -777,7 +777,8 @@ pub fn gate_hints(failed: &[&str]) -> Vec<&'static str> {
         hints.push(
             "a larger controller barrier for the same boundary (`--barrier 2` or 3; on the \
              dual Panda under mesh truth it took the default boundary from 5 to 1 to 0 \
-             contacts in 1,001 runs at one seed, 2 at another)",
+             contacts in 1,001 runs at one seed, 2 at another), or a margin in the labels: \
+             spheres grown by `tandem robot spheres --pad 0.02` took it to 0 in 2,002",
         );
     }
     if failed.iter().any(|f| f.starts_with("workspace")) {

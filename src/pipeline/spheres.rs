@@ -16,6 +16,8 @@ pub struct FitSpheresJob {
     pub robot: PathBuf,
     pub budget: usize,
     pub seed: u64,
+    /// Margin added to every fitted radius, m (`--pad`).
+    pub pad: f64,
     /// `--package-path` directories (searched before `ROS_PACKAGE_PATH`).
     pub package_paths: Vec<PathBuf>,
     pub force: bool,
@@ -62,9 +64,16 @@ impl FitSpheresJob {
             robot,
             budget,
             seed,
+            pad: 0.0,
             package_paths,
             force,
         }
+    }
+
+    /// Spheres grown by `pad` m after the fit (a safety margin).
+    pub fn pad(mut self, pad: f64) -> Self {
+        self.pad = pad;
+        self
     }
 
     pub fn run(&self, progress: &mut dyn Progress) -> Result<SpheresWritten, FitSpheresError> {
@@ -78,7 +87,7 @@ impl FitSpheresJob {
             .spheres
             .clone()
             .ok_or_else(|| FitSpheresError::NoSidecar(self.robot.clone()))?;
-        let params = FitParams::new(self.budget, self.seed);
+        let params = FitParams::new(self.budget, self.seed).pad(self.pad);
         let t0 = Instant::now();
         let fit = spheres::fit(&model, &params, progress)?;
         let total = t0.elapsed().as_secs_f64();
@@ -109,6 +118,9 @@ impl std::fmt::Display for FitSpheresJob {
             self.budget,
             self.seed
         )?;
+        if self.pad > 0.0 {
+            write!(f, " --pad {}", self.pad)?;
+        }
         for p in &self.package_paths {
             write!(f, " --package-path {}", p.display())?;
         }

@@ -788,9 +788,14 @@ pub fn spheres_text(w: &crate::pipeline::SpheresWritten) -> String {
     );
     let total: usize = w.fit.reports.iter().map(|r| r.spheres).sum();
     let over: f64 = w.fit.reports.iter().map(|r| r.overshoot_volume).sum();
+    let padded = if w.fit.params.pad > 0.0 {
+        format!(" (radii padded by {} m)", w.fit.params.pad)
+    } else {
+        String::new()
+    };
     let _ = writeln!(
         t,
-        "{total} spheres, overshoot {:.3} l in all; fit {:.3} s, checks {:.3} s; wrote {}",
+        "{total} spheres{padded}, overshoot {:.3} l in all; fit {:.3} s, checks {:.3} s; wrote {}",
         over * 1e3,
         w.fit_seconds,
         w.check_seconds,

@@ -850,3 +850,78 @@ fn the_derived_iiwa7_has_the_default_cells_features_and_meshes() {
         );
     }
 }
+
+/// `robot spheres --pad M` writes the spheres the same fit gives without it, each radius
+/// grown by M and the margin recorded in `[fit]`: the shipped padded Panda
+/// (`panda-padded.spheres.toml`) is panda.spheres.toml's fit plus 0.02 m, sphere for
+/// sphere. A negative margin is refused in one line (exit 2).
+#[test]
+fn padded_spheres_are_the_fitted_ones_grown_by_the_margin() {
+    let d = tempfile::tempdir().unwrap();
+    let k = root().join("kinematics");
+    let robot = d.path().join("p.toml");
+    let text = std::fs::read_to_string(k.join("panda.toml"))
+        .unwrap()
+        .replace(
+            "file = \"example-robot-data",
+            &format!("file = \"{}/example-robot-data", k.display()),
+        )
+        .replace(
+            "spheres = \"panda.spheres.toml\"",
+            "spheres = \"p.spheres.toml\"",
+        );
+    std::fs::write(&robot, text).unwrap();
+    let args = [
+        "robot",
+        "spheres",
+        s(&robot),
+        "--budget",
+        "12",
+        "--seed",
+        "0",
+        "--pad",
+        "0.02",
+    ];
+    ok(&args);
+    let sidecar = |p: &std::path::Path| -> Vec<(String, String, f64)> {
+        let t: toml::Table = std::fs::read_to_string(p).unwrap().parse().unwrap();
+        t["point"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| {
+                (
+                    p["name"].to_string(),
+                    p["offset"].to_string(),
+                    p["radius"].as_float().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let padded = sidecar(&d.path().join("p.spheres.toml"));
+    let fitted = sidecar(&k.join("panda.spheres.toml"));
+    assert_eq!(padded.len(), fitted.len());
+    for ((n1, o1, r1), (n2, o2, r2)) in padded.iter().zip(&fitted) {
+        assert_eq!((n1, o1), (n2, o2));
+        assert_eq!(*r1, r2 + 0.02, "{n1}");
+    }
+    assert_eq!(sidecar(&k.join("panda-padded.spheres.toml")), padded);
+    ok(&["setup", "check", "kinematics/dual-panda-padded.toml"]);
+    let written = std::fs::read_to_string(d.path().join("p.spheres.toml")).unwrap();
+    assert!(written.contains("\npad = 0.02\n") && written.contains("--pad 0.02`"));
+    let out = crate::common::tandem(&[
+        "robot",
+        "spheres",
+        s(&robot),
+        "--budget",
+        "12",
+        "--pad=-0.01",
+        "--force",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--pad -0.01") && err.lines().count() == 1,
+        "{err}"
+    );
+}
