@@ -906,7 +906,18 @@ fn padded_spheres_are_the_fitted_ones_grown_by_the_margin() {
         assert_eq!(*r1, r2 + 0.02, "{n1}");
     }
     assert_eq!(sidecar(&k.join("panda-padded.spheres.toml")), padded);
-    ok(&["setup", "check", "kinematics/dual-panda-padded.toml"]);
+    // The shipped padded UR5 likewise.
+    let (ur5, ur5_padded) = (
+        sidecar(&k.join("ur5.spheres.toml")),
+        sidecar(&k.join("ur5-padded.spheres.toml")),
+    );
+    assert_eq!(ur5.len(), ur5_padded.len());
+    for ((n1, o1, r1), (n2, o2, r2)) in ur5_padded.iter().zip(&ur5) {
+        assert_eq!((n1, o1, *r1), (n2, o2, r2 + 0.02));
+    }
+    for cell in ["dual-panda-padded", "ur5-panda-padded"] {
+        ok(&["setup", "check", &format!("kinematics/{cell}.toml")]);
+    }
     let written = std::fs::read_to_string(d.path().join("p.spheres.toml")).unwrap();
     assert!(written.contains("\npad = 0.02\n") && written.contains("--pad 0.02`"));
     let out = crate::common::tandem(&[
