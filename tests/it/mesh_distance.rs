@@ -898,23 +898,21 @@ fn padded_spheres_are_the_fitted_ones_grown_by_the_margin() {
             })
             .collect()
     };
+    // Sphere for sphere: the same name and centre, the radius + 0.02 m.
+    let assert_padded = |padded: &[(String, String, f64)], fitted: &[(String, String, f64)]| {
+        assert_eq!(padded.len(), fitted.len());
+        for ((n1, o1, r1), (n2, o2, r2)) in padded.iter().zip(fitted) {
+            assert_eq!((n1, o1, *r1), (n2, o2, r2 + 0.02));
+        }
+    };
     let padded = sidecar(&d.path().join("p.spheres.toml"));
-    let fitted = sidecar(&k.join("panda.spheres.toml"));
-    assert_eq!(padded.len(), fitted.len());
-    for ((n1, o1, r1), (n2, o2, r2)) in padded.iter().zip(&fitted) {
-        assert_eq!((n1, o1), (n2, o2));
-        assert_eq!(*r1, r2 + 0.02, "{n1}");
-    }
+    assert_padded(&padded, &sidecar(&k.join("panda.spheres.toml")));
     assert_eq!(sidecar(&k.join("panda-padded.spheres.toml")), padded);
     // The shipped padded UR5 likewise.
-    let (ur5, ur5_padded) = (
-        sidecar(&k.join("ur5.spheres.toml")),
-        sidecar(&k.join("ur5-padded.spheres.toml")),
+    assert_padded(
+        &sidecar(&k.join("ur5-padded.spheres.toml")),
+        &sidecar(&k.join("ur5.spheres.toml")),
     );
-    assert_eq!(ur5.len(), ur5_padded.len());
-    for ((n1, o1, r1), (n2, o2, r2)) in ur5_padded.iter().zip(&ur5) {
-        assert_eq!((n1, o1, *r1), (n2, o2, r2 + 0.02));
-    }
     for cell in ["dual-panda-padded", "ur5-panda-padded"] {
         ok(&["setup", "check", &format!("kinematics/{cell}.toml")]);
     }
