@@ -927,10 +927,5 @@ fn padded_spheres_are_the_fitted_ones_grown_by_the_margin() {
         "--pad=-0.01",
         "--force",
     ]);
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("--pad -0.01") && err.lines().count() == 1,
-        "{err}"
-    );
+    crate::common::assert_input_error(&out, &["--pad -0.01"]);
 }
