@@ -65,6 +65,10 @@ pub struct SvmArgs {
     /// the default OCAS-style line search and cutting point; for reproducing earlier models.
     #[arg(long)]
     pub no_line_search: bool,
+    /// Sweep every training point every iteration instead of leaving out the points that
+    /// stay well outside the margin (shrinking; the gap is checked on every point either way).
+    #[arg(long)]
+    pub no_shrinking: bool,
     /// Basis vectors added per iteration (pre-images of the new plane's residual, each
     /// after the previous ones were projected out); the budget fills in k_max / this many
     /// iterations.
@@ -132,6 +136,7 @@ pub fn run(args: SvmArgs, global: &GlobalArgs) -> Result<Outcome> {
         max_iter: args.max_iter,
         bias: args.bias,
         line_search: !args.no_line_search,
+        shrinking: !args.no_shrinking,
         basis_per_iteration: args.basis_per_iteration,
         memory: args.memory,
         cv: args.cv.map(|folds| CvSpec {

@@ -32,6 +32,9 @@ pub struct CvTaskKey {
     pub max_iter: usize,
     pub bias: bool,
     pub line_search: bool,
+    /// CPSP's shrinking (rows written before it existed were trained without: `false`).
+    #[serde(default)]
+    pub shrinking: bool,
     pub basis_per_iteration: usize,
     pub seed: u64,
     pub folds: usize,
@@ -75,6 +78,7 @@ pub(super) fn task_key(
         max_iter: job.max_iter,
         bias: job.bias,
         line_search: job.line_search,
+        shrinking: job.shrinking,
         basis_per_iteration: job.basis_per_iteration,
         seed: job.seed,
         folds: cv.folds,

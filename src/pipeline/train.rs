@@ -61,6 +61,10 @@ impl BoundaryMethod {
     }
 }
 
+fn default_shrinking() -> bool {
+    true
+}
+
 /// `tandem train svm`: a boundary model from SCA datasets of one arm pair.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainBoundaryJob {
@@ -77,6 +81,10 @@ pub struct TrainBoundaryJob {
     pub max_iter: usize,
     pub bias: bool,
     pub line_search: bool,
+    /// CPSP's shrinking: points that stay well outside the margin leave the sweeps, the gap
+    /// is checked on every point before stopping.
+    #[serde(default = "default_shrinking")]
+    pub shrinking: bool,
     /// Basis vectors CPSP adds per iteration (pre-images of one plane's residual).
     #[serde(default = "default_basis_per_iteration")]
     pub basis_per_iteration: usize,
@@ -140,6 +148,7 @@ impl TrainBoundaryJob {
             max_iter: 100_000,
             bias: false,
             line_search: true,
+            shrinking: true,
             basis_per_iteration: DEFAULT_BASIS_PER_ITERATION,
             memory: "8G".into(),
             cv: None,
@@ -189,6 +198,7 @@ impl TrainBoundaryJob {
             .cache_bytes(parse_bytes(&self.memory)?)
             .bias(self.bias)
             .line_search(self.line_search)
+            .shrinking(self.shrinking)
             .basis_per_iteration(self.basis_per_iteration))
     }
 
@@ -321,6 +331,7 @@ impl TrainBoundaryJob {
             ("bias", self.bias.to_string()),
             ("gamma_offset", self.gamma_offset.to_string()),
             ("line_search", self.line_search.to_string()),
+            ("shrinking", self.shrinking.to_string()),
             ("seed", self.seed.to_string()),
             ("max_iter", self.max_iter.to_string()),
             ("basis_per_iteration", self.basis_per_iteration.to_string()),
@@ -368,6 +379,7 @@ impl TrainBoundaryJob {
             )
             .flag("--bias", self.bias)
             .flag("--no-line-search", !self.line_search)
+            .flag("--no-shrinking", !self.shrinking)
             .opt_some(
                 "--basis-per-iteration",
                 (self.basis_per_iteration != defaults.basis_per_iteration)

@@ -23,7 +23,11 @@
 //!    re-projection of all planes onto the grown basis (least squares in the RKHS via Cholesky);
 //!    w_best stays in the old span, so its whitened coordinates just gain a zero;
 //! 5. solves the reduced dual QP over the working set (exact, warm-started active set,
-//!    [`super::qp`]) and drops planes inactive for `drop_inactive_after` iterations.
+//!    [`super::qp`]) and drops planes inactive for `drop_inactive_after` iterations;
+//! 6. with `shrinking` (the default, with the line search), leaves the points that stayed well
+//!    outside the margin out of the next sweeps ([`super::shrink`]); every stop first checks
+//!    the gap on every training point and puts back the left-out points that came near the
+//!    margin if it is above epsilon.
 //!
 //! The answer is w_best with the line search, the last working-set solution without. The line
 //! search cuts near the best point, where the planes describe the objective well: on the 30 deg
@@ -49,6 +53,7 @@ use super::kernel::{backward_solve, cut_between, dot, forward_solve, Basis, Prob
 use super::params::{BasisMethod, CpspParams};
 use super::preimage::grow_basis;
 use super::qp::solve_reporting_fallback;
+use super::shrink::{ActiveSet, Outside, SHRINK_MARGIN};
 use super::{validate_training_set, SparseRbfModel, SvmError};
 use crate::util::hash::SplitMix64;
 
@@ -108,6 +113,13 @@ pub struct CpspReport {
     pub qp_time: Duration,
     /// Working-set QPs the active-set solver gave up on, left to Clarabel.
     pub qp_fallbacks: usize,
+    /// Shrinking: points left out of the sweeps when training stopped (checked at the answer).
+    pub left_out_points: usize,
+    /// Shrinking: times the sweeps were narrowed to the points near the margin.
+    pub compactions: usize,
+    /// Shrinking: times every point was put back because the final check found the gap on
+    /// the whole set above epsilon.
+    pub restores: usize,
 }
 
 /// A cutting plane of the working set.
@@ -121,6 +133,9 @@ pub(super) struct Plane {
     /// L^{-1} K_B,X c_y: whitened coordinates of the plane's projection onto span(B).
     pub(super) whitened: Vec<f64>,
     pub(super) last_active: usize,
+    /// Members that shrinking left out after the plane was cut; `bits` covers the active
+    /// points only.
+    pub(super) outside: Outside,
 }
 
 /// Fits with no progress reporting.
@@ -156,11 +171,15 @@ pub fn fit_with_progress(
             needed: block_bytes,
         });
     }
-    let cache_rows =
-        ((params.cache_bytes - block_bytes) / (n * std::mem::size_of::<f32>())).min(params.k_max);
+    // Cached rows of K(B, X) that fit the budget for `points` columns.
+    let capacity = |points: usize| {
+        ((params.cache_bytes - block_bytes) / (points.max(1) * std::mem::size_of::<f32>()))
+            .min(params.k_max)
+    };
 
-    let problem = Problem::new(x, y, params.gamma());
-    let mut basis = Basis::new(&problem, cache_rows);
+    let full = Problem::new(x, y, params.gamma()).into_owned();
+    let mut basis = Basis::new(&full, capacity(n));
+    let mut active = ActiveSet::new(n, params.shrinking && params.line_search);
     let c1 = params.c * n as f64;
     let mut rng = SplitMix64::new(params.seed);
     let mut planes: Vec<Plane> = Vec::new();
@@ -179,7 +198,7 @@ pub fn fit_with_progress(
         let t = Instant::now();
         for i in 0..n {
             let z: Vec<f64> = x.row(i).to_vec();
-            basis.push(&problem, &z, &[]);
+            basis.push(&full, &z, &[]);
         }
         times.basis_row += t.elapsed();
     }
@@ -190,7 +209,6 @@ pub fn fit_with_progress(
     let mut best_fill_primal = f64::INFINITY;
     let mut converged_at = None;
     let mut fill_stall = 0usize;
-    let words = n.div_ceil(64);
     let inv_n = 1.0 / n as f64;
     // With `line_search`: the best point so far (whitened w, bias, f on the training set) and
     // the last line-search step.
@@ -198,6 +216,8 @@ pub fn fit_with_progress(
     let mut last_step = 0.0;
     let (violation, primal, converged) = loop {
         iteration += 1;
+        // The points the sweeps cover (all of them unless shrinking left some out).
+        let problem = active.problem(&full);
         // 1. f at the working-set solution on the full training set, the point to cut at and the
         // products of its plane with the basis, all in one pass over K(B, X).
         weights.resize(basis.len(), 0.0);
@@ -208,9 +228,9 @@ pub fn fit_with_progress(
             let mu = params.cutting_point;
             let first = iteration == 1;
             let pass = if first {
-                basis.pass(&problem, &weights, bias)
+                basis.pass(problem, &weights, bias)
             } else {
-                basis.pass_between(&problem, &weights, bias, &best.f, mu)
+                basis.pass_between(problem, &weights, bias, &best.f, mu)
             };
             times.kernel += t.elapsed();
             let t = Instant::now();
@@ -231,15 +251,17 @@ pub fn fit_with_progress(
             } else {
                 last_step = line_search(&best, &whitened_w, bias, &f_ws, &problem.y, params.c);
                 best.advance(last_step, &whitened_w, bias, &f_ws);
+                active.observe(&full, &f_ws, &best.f);
             }
             times.line_search += t.elapsed();
             (f_cut, pass.products)
         } else {
-            let pass = basis.pass(&problem, &weights, bias);
+            let pass = basis.pass(problem, &weights, bias);
             times.kernel += t.elapsed();
             (pass.f, pass.products)
         };
-        let mut bits = vec![0u64; words];
+        let problem = active.problem(&full);
+        let mut bits = vec![0u64; problem.n.div_ceil(64)];
         let (mut hinge_sum, mut count, mut signed) = (0.0, 0usize, 0.0);
         for (i, (&fi, &yi)) in f.iter().zip(&problem.y).enumerate() {
             let margin = yi * fi;
@@ -288,16 +310,46 @@ pub fn fit_with_progress(
             }
             let patience_over = params.fill_patience.is_some_and(|p| fill_stall >= p);
             if !params.fill_basis || basis.len() >= params.k_max || patience_over || count == 0 {
-                break (violation, primal, true);
+                let t = Instant::now();
+                let settled = settle(
+                    &mut active,
+                    &full,
+                    &mut basis,
+                    &mut planes,
+                    &mut best,
+                    (violation, primal, dual),
+                    params,
+                    capacity,
+                    true,
+                );
+                times.kernel += t.elapsed();
+                match settled {
+                    Some((violation, primal)) => break (violation, primal, true),
+                    None => continue,
+                }
             }
         }
         if iteration >= params.max_iterations {
-            break (violation, primal, filling);
+            let settled = settle(
+                &mut active,
+                &full,
+                &mut basis,
+                &mut planes,
+                &mut best,
+                (violation, primal, dual),
+                params,
+                capacity,
+                false,
+            );
+            let (violation, primal) = settled.unwrap_or((violation, primal));
+            break (violation, primal, violation <= params.epsilon);
         }
 
         // 2. Add the plane (unless the working set already holds it).
         let hash = hash_bits(&bits);
-        let existing = planes.iter().position(|p| p.hash == hash && p.bits == bits);
+        let existing = planes
+            .iter()
+            .position(|p| p.hash == hash && p.bits == bits && p.outside.is_empty());
         let plane_index = match existing {
             Some(index) => index,
             None => {
@@ -308,6 +360,7 @@ pub fn fit_with_progress(
                     offset: count as f64 * inv_n,
                     bias_component: signed * inv_n,
                     last_active: iteration,
+                    outside: Outside::default(),
                 });
                 alpha.push(0.0);
                 planes.len() - 1
@@ -330,7 +383,7 @@ pub fn fit_with_progress(
             };
             grew = grow_basis(
                 grow_params,
-                &problem,
+                problem,
                 &mut basis,
                 &mut planes,
                 plane_index,
@@ -342,7 +395,25 @@ pub fn fit_with_progress(
         // best point): nothing can change any more.
         let stalled = existing.is_some() && (!params.line_search || last_step == 0.0);
         if !grew && (stalled || filling) {
-            break (violation, primal, filling);
+            let t = Instant::now();
+            let settled = settle(
+                &mut active,
+                &full,
+                &mut basis,
+                &mut planes,
+                &mut best,
+                (violation, primal, dual),
+                params,
+                capacity,
+                true,
+            );
+            times.kernel += t.elapsed();
+            match settled {
+                Some((violation, primal)) => {
+                    break (violation, primal, violation <= params.epsilon)
+                }
+                None => continue,
+            }
         }
 
         // 4. Re-solve the working-set QP.
@@ -442,6 +513,11 @@ pub fn fit_with_progress(
             }
         }
         weights = backward_solve(&basis.chol, &whitened_w);
+
+        // 6. Leave out the points that stayed well outside the margin (see `shrink`).
+        let t = Instant::now();
+        active.maybe_shrink(&full, &mut basis, &mut planes, &mut best.f);
+        times.kernel += t.elapsed();
     };
 
     if params.line_search {
@@ -473,6 +549,9 @@ pub fn fit_with_progress(
         basis_row_time: times.basis_row,
         qp_time: times.qp,
         qp_fallbacks,
+        left_out_points: active.left_out(&full),
+        compactions: active.compactions,
+        restores: active.restores,
     };
     Ok((model, report))
 }
@@ -569,7 +648,54 @@ fn line_search(best: &BestPoint, whitened: &[f64], bias: f64, f: &[f64], y: &[f6
     }
 }
 
-fn hash_bits(bits: &[u64]) -> u64 {
+/// At a stop with points left out by shrinking: f at the best point on them, and the true
+/// primal and gap over the whole training set in place of the tracked ones (`at`: violation,
+/// primal, dual). Returns them; or, when the true gap is above epsilon and `may_resume`, puts
+/// the left-out points with y f below the shrink margin back and returns `None` (the caller
+/// iterates on). Without left-out points, `at`'s.
+#[allow(clippy::too_many_arguments)]
+fn settle(
+    active: &mut ActiveSet,
+    full: &Problem<'static>,
+    basis: &mut Basis,
+    planes: &mut [Plane],
+    best: &mut BestPoint,
+    at: (f64, f64, f64),
+    params: &CpspParams,
+    capacity: impl Fn(usize) -> usize,
+    may_resume: bool,
+) -> Option<(f64, f64)> {
+    let (violation, primal, dual) = at;
+    if active.left_out(full) == 0 {
+        return Some((violation, primal));
+    }
+    let left_out = active.left_out_indices(full.n);
+    best.whitened.resize(basis.len(), 0.0);
+    let weights = backward_solve(&basis.chol, &best.whitened);
+    let f = basis.expansion_values(&full.subset(&left_out), &weights, best.bias);
+    let hinge: f64 = f
+        .iter()
+        .zip(&left_out)
+        .map(|(&fi, &i)| (1.0 - full.y[i] * fi).max(0.0))
+        .sum();
+    let primal = primal + params.c * hinge;
+    let violation = (primal - dual) / (params.c * full.n as f64);
+    if violation > params.epsilon && may_resume {
+        let back: Vec<(usize, f64)> = left_out
+            .iter()
+            .zip(&f)
+            .filter(|(&i, &fi)| full.y[i] * fi < SHRINK_MARGIN)
+            .map(|(&i, &fi)| (i, fi))
+            .collect();
+        if !back.is_empty() {
+            active.put_back(full, basis, planes, &mut best.f, &back, capacity);
+            return None;
+        }
+    }
+    Some((violation, primal))
+}
+
+pub(super) fn hash_bits(bits: &[u64]) -> u64 {
     bits.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &w| {
         (h ^ w).wrapping_mul(0x0000_0100_0000_01b3).rotate_left(5)
     })
@@ -589,6 +715,10 @@ pub struct CpspProfile {
     /// New basis rows: K(z, B), the Cholesky row, K(z, X) and its plane products.
     pub basis_rows: f64,
     pub qp: f64,
+    /// Shrinking: points left out of the sweeps at the end, compactions, restores.
+    pub left_out_points: usize,
+    pub compactions: usize,
+    pub restores: usize,
 }
 
 impl std::fmt::Display for CpspProfile {
@@ -610,7 +740,16 @@ impl std::fmt::Display for CpspProfile {
             self.preimage_search,
             self.basis_rows,
             self.qp
-        )
+        )?;
+        if self.compactions > 0 {
+            writeln!(
+                f,
+                "shrinking: {} points left out of the sweeps at the end ({} compactions, {} restores; \
+                 the gap was checked on every point)",
+                self.left_out_points, self.compactions, self.restores
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -624,6 +763,9 @@ impl From<&CpspReport> for CpspProfile {
             preimage_search: r.preimage_time.as_secs_f64(),
             basis_rows: r.basis_row_time.as_secs_f64(),
             qp: r.qp_time.as_secs_f64(),
+            left_out_points: r.left_out_points,
+            compactions: r.compactions,
+            restores: r.restores,
         }
     }
 }

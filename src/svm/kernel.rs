@@ -37,6 +37,9 @@ pub(crate) struct Problem<'a> {
     pub centered_t: Vec<f32>,
     pub norms: Vec<f32>,
     pub chunks: Vec<(usize, usize)>,
+    /// 1 / the size of the whole training set: the 1/n of the 1-slack planes. It differs from
+    /// 1 / `n` on a [`Self::subset`] (CPSP's shrinking sweeps only the points near the margin).
+    pub inv_n: f64,
 }
 
 impl<'a> Problem<'a> {
@@ -86,6 +89,49 @@ impl<'a> Problem<'a> {
             centered_t,
             norms,
             chunks,
+            inv_n: 1.0 / n as f64,
+        }
+    }
+
+    /// The same problem owning its features (a copy of n x d f64: small beside K(B, X)).
+    pub(crate) fn into_owned(self) -> Problem<'static> {
+        Problem {
+            x: CowArray::from(self.x.into_owned()),
+            ..self
+        }
+    }
+
+    /// The points `rows` (indices into this problem, any order) as a problem of their own with
+    /// the same centring, kernel and 1/n: kernel values against a basis are the same bits as
+    /// this problem's, so cached rows can be carried over column by column.
+    pub(crate) fn subset(&self, rows: &[usize]) -> Problem<'static> {
+        let (n, d) = (rows.len(), self.d);
+        let mut x = Vec::with_capacity(n * d);
+        let mut centered = Array2::<f32>::zeros((n, d));
+        let mut centered_t = vec![0.0f32; n * d];
+        for (a, &i) in rows.iter().enumerate() {
+            x.extend_from_slice(self.row(i));
+            centered.row_mut(a).assign(&self.centered.row(i));
+            for j in 0..d {
+                centered_t[j * n + a] = self.centered[[i, j]];
+            }
+        }
+        let x = Array2::from_shape_vec((n, d), x).expect("rows of d features each");
+        Problem {
+            x: CowArray::from(x),
+            y: rows.iter().map(|&i| self.y[i]).collect(),
+            n,
+            d,
+            gamma: self.gamma,
+            mean: self.mean.clone(),
+            centered,
+            centered_t,
+            norms: rows.iter().map(|&i| self.norms[i]).collect(),
+            chunks: (0..n)
+                .step_by(CHUNK_COLS)
+                .map(|s| (s, (s + CHUNK_COLS).min(n)))
+                .collect(),
+            inv_n: self.inv_n,
         }
     }
 
@@ -273,8 +319,7 @@ impl Basis {
                 *t += p;
             }
         }
-        let inv_n = 1.0 / problem.n as f64;
-        products.iter_mut().for_each(|t| *t *= inv_n);
+        products.iter_mut().for_each(|t| *t *= problem.inv_n);
         Pass { f, products }
     }
 
@@ -342,8 +387,7 @@ impl Basis {
         if cache_row {
             self.cached_rows += 1;
         }
-        let inv_n = 1.0 / problem.n as f64;
-        products.iter_mut().for_each(|p| *p *= inv_n);
+        products.iter_mut().for_each(|p| *p *= problem.inv_n);
         Some((l, products))
     }
 
@@ -377,7 +421,7 @@ impl Basis {
                 sums
             })
             .collect();
-        let inv_n = 1.0 / problem.n as f64;
+        let inv_n = problem.inv_n;
         let mut products = vec![0.0; planes.len() * count];
         for sums in parts {
             for (p, s) in products.iter_mut().zip(sums) {
@@ -408,11 +452,289 @@ impl Basis {
         row
     }
 
+    /// Moves the cache to `new`, whose column q is column `origin[q]` of `old`, or a point
+    /// `old` holds no values for (`None`), with room for `capacity_rows` rows: the first
+    /// min(|B|, capacity_rows) rows are copied where `old` cached them and computed where it
+    /// did not. CPSP's shrinking narrows the sweeps to the points near the margin this way (a
+    /// gather of the cached values, about one sweep's reads) and puts points back the same way
+    /// (computing only their columns).
+    pub(crate) fn remap(
+        &mut self,
+        old: &Problem,
+        new: &Problem,
+        origin: &[Option<usize>],
+        capacity_rows: usize,
+    ) {
+        let rows = self.len().min(capacity_rows);
+        let carried = self.cached_rows.min(rows);
+        let cache: Vec<Vec<f32>> = new
+            .chunks
+            .par_iter()
+            .map(|&(s, e)| {
+                let width = e - s;
+                let columns = &origin[s..e];
+                // Carried columns in runs that share a source tile and a destination tile:
+                // each run copies a few lanes of consecutive rows of one source block.
+                let runs = carried_runs(self, old, columns);
+                // Columns `old` has no values for, computed for every row in one block.
+                let missing: Vec<usize> = (0..width).filter(|&q| columns[q].is_none()).collect();
+                let fresh = (!missing.is_empty() && rows > 0).then(|| {
+                    let points: Vec<usize> = missing.iter().map(|&q| s + q).collect();
+                    let sub = new.subset(&points);
+                    self.kernel_block(&sub, (0, rows), (0, sub.n))
+                });
+                // Rows past what `old` cached (the budget holds more rows for fewer columns).
+                let grown =
+                    (carried < rows).then(|| self.kernel_block(new, (carried, rows), (s, e)));
+                let mut out = vec![0.0f32; capacity_rows * width];
+                let mut next_missing = 0;
+                for t0 in (0..width).step_by(PASS_TILE) {
+                    let t1 = (t0 + PASS_TILE).min(width);
+                    let tile = CacheTile::new(t0 / PASS_TILE, t1 - t0, capacity_rows);
+                    for run in runs.iter().filter(|r| r.column >= t0 && r.column < t1) {
+                        let source = &self.cache[run.chunk];
+                        let lanes = run.lanes.len();
+                        for j in 0..carried {
+                            let from = &source[run.start + j * run.stride..][..run.stride];
+                            let to = &mut tile.row_mut(&mut out, j)[run.column - t0..][..lanes];
+                            for (v, &lane) in to.iter_mut().zip(&run.lanes) {
+                                *v = from[lane as usize];
+                            }
+                        }
+                    }
+                    if let Some(block) = &grown {
+                        for j in carried..rows {
+                            let at = (j - carried) * width;
+                            tile.row_mut(&mut out, j)
+                                .copy_from_slice(&block[at + t0..at + t1]);
+                        }
+                    }
+                    if let Some(block) = &fresh {
+                        let m = missing.len();
+                        while next_missing < m && missing[next_missing] < t1 {
+                            let q = missing[next_missing];
+                            for j in 0..rows {
+                                tile.row_mut(&mut out, j)[q - t0] = block[j * m + next_missing];
+                            }
+                            next_missing += 1;
+                        }
+                    }
+                }
+                out
+            })
+            .collect();
+        self.cache = cache;
+        self.cached_rows = rows;
+        self.cache_capacity_rows = capacity_rows;
+    }
+
+    /// Narrows the cache in place to the columns `kept` (ascending indices into `old`, the
+    /// problem the cache was filled for): new column q holds old column kept[q]. Only a
+    /// small staging buffer is allocated and the chunks past the new last one are freed, so
+    /// shrinking never raises the memory peak above the first cache.
+    ///
+    /// Why in place is safe: kept[q] >= q, so a destination tile lies at or before every
+    /// tile it reads. Tiles go in batches in ascending order: a batch's new contents are
+    /// gathered from the sources (in parallel, into the buffer) before any of its tiles is
+    /// written, and later batches read only tiles at or after their own, never the ones
+    /// written before.
+    pub(crate) fn compact(&mut self, old: &Problem, kept: &[usize]) {
+        /// Tiles per batch: a buffer of 64 x 3000 rows x 64 f32 (48 MB at k_max 3000).
+        const BATCH_TILES: usize = 64;
+        let rows = self.cached_rows;
+        let capacity = self.cache_capacity_rows;
+        let n = kept.len();
+        let tiles_per_chunk = CHUNK_COLS / PASS_TILE;
+        let width = |points: usize, t: usize| PASS_TILE.min(points - t * PASS_TILE);
+        let start = |t: usize| (t % tiles_per_chunk) * PASS_TILE * capacity;
+        if rows > 0 && n > 0 {
+            let tiles = n.div_ceil(PASS_TILE);
+            let mut staging: Vec<Vec<f32>> = Vec::new();
+            for first in (0..tiles).step_by(BATCH_TILES) {
+                let batch = first..(first + BATCH_TILES).min(tiles);
+                staging.resize_with(batch.len(), Vec::new);
+                let cache = &self.cache;
+                staging
+                    .par_iter_mut()
+                    .zip(batch.clone())
+                    .for_each(|(out, t)| {
+                        let w = width(n, t);
+                        out.resize(rows * w, 0.0);
+                        // Consecutive columns from one source tile: a few lanes of each of
+                        // its rows, the rows read in order.
+                        let mut q = t * PASS_TILE;
+                        while q < t * PASS_TILE + w {
+                            let source = kept[q] / PASS_TILE;
+                            let mut end = q + 1;
+                            while end < t * PASS_TILE + w && kept[end] / PASS_TILE == source {
+                                end += 1;
+                            }
+                            let lanes: Vec<usize> =
+                                kept[q..end].iter().map(|&o| o % PASS_TILE).collect();
+                            let stride = width(old.n, source);
+                            let block = &cache[source / tiles_per_chunk][start(source)..];
+                            let lane0 = q - t * PASS_TILE;
+                            for j in 0..rows {
+                                let from = &block[j * stride..(j + 1) * stride];
+                                let to = &mut out[j * w + lane0..j * w + lane0 + lanes.len()];
+                                for (v, &l) in to.iter_mut().zip(&lanes) {
+                                    *v = from[l];
+                                }
+                            }
+                            q = end;
+                        }
+                    });
+                // The batch's tiles as disjoint blocks of their chunks, then written.
+                let mut blocks: Vec<&mut [f32]> = Vec::with_capacity(batch.len());
+                let (first_chunk, last_chunk) = (
+                    batch.start / tiles_per_chunk,
+                    (batch.end - 1) / tiles_per_chunk,
+                );
+                for (c, chunk) in self.cache[first_chunk..=last_chunk].iter_mut().enumerate() {
+                    let c = first_chunk + c;
+                    for (i, block) in chunk.chunks_mut(PASS_TILE * capacity).enumerate() {
+                        if batch.contains(&(c * tiles_per_chunk + i)) {
+                            blocks.push(block);
+                        }
+                    }
+                }
+                blocks
+                    .par_iter_mut()
+                    .zip(&staging)
+                    .for_each(|(block, out)| block[..out.len()].copy_from_slice(out));
+            }
+        }
+        self.cache.truncate(n.div_ceil(CHUNK_COLS));
+    }
+
+    /// sum_i y_i K(b_j, x_i) over every point of `problem` (in order, f64 sums of the f32
+    /// kernel row).
+    pub(crate) fn labelled_row_sum(&self, problem: &Problem, j: usize) -> f64 {
+        let row = self.kernel_block(problem, (j, j + 1), (0, problem.n));
+        let mut sum = -0.0f64;
+        for (&v, &y) in row.iter().zip(&problem.y) {
+            sum += y * v as f64;
+        }
+        sum
+    }
+
+    /// f_i = sum_j w_j K(b_j, x_i) + bias on every point of `problem`, computed afresh (no
+    /// cache): CPSP's check of the points its shrinking left out. Row by row on the transposed
+    /// data ([`Self::kernel_row`]): a chunk's f and kernel row stay in L1.
+    pub(crate) fn expansion_values(
+        &self,
+        problem: &Problem,
+        weights: &[f64],
+        bias: f64,
+    ) -> Vec<f64> {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        let parts: Vec<Vec<f64>> = problem
+            .chunks
+            .par_iter()
+            .map(|&cols| {
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: the CPU supports AVX2 (checked above).
+                    return unsafe { self.expansion_chunk_avx2(problem, weights, bias, cols) };
+                }
+                self.expansion_chunk(problem, weights, bias, cols)
+            })
+            .collect();
+        parts.concat()
+    }
+
+    /// [`Self::expansion_chunk`] compiled for AVX2 (no FMA: the portable bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn expansion_chunk_avx2(
+        &self,
+        problem: &Problem,
+        weights: &[f64],
+        bias: f64,
+        cols: (usize, usize),
+    ) -> Vec<f64> {
+        self.expansion_chunk(problem, weights, bias, cols)
+    }
+
+    /// f on the columns `cols` of `problem` for [`Self::expansion_values`].
+    #[inline(always)]
+    fn expansion_chunk(
+        &self,
+        problem: &Problem,
+        weights: &[f64],
+        bias: f64,
+        cols: (usize, usize),
+    ) -> Vec<f64> {
+        let mut f = vec![bias; cols.1 - cols.0];
+        for (j, &w) in weights.iter().enumerate() {
+            let row = self.kernel_row(problem, j, cols);
+            for (a, &v) in f.iter_mut().zip(&row) {
+                *a += w * v as f64;
+            }
+        }
+        f
+    }
+
+    /// Row j of K(B, X) over every column of `problem` (cached or recomputed).
+    #[cfg(test)]
+    pub(crate) fn full_row(&self, problem: &Problem, j: usize) -> Vec<f32> {
+        (0..problem.chunks.len())
+            .flat_map(|c| self.chunk_row(problem, c, j))
+            .collect()
+    }
+
     /// Basis points as a k x d matrix.
     pub(crate) fn points_matrix(&self, d: usize) -> Array2<f64> {
         Array2::from_shape_vec((self.len(), d), self.points.clone())
             .expect("basis points are stored as k x d")
     }
+}
+
+/// Consecutive columns of one destination chunk whose cached values sit in one tile of the
+/// source cache ([`Basis::remap`]).
+struct CarriedRun {
+    /// First destination column (within the chunk); the run never crosses a destination tile.
+    column: usize,
+    /// Source chunk, offset of the source tile's row 0, and its width (the row stride).
+    chunk: usize,
+    start: usize,
+    stride: usize,
+    /// Source lanes (columns within the source tile), one per destination column.
+    lanes: Vec<u8>,
+}
+
+/// The runs of a destination chunk's carried columns (`columns[q]` = source column).
+fn carried_runs(basis: &Basis, old: &Problem, columns: &[Option<usize>]) -> Vec<CarriedRun> {
+    let mut runs: Vec<CarriedRun> = Vec::new();
+    for (q, o) in columns.iter().enumerate() {
+        let Some(i) = *o else { continue };
+        let chunk = i / CHUNK_COLS;
+        let (s, e) = old.chunks[chunk];
+        let within = i - s;
+        let t = within / PASS_TILE;
+        let stride = PASS_TILE.min(e - s - t * PASS_TILE);
+        let start = CacheTile::new(t, stride, basis.cache_capacity_rows).start;
+        let lane = (within % PASS_TILE) as u8;
+        match runs.last_mut() {
+            Some(run)
+                if run.chunk == chunk
+                    && run.start == start
+                    && run.column + run.lanes.len() == q
+                    && q % PASS_TILE != 0 =>
+            {
+                run.lanes.push(lane)
+            }
+            _ => runs.push(CarriedRun {
+                column: q,
+                chunk,
+                start,
+                stride,
+                lanes: vec![lane],
+            }),
+        }
+    }
+    runs
 }
 
 /// sum over a plane's members i (ascending) of y_i K(b, x_i), for each of `rows` (one chunk of
@@ -599,7 +921,15 @@ pub(crate) fn exp_f32(x: f32) -> f32 {
         * z
         + r
         + 1.0;
-    let scaled = p * f32::from_bits((((n as i32) + 127) as u32) << 23);
+    // 2^n through the exponent bits. n is an integer in [-126, 127]; adding 1.5 * 2^23 puts it
+    // in the low mantissa bits exactly, read back with integer arithmetic: Rust's saturating
+    // `n as i32` compiled to one scalar conversion per lane and kept this from vectorising.
+    const MAGIC: f32 = 12_582_912.0;
+    let biased = (n + MAGIC)
+        .to_bits()
+        .wrapping_sub(MAGIC.to_bits())
+        .wrapping_add(127);
+    let scaled = p * f32::from_bits(biased << 23);
     if x <= -87.0 {
         0.0
     } else {

@@ -21,6 +21,7 @@ pub mod model;
 pub mod params;
 mod preimage;
 pub mod qp;
+mod shrink;
 pub mod synthetic;
 pub mod tune;
 

@@ -94,6 +94,11 @@ pub struct CpspParams {
     /// expansion instead of term by term; `false` keeps the term-by-term sums.
     #[serde(default = "default_line_search")]
     pub blocked_preimage: bool,
+    /// Leave points that stay well outside the margin out of the sweeps over K(B, X), and
+    /// check the gap on every point before stopping (SVM-light's shrinking; with
+    /// `line_search` only). `false` sweeps every point every iteration.
+    #[serde(default = "default_line_search")]
+    pub shrinking: bool,
 }
 
 fn default_line_search() -> bool {
@@ -132,6 +137,7 @@ impl CpspParams {
             line_search: default_line_search(),
             cutting_point: default_cutting_point(),
             blocked_preimage: true,
+            shrinking: true,
         }
     }
 
@@ -185,6 +191,10 @@ impl CpspParams {
     }
     pub fn blocked_preimage(mut self, on: bool) -> Self {
         self.blocked_preimage = on;
+        self
+    }
+    pub fn shrinking(mut self, on: bool) -> Self {
+        self.shrinking = on;
         self
     }
     pub fn cutting_point(mut self, mu: f64) -> Self {

@@ -205,7 +205,8 @@ impl Residual<'_, '_> {
 
 /// Adds up to `basis_per_iteration` basis vectors for plane `plane_index`'s residual, re-projecting the plane
 /// after each so the next pre-image targets what the previous ones left; returns how many were
-/// independent enough to add.
+/// independent enough to add. `problem` holds the points the sweeps cover (the plane members
+/// shrinking left out enter through [`Plane::outside`]).
 pub(super) fn grow_basis(
     params: &CpspParams,
     problem: &Problem,
@@ -233,7 +234,7 @@ pub(super) fn grow_basis(
         members.truncate(keep);
         members.sort_unstable();
     }
-    let inv_n = total as f64 / (keep as f64 * problem.n as f64);
+    let inv_n = total as f64 * problem.inv_n / keep as f64;
     let t = Instant::now();
     let blocked_members = if params.blocked_preimage {
         member_blocks(problem, &members, inv_n, params.sigma, PREIMAGE_PRECISION)
@@ -306,7 +307,17 @@ fn extend_other_planes(
     }
     let others: Vec<usize> = (0..planes.len()).filter(|&p| p != target).collect();
     let bits: Vec<&[u64]> = others.iter().map(|&p| planes[p].bits.as_slice()).collect();
-    let products = basis.plane_products(problem, rows.clone(), &bits);
+    let mut products = basis.plane_products(problem, rows.clone(), &bits);
+    // Members left out by shrinking: their own kernel rows, one task per plane that has any.
+    products
+        .par_iter_mut()
+        .zip(&others)
+        .filter(|(_, &p)| !planes[p].outside.is_empty())
+        .for_each(|(row_products, &p)| {
+            for (r, v) in row_products.iter_mut().zip(rows.clone()) {
+                *r += planes[p].outside.product(basis, v);
+            }
+        });
     for (&p, row_products) in others.iter().zip(products) {
         let plane = &mut planes[p];
         for (v, r_new) in rows.clone().zip(row_products) {
@@ -387,7 +398,11 @@ pub(super) fn add_preimage(
     for z in proposals {
         debug_assert_eq!(z.len(), d);
         if let Some((l, products)) = basis.push(problem, &z, &[target.bits.as_slice()]) {
-            extend_whitened(target, &l, products[0]);
+            let mut product = products[0];
+            if !target.outside.is_empty() {
+                product += target.outside.product(basis, basis.len() - 1);
+            }
+            extend_whitened(target, &l, product);
             added = true;
             break;
         }

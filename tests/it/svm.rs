@@ -416,3 +416,55 @@ fn bad_inputs_are_typed_errors() {
     // Malformed models are rejected instead of panicking at evaluation.
     assert!(SparseRbfModel::new(0.5, 0.0, Array2::zeros((3, 2)), Array1::zeros(2)).is_err());
 }
+
+/// Shrinking (on by default) leaves points out of the sweeps on a set large enough for it,
+/// yet the objective and gap it reports hold on every training point (recomputed here in
+/// f64), the model is as good as a fit without it, and its bits do not depend on the thread
+/// count.
+#[test]
+fn shrinking_keeps_the_gap_on_the_whole_set_and_the_bits_at_any_thread_count() {
+    let n = 12_000;
+    let (x, y) = circle(n, 21);
+    let (xt, yt) = circle(4000, 22);
+    let (c, epsilon) = (10.0, 1e-3);
+    let params = CpspParams::new(60, c, 0.5);
+    let run = |threads: usize, params: &CpspParams| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| svm::fit(params, x.view(), y.view()).unwrap())
+    };
+    let (shrunk, report) = run(2, &params);
+    assert!(
+        report.compactions > 0 && report.left_out_points >= 4096,
+        "{report:?}"
+    );
+    assert!(report.converged, "{report:?}");
+    let primal = primal_objective(&shrunk, x.view(), y.view(), c);
+    assert!(
+        (report.primal_objective - primal).abs() <= 1e-4 * primal,
+        "reported {} vs {primal}",
+        report.primal_objective
+    );
+    assert!(
+        primal - report.dual_objective <= c * n as f64 * epsilon + 1e-4 * primal,
+        "gap {} on the whole set",
+        primal - report.dual_objective
+    );
+    let (plain, plain_report) = run(2, &params.clone().shrinking(false));
+    assert_eq!(
+        (plain_report.compactions, plain_report.left_out_points),
+        (0, 0)
+    );
+    let a = shrunk.accuracy(xt.view(), yt.view()).unwrap();
+    let b = plain.accuracy(xt.view(), yt.view()).unwrap();
+    assert!((a - b).abs() < 0.01, "shrinking {a} vs without {b}");
+    let plain_primal = primal_objective(&plain, x.view(), y.view(), c);
+    assert!(
+        (primal - plain_primal).abs() <= 0.01 * plain_primal,
+        "{primal} vs {plain_primal}"
+    );
+    let (one, _) = run(1, &params);
+    assert_eq!(model_bits(&one), model_bits(&shrunk));
+}
