@@ -178,10 +178,11 @@ fn pair_suffixes(setup: &Setup) -> Vec<String> {
         .collect()
 }
 
-/// The Fig. 14 case is defined for two 7-joint arms (the paper's cell); other setups
-/// verify on the random scenarios alone.
+/// The Fig. 14 case is defined for 7-joint arms (the paper's cell, and its every-arm-to-
+/// one-point form for three or more, [`crate::verify::fig14`]); other setups verify on
+/// the random scenarios alone.
 fn fig14_applies(setup: &Setup) -> bool {
-    setup.arms.len() == 2 && setup.arms.iter().all(|a| a.arm.dof() == 7)
+    setup.arms.len() >= 2 && setup.arms.iter().all(|a| a.arm.dof() == 7)
 }
 
 /// Runs stages, skipping those whose stamp is current.

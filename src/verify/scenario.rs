@@ -60,25 +60,57 @@ pub const FIG14_START_DEG: [[f64; 7]; 2] = [
     [0.0, -40.0, 0.0, 70.0, 0.0, 0.0, 0.0],
 ];
 
-/// The Fig. 14 case for a setup of two 7-joint arms.
+/// Start configuration of every arm in the Fig. 14 case of three or more arms, deg: the
+/// upper arm tilted 20 deg back, the elbow at 90 deg, so the end effector is 0.39 m in
+/// front of the base at 0.69 m height. For arms facing a common centre (tri-iiwa.toml:
+/// bases 0.751 m from it) the end effectors start 0.62 m apart and the spheres 0.18 m
+/// apart surface to surface.
+pub const FIG14_RING_START_DEG: [f64; 7] = [0.0, 20.0, 0.0, 90.0, 0.0, 0.0, 0.0];
+
+/// The Fig. 14 case of a setup of 7-joint arms. Two arms: the paper's (both end effectors
+/// to [`FIG14_TARGET`] from [`FIG14_START_DEG`]). Three or more: the same idea for a
+/// shared cell, every end effector to one point, the centroid of the bases at the Fig. 14
+/// target's height, from [`FIG14_RING_START_DEG`]; the targets coincide, so the arms
+/// cannot all reach them and every pair's boundary is needed at once.
 pub fn fig14(setup: &Setup) -> Result<Scenario, VerifyError> {
-    if setup.arms.len() != 2 || setup.arms.iter().any(|a| a.arm.dof() != 7) {
+    if setup.arms.len() < 2 || setup.arms.iter().any(|a| a.arm.dof() != 7) {
         return Err(VerifyError::Params(format!(
-            "fig14: needs a setup of two 7-joint arms, {} has {} arms",
+            "fig14: needs a setup of two or more 7-joint arms, {} has {} arms",
             setup.name,
             setup.arms.len()
         )));
     }
-    let start: Vec<f64> = FIG14_START_DEG
-        .iter()
-        .flatten()
-        .map(|d| d.to_radians())
-        .collect();
+    let (start, targets): (Vec<f64>, Vec<[f64; 3]>) = if setup.arms.len() == 2 {
+        (
+            FIG14_START_DEG
+                .iter()
+                .flatten()
+                .map(|d| d.to_radians())
+                .collect(),
+            vec![FIG14_TARGET; 2],
+        )
+    } else {
+        let n = setup.arms.len() as f64;
+        let mut centre = [0.0, 0.0, FIG14_TARGET[2]];
+        for arm in &setup.arms {
+            let base = arm.arm.base.translation.vector;
+            centre[0] += base.x / n;
+            centre[1] += base.y / n;
+        }
+        (
+            setup
+                .arms
+                .iter()
+                .flat_map(|_| FIG14_RING_START_DEG.map(f64::to_radians))
+                .collect(),
+            vec![centre; setup.arms.len()],
+        )
+    };
     Ok(Scenario {
         name: "fig14".into(),
         kind: ScenarioKind::Fig14,
         start,
-        targets: vec![FIG14_TARGET; 2],
+        targets,
         draws: 1,
         simulated: 1,
         goal: None,

@@ -238,8 +238,30 @@ fn a_run_on_three_arms_trains_every_pair() {
         verify["summary"]["failures"].as_u64().unwrap(),
         "{verify}"
     );
-    // No Fig. 14 case on three arms; the plan says so.
-    assert_eq!(v["plan"]["fig14"], false, "{v}");
+    // The Fig. 14 case of three arms: every end effector to the bases' centroid at the
+    // paper's target height, all three moving at once.
+    assert_eq!(v["plan"]["fig14"], true, "{v}");
+    let fig14 = verify["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["scenario"]["kind"] == "fig14")
+        .unwrap_or_else(|| panic!("no fig14 scenario: {verify}"));
+    let targets = fig14["scenario"]["targets"].as_array().unwrap();
+    assert_eq!(targets.len(), 3);
+    for t in targets {
+        let t: Vec<f64> = t
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let centroid = [1.125833 / 3.0, -0.65, 0.55];
+        assert!(
+            t.iter().zip(centroid).all(|(a, b)| (a - b).abs() < 1e-6),
+            "{t:?}"
+        );
+    }
     assert_eq!(v["outputs"]["pairs"].as_array().unwrap().len(), 3);
 }
 
