@@ -80,6 +80,9 @@ pub struct IterationInfo {
     pub margin_violator_fraction: f64,
     /// True once the violation is below epsilon and only basis vectors are being added.
     pub filling: bool,
+    /// Training points this iteration's sweep covered (fewer than n once shrinking left
+    /// some out).
+    pub active_points: usize,
     pub elapsed: Duration,
 }
 
@@ -214,6 +217,26 @@ pub fn fit_with_progress(
     // the last line-search step.
     let mut best = BestPoint::default();
     let mut last_step = 0.0;
+    // Every stop goes through `settle`: with points left out by shrinking, the true primal
+    // and gap on the whole training set (and maybe points put back, iterating on).
+    macro_rules! settle_at_stop {
+        ($violation:expr, $primal:expr, $may_resume:expr) => {{
+            let t = Instant::now();
+            let settled = settle(
+                &mut active,
+                &full,
+                &mut basis,
+                &mut planes,
+                &mut best,
+                ($violation, $primal, dual),
+                params,
+                capacity,
+                $may_resume,
+            );
+            times.kernel += t.elapsed();
+            settled
+        }};
+    }
     let (violation, primal, converged) = loop {
         iteration += 1;
         // The points the sweeps cover (all of them unless shrinking left some out).
@@ -299,6 +322,7 @@ pub fn fit_with_progress(
             working_set_size: planes.len(),
             margin_violator_fraction: count as f64 * inv_n,
             filling,
+            active_points: problem.n,
             elapsed: start.elapsed(),
         });
         if filling {
@@ -310,37 +334,17 @@ pub fn fit_with_progress(
             }
             let patience_over = params.fill_patience.is_some_and(|p| fill_stall >= p);
             if !params.fill_basis || basis.len() >= params.k_max || patience_over || count == 0 {
-                let t = Instant::now();
-                let settled = settle(
-                    &mut active,
-                    &full,
-                    &mut basis,
-                    &mut planes,
-                    &mut best,
-                    (violation, primal, dual),
-                    params,
-                    capacity,
-                    true,
-                );
-                times.kernel += t.elapsed();
+                let settled = settle_at_stop!(violation, primal, true);
                 match settled {
-                    Some((violation, primal)) => break (violation, primal, true),
+                    Some((violation, primal)) => {
+                        break (violation, primal, violation <= params.epsilon)
+                    }
                     None => continue,
                 }
             }
         }
         if iteration >= params.max_iterations {
-            let settled = settle(
-                &mut active,
-                &full,
-                &mut basis,
-                &mut planes,
-                &mut best,
-                (violation, primal, dual),
-                params,
-                capacity,
-                false,
-            );
+            let settled = settle_at_stop!(violation, primal, false);
             let (violation, primal) = settled.unwrap_or((violation, primal));
             break (violation, primal, violation <= params.epsilon);
         }
@@ -395,19 +399,7 @@ pub fn fit_with_progress(
         // best point): nothing can change any more.
         let stalled = existing.is_some() && (!params.line_search || last_step == 0.0);
         if !grew && (stalled || filling) {
-            let t = Instant::now();
-            let settled = settle(
-                &mut active,
-                &full,
-                &mut basis,
-                &mut planes,
-                &mut best,
-                (violation, primal, dual),
-                params,
-                capacity,
-                true,
-            );
-            times.kernel += t.elapsed();
+            let settled = settle_at_stop!(violation, primal, true);
             match settled {
                 Some((violation, primal)) => {
                     break (violation, primal, violation <= params.epsilon)

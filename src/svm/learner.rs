@@ -34,11 +34,12 @@ impl Fit<Labelled<'_>> for Checked<CpspParams> {
     fn fit(&self, data: &Labelled<'_>, progress: &mut dyn Progress) -> Result<CpspFit, SvmError> {
         let fitted = fit_with_progress(self, data.x, data.y, |info| {
             progress.message(&format!(
-                "iteration {} basis {} violation {:.2e} objective {:.4e} elapsed {:.1} s",
+                "iteration {} basis {} violation {:.2e} objective {:.4e} swept {} elapsed {:.1} s",
                 info.iteration,
                 info.basis_size,
                 info.max_violation,
                 info.primal_objective,
+                info.active_points,
                 info.elapsed.as_secs_f64()
             ));
         });

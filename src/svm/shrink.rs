@@ -290,6 +290,17 @@ mod tests {
         (x, y)
     }
 
+    /// A plane's members as full-set indices, ascending: active ones by its bits, and the
+    /// left-out ones.
+    fn all_members(plane: &Plane, active: &ActiveSet) -> Vec<usize> {
+        let mut all: Vec<usize> = set_bits(&plane.bits, 0, active.indices.len())
+            .map(|a| active.indices[a])
+            .chain(plane.outside.indices.iter().copied())
+            .collect();
+        all.sort_unstable();
+        all
+    }
+
     /// Every cached value of the active problem's column a, row j, as bits.
     fn cache_bits(basis: &Basis, problem: &Problem) -> Vec<Vec<u32>> {
         let rows = basis.cached_rows;
@@ -378,12 +389,7 @@ mod tests {
                 assert_eq!(problem.row(a), full.row(i));
             }
             for (plane, m) in planes.iter().zip(&members) {
-                let mut got: Vec<usize> = set_bits(&plane.bits, 0, problem.n)
-                    .map(|a| active.indices[a])
-                    .chain(plane.outside.indices.iter().copied())
-                    .collect();
-                got.sort_unstable();
-                assert_eq!(&got, m);
+                assert_eq!(&all_members(plane, &active), m);
                 assert_eq!(plane.hash, hash_bits(&plane.bits));
             }
         }
@@ -416,12 +422,7 @@ mod tests {
             }
         }
         for (plane, m) in planes.iter().zip(&members) {
-            let mut got: Vec<usize> = set_bits(&plane.bits, 0, problem.n)
-                .map(|a| active.indices[a])
-                .chain(plane.outside.indices.iter().copied())
-                .collect();
-            got.sort_unstable();
-            assert_eq!(&got, m);
+            assert_eq!(&all_members(plane, &active), m);
             assert!(plane
                 .outside
                 .indices

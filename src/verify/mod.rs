@@ -57,7 +57,9 @@
 //! # Scenarios, runs, verdict
 //!
 //! - Fig. 14: targets (0, -0.6, 0.55) m for both arms ([`scenario::FIG14_TARGET`]),
-//!   from fixed start poses; the targets coincide, so they cannot both be reached.
+//!   from fixed start poses; the targets coincide, so they cannot both be reached. On
+//!   three or more arms every end effector goes to the centroid of the bases at the same
+//!   height ([`scenario::fig14`]), all arms at once.
 //! - `N` random scenarios, each from its own ChaCha8 stream of the seed: a start and a
 //!   goal configuration drawn within the SCA grid's joint spans (the region the boundary
 //!   was trained on) inside the conservative limits, end effectors inside the setup's
