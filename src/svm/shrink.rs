@@ -31,6 +31,9 @@ pub(super) const SHRINK_AFTER: u16 = 5;
 const SHRINK_BATCH: f64 = 0.1;
 /// Nor for fewer candidates than this (small problems are not worth it).
 const SHRINK_MIN_POINTS: usize = 4096;
+/// Nor when fewer points than this would stay in the sweeps: a plane needs points to cut
+/// (on data this well separated the final check decides anyway).
+const SHRINK_MIN_KEPT: usize = 1024;
 
 /// Which points the sweeps cover.
 pub(super) struct ActiveSet {
@@ -41,8 +44,9 @@ pub(super) struct ActiveSet {
     /// Consecutive iterations each active point spent beyond [`SHRINK_MARGIN`].
     calm: Vec<u16>,
     enabled: bool,
-    /// [`SHRINK_MIN_POINTS`] (lowered by the tests).
+    /// [`SHRINK_MIN_POINTS`] and [`SHRINK_MIN_KEPT`] (lowered by the tests).
     min_points: usize,
+    min_kept: usize,
     /// Times the active set was narrowed.
     pub(super) compactions: usize,
     /// Times points were put back because the check at a stop found the gap above epsilon.
@@ -57,6 +61,7 @@ impl ActiveSet {
             calm: vec![0; n],
             enabled,
             min_points: SHRINK_MIN_POINTS,
+            min_kept: SHRINK_MIN_KEPT,
             compactions: 0,
             restores: 0,
         }
@@ -107,6 +112,7 @@ impl ActiveSet {
         let candidates = self.calm.iter().filter(|&&c| c >= SHRINK_AFTER).count();
         if candidates < self.min_points
             || (candidates as f64) < SHRINK_BATCH * self.indices.len() as f64
+            || self.indices.len() - candidates < self.min_kept
         {
             return false;
         }
@@ -355,7 +361,7 @@ mod tests {
             .collect();
         let mut best_f: Vec<f64> = (0..n).map(|i| i as f64).collect();
         let mut active = ActiveSet::new(n, true);
-        active.min_points = 1;
+        (active.min_points, active.min_kept) = (1, 1);
         // Three rounds of leaving points out: a partial last tile, then exact tiles.
         for (round, keep_every) in [3usize, 2, 5].into_iter().enumerate() {
             let m = active.indices.len();
