@@ -6,16 +6,18 @@
 //! Why it is safe: any subset of margin violators gives a valid 1-slack constraint, so the
 //! working set's dual stays a lower bound however the planes were cut; a left-out point only
 //! makes the tracked primal too low (its hinge is taken as 0), and the final check replaces the
-//! tracked primal by the true one. If the true gap is above epsilon, every point is put back
-//! (their kernel rows recomputed into the cache) and the iterations go on unshrunk.
+//! tracked primal by the true one. If the true gap is above epsilon, the left-out points that
+//! came back near the margin (y f < [`SHRINK_MARGIN`]) are put back (their kernel columns
+//! computed into the cache) and the iterations go on; a stop is accepted only with the gap
+//! on every point within epsilon (or at the iteration limit, with the true gap reported).
 //!
 //! Why it pays: on the default plan's 190 k training pairs, 85 % of the points end with
 //! y f > 2, and the sweep streams |B| x n cached values every iteration (BENCHMARKS.md).
 //!
 //! Indices: planes' bits, f and the best point's f are in the active points' order (ascending
 //! indices into the full set); a plane's members that were left out after it was cut are kept
-//! as full-set indices (`Plane::outside`) and enter its products with new basis vectors
-//! through exact kernel sums.
+//! as full-set indices with their points ([`Outside`]) and enter its products with new basis
+//! vectors through their own kernel rows.
 
 use rayon::prelude::*;
 
