@@ -120,8 +120,8 @@ pub struct CpspReport {
     pub left_out_points: usize,
     /// Shrinking: times the sweeps were narrowed to the points near the margin.
     pub compactions: usize,
-    /// Shrinking: times every point was put back because the final check found the gap on
-    /// the whole set above epsilon.
+    /// Shrinking: times left-out points near the margin were put back because a stop's check
+    /// found the gap on the whole set above epsilon.
     pub restores: usize,
 }
 
@@ -736,8 +736,8 @@ impl std::fmt::Display for CpspProfile {
         if self.compactions > 0 {
             writeln!(
                 f,
-                "shrinking: {} points left out of the sweeps at the end ({} compactions, {} restores; \
-                 the gap was checked on every point)",
+                "shrinking: {} points left out of the sweeps at the end ({} compactions, points put \
+                 back {} times; the gap was checked on every point)",
                 self.left_out_points, self.compactions, self.restores
             )?;
         }
