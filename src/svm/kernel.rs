@@ -455,9 +455,8 @@ impl Basis {
     /// Moves the cache to `new`, whose column q is column `origin[q]` of `old`, or a point
     /// `old` holds no values for (`None`), with room for `capacity_rows` rows: the first
     /// min(|B|, capacity_rows) rows are copied where `old` cached them and computed where it
-    /// did not. CPSP's shrinking narrows the sweeps to the points near the margin this way (a
-    /// gather of the cached values, about one sweep's reads) and puts points back the same way
-    /// (computing only their columns).
+    /// did not, into a new allocation. CPSP's shrinking puts left-out points back this way
+    /// (computing only their columns); it narrows the cache with [`Self::compact`], in place.
     pub(crate) fn remap(
         &mut self,
         old: &Problem,
