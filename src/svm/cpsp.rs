@@ -431,23 +431,7 @@ pub fn fit_with_progress(
             }
         }
         gram_basis = basis.len();
-        while gram_rows.len() < m {
-            let a = gram_rows.len();
-            let row: Vec<f64> = planes
-                .iter()
-                .map(|p| {
-                    let mut g = dot(&planes[a].whitened, &p.whitened);
-                    if params.bias {
-                        g += planes[a].bias_component * p.bias_component;
-                    }
-                    g
-                })
-                .collect();
-            for (b, r) in gram_rows.iter_mut().enumerate() {
-                r.push(row[b]);
-            }
-            gram_rows.push(row);
-        }
+        add_gram_rows(&mut gram_rows, &planes, params.bias);
         let gram: Vec<f64> = gram_rows.concat();
         let offsets: Vec<f64> = planes.iter().map(|p| p.offset).collect();
         let (solution, fell_back) = solve_reporting_fallback(&gram, &offsets, c1, &alpha)?;
@@ -546,6 +530,32 @@ pub fn fit_with_progress(
         restores: active.restores,
     };
     Ok((model, report))
+}
+
+/// Extends the working set's Gram matrix (`rows`, one per plane, each as long as the plane
+/// count) by the planes added since it was last complete, however many: a stop whose check
+/// put points back resumes without a QP, so the next one may meet two new planes.
+fn add_gram_rows(rows: &mut Vec<Vec<f64>>, planes: &[Plane], bias: bool) {
+    let first = rows.len();
+    let new: Vec<Vec<f64>> = planes[first..]
+        .iter()
+        .map(|a| {
+            planes
+                .iter()
+                .map(|p| {
+                    let mut g = dot(&a.whitened, &p.whitened);
+                    if bias {
+                        g += a.bias_component * p.bias_component;
+                    }
+                    g
+                })
+                .collect()
+        })
+        .collect();
+    for (b, row) in rows.iter_mut().enumerate() {
+        row.extend(new.iter().map(|r| r[b]));
+    }
+    rows.extend(new);
 }
 
 /// Wall time per part of an iteration (see [`CpspReport`]).
@@ -836,6 +846,41 @@ mod tests {
                         "point {i}: {n1:?} vs {n2:?}"
                     );
                 }
+            }
+        }
+    }
+
+    /// The Gram rows of planes added two at a time (a resumed stop skips one QP) are the
+    /// rows of adding them one by one, and the direct products.
+    #[test]
+    fn gram_rows_take_several_new_planes_at_once() {
+        let mut rng = SplitMix64::new(8);
+        let mut uniform = || rng.below(1 << 30) as f64 / (1u64 << 30) as f64;
+        let planes: Vec<Plane> = (0..6)
+            .map(|_| Plane {
+                bits: Vec::new(),
+                hash: 0,
+                offset: 0.0,
+                bias_component: uniform() - 0.5,
+                whitened: (0..4).map(|_| uniform() - 0.5).collect(),
+                last_active: 0,
+                outside: Outside::default(),
+            })
+            .collect();
+        let (mut one, mut two) = (Vec::new(), Vec::new());
+        for m in 1..=6 {
+            add_gram_rows(&mut one, &planes[..m], true);
+            if m % 2 == 0 {
+                add_gram_rows(&mut two, &planes[..m], true);
+            }
+        }
+        assert_eq!(one, two);
+        for (a, row) in one.iter().enumerate() {
+            assert_eq!(row.len(), 6);
+            for (b, &g) in row.iter().enumerate() {
+                let direct = dot(&planes[a].whitened, &planes[b].whitened)
+                    + planes[a].bias_component * planes[b].bias_component;
+                assert_eq!(g, direct);
             }
         }
     }
