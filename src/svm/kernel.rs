@@ -70,10 +70,7 @@ impl<'a> Problem<'a> {
                 centered_t[j * n + i] = v;
             }
         }
-        let chunks = (0..n)
-            .step_by(CHUNK_COLS)
-            .map(|s| (s, (s + CHUNK_COLS).min(n)))
-            .collect();
+        let chunks = column_chunks(n);
         Self {
             x: if x.is_standard_layout() {
                 CowArray::from(x)
@@ -127,10 +124,7 @@ impl<'a> Problem<'a> {
             centered,
             centered_t,
             norms: rows.iter().map(|&i| self.norms[i]).collect(),
-            chunks: (0..n)
-                .step_by(CHUNK_COLS)
-                .map(|s| (s, (s + CHUNK_COLS).min(n)))
-                .collect(),
+            chunks: column_chunks(n),
             inv_n: self.inv_n,
         }
     }
@@ -144,6 +138,14 @@ impl<'a> Problem<'a> {
     pub(crate) fn exact_kernel(&self, a: &[f64], b: &[f64]) -> f64 {
         (-self.gamma * squared_distance(a, b)).exp()
     }
+}
+
+/// The fixed column chunks [s, e) of n points (`CHUNK_COLS` wide, the last one shorter).
+fn column_chunks(n: usize) -> Vec<(usize, usize)> {
+    (0..n)
+        .step_by(CHUNK_COLS)
+        .map(|s| (s, (s + CHUNK_COLS).min(n)))
+        .collect()
 }
 
 /// The basis B, its Cholesky factor and the cached rows of K(B, X).
